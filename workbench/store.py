@@ -388,8 +388,10 @@ RESONANCE_KEYS = ("pinned_pinned_peak_Hz", "pinned_pinned_antiresonance_Hz", "pi
 
 
 def write_receptance(results: list, resonances: list[dict], bands: np.ndarray, decay: np.ndarray, path: str | Path,
-                     input_doc: dict, input_toml: str, overwrite: bool = False) -> Path:
-    """Write receptances of several rail models atomically (see docs/hdf5_schema.md)."""
+                     input_doc: dict, input_toml: str, overwrite: bool = False,
+                     labels: list[str] | None = None) -> Path:
+    """Write receptances of several rail models atomically (see docs/hdf5_schema.md); ``labels``
+    name the curves (default: the model names), the model names go to attribute model_names."""
     path = check_target(path, overwrite)
     r0 = results[0]
     with _atomic_h5(path, overwrite) as h:
@@ -398,7 +400,7 @@ def write_receptance(results: list, resonances: list[dict], bands: np.ndarray, d
         h.attrs["end_ratio_json"] = json.dumps({r.model: r.end_ratio for r in results})
         scales = {
             "frequency": (r0.freqs_Hz, "Hz", "frequency"),
-            "model": (np.array([r.model for r in results], dtype=h5py.string_dtype()), "1", "rail model"),
+            "model": (np.array(labels or [r.model for r in results], dtype=h5py.string_dtype()), "1", "rail model"),
             "drive_point": (np.array(list(r0.drive_names), dtype=h5py.string_dtype()), "1", "drive point"),
             "transfer_position": (r0.transfer_x_m, "m", "distance from the mid-span drive point"),
             "third_octave_band": (bands[:, 1], "Hz", "third-octave band centre frequency"),
@@ -408,6 +410,7 @@ def write_receptance(results: list, resonances: list[dict], bands: np.ndarray, d
             ds = _create(h, name, data, (name,), units, desc, compress=False)
             ds.make_scale(name)
             sc[name] = ds
+        h["model"].attrs["model_names"] = json.dumps([r.model for r in results])
         h["drive_point"].attrs["x_m"] = r0.drive_x_m
         h["third_octave_band"].attrs["lower_edge_Hz"] = bands[:, 0]
         h["third_octave_band"].attrs["upper_edge_Hz"] = bands[:, 2]

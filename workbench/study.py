@@ -1,0 +1,373 @@
+"""Studies: a TOML file in ``studies/`` -> expanded variants -> batches -> one HDF5 file.
+
+Layout of a study file (docs/studies.md)::
+
+    [study]     name, title, description, kind = "simulation" | "receptance",
+                config = "<base run configuration>", batch_size = 8
+    [set]       study-wide overrides, dotted paths into the run configuration
+    [axes.X]    either  path = "<dotted path>" (default: X) and values = [...]
+                or      named levels:  level = { "<dotted path>" = value, ... }, one per level
+    [size.quick]  overrides for the reduced size (``--quick``; the full size is the file as written)
+    [compare]   baseline = "<level of the model axis>", model_axis = "rail", outputs = [...],
+                bands = { "name" = [f1_Hz, f2_Hz] }, third_octave_Hz = [f_lo, f_hi]
+    [receptance] fmin_Hz, fmax_Hz, df_Hz, bays (receptance of every rail level, stored with the
+                results; the pinned-pinned band of the comparison uses its detected peak)
+    [paper]     the seed paper's reported figures, shown beside ours in the report
+
+Overrides act on the run-configuration *document* before it is resolved, so a level may swap a
+whole parameter file (``"rail.file" = "data/rail/seed_table2_single.toml"``). ``file`` values
+are resolved relative to the study file, then to the repository root.
+
+Resumability: each variant's full resolved input (every section, with the software version) is
+hashed; a batch's key is the hash of its variants' hashes in order. Finished batches are kept as
+complete result files in ``<out>/.<study>.parts/<key>.h5`` (written atomically by the parent);
+a restart recomputes only batches whose key has no part file, so a changed study never mixes old
+and new inputs: a changed variant changes its batch key.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .config import REPO_ROOT, _load_toml, base_config, resolve_document
+from .errors import RailbenchInputError
+from .params import RunConfig, field_unit, to_dict
+
+STUDY_DIR = REPO_ROOT / "studies"
+STUDY_KEYS = {"study", "set", "axes", "size", "compare", "receptance", "paper"}
+STUDY_FIELDS = {"name", "title", "description", "kind", "config", "batch_size"}
+SIZES = ("full", "quick")
+SECTIONS = ("vehicle", "track", "rail", "contact", "excitation", "run")
+
+
+@dataclass
+class Axis:
+    name: str
+    levels: list[tuple[str, dict[str, Any]]]     # (level label, {dotted path: value})
+    named: bool                                  # named levels (True) or values of one path
+
+    @property
+    def paths(self) -> list[str]:
+        out: list[str] = []
+        for _, s in self.levels:
+            out += [p for p in s if p not in out]
+        return out
+
+
+@dataclass
+class StudyVariant:
+    label: str
+    levels: dict[str, str]          # axis name -> level label
+    values: dict[str, Any]          # dotted path -> value set by the axes
+    config: RunConfig
+    doc: dict                       # resolved, self-contained input document of this variant
+    hash: str
+
+
+@dataclass
+class Batch:
+    index: int
+    key: str
+    variants: list[StudyVariant]
+
+    @property
+    def name(self) -> str:
+        return f"b{self.index:02d}-{self.key[:10]}"
+
+
+@dataclass
+class Study:
+    name: str
+    title: str
+    description: str
+    kind: str
+    path: Path
+    text: str
+    base_doc: dict
+    base_dir: Path
+    overrides: dict[str, Any]
+    axes: list[Axis]
+    sizes: dict[str, dict[str, Any]]
+    compare: dict
+    receptance: dict | None
+    paper: dict
+    batch_size: int = 8
+    variants: list[StudyVariant] = field(default_factory=list)
+    size: str = "full"
+
+    @property
+    def model_axis(self) -> str | None:
+        name = self.compare.get("model_axis", "rail")
+        return name if any(a.name == name for a in self.axes) else None
+
+    def result_name(self) -> str:
+        return self.name if self.size == "full" else f"{self.name}.{self.size}"
+
+
+# ------------------------------------------------------------------------------------------
+# Loading and expansion
+# ------------------------------------------------------------------------------------------
+def find_study(name_or_path: str | Path) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml" and p.is_file():
+        return p.resolve()
+    cand = STUDY_DIR / f"{name_or_path}.toml"
+    if cand.is_file():
+        return cand
+    raise RailbenchInputError("STUDY", str(name_or_path), "must be a study file or the name of one in studies/: "
+                              + ", ".join(list_studies()) if list_studies() else "no studies found")
+
+
+def list_studies() -> list[str]:
+    return sorted(p.stem for p in STUDY_DIR.glob("*.toml"))
+
+
+def _resolve_file(value: str, base: Path, where: str) -> str:
+    for cand in (base / value, REPO_ROOT / value):
+        if cand.is_file():
+            return str(cand.resolve())
+    raise RailbenchInputError(where, value, "must name an existing file", f"looked in {base} and {REPO_ROOT}")
+
+
+def _checked_overrides(table: Any, where: str, base: Path) -> dict[str, Any]:
+    if not isinstance(table, dict):
+        raise RailbenchInputError(where, table, "must be a table of dotted paths to values")
+    out = {}
+    for path, value in table.items():
+        parts = path.split(".")
+        if parts[0] not in SECTIONS or len(parts) < 2:
+            raise RailbenchInputError(f"{where}.{path}", value, "must be a dotted path into a run configuration "
+                                      "section: " + ", ".join(SECTIONS))
+        if parts[-1] == "file" and isinstance(value, str):
+            value = _resolve_file(value, base, f"{where}.{path}")
+        out[path] = value
+    return out
+
+
+def load_study(name_or_path: str | Path, size: str = "full") -> Study:
+    """Read, check and expand a study (every variant is built and range-checked)."""
+    if size not in SIZES:
+        raise RailbenchInputError("--size", size, "allowed: one of " + ", ".join(SIZES))
+    path = find_study(name_or_path)
+    text = path.read_text()
+    doc = _load_toml(path)
+    bad = sorted(set(doc) - STUDY_KEYS)
+    if bad:
+        raise RailbenchInputError(f"{path.name}: {bad[0]}", doc[bad[0]], "unknown section; allowed: "
+                                  + ", ".join(sorted(STUDY_KEYS)))
+    st = doc.get("study")
+    if not isinstance(st, dict):
+        raise RailbenchInputError(f"{path.name}: study", st, "a [study] table is required")
+    bad = sorted(set(st) - STUDY_FIELDS)
+    if bad:
+        raise RailbenchInputError(f"study.{bad[0]}", st[bad[0]], "unknown key; allowed: " + ", ".join(sorted(STUDY_FIELDS)))
+    name = st.get("name", path.stem)
+    if not isinstance(name, str) or not name or any(c in name for c in "/\\ "):
+        raise RailbenchInputError("study.name", name, "must be a non-empty name without spaces or slashes")
+    kind = st.get("kind", "simulation")
+    if kind not in ("simulation", "receptance"):
+        raise RailbenchInputError("study.kind", kind, "allowed: one of 'simulation', 'receptance'")
+    bs = st.get("batch_size", 8)
+    if isinstance(bs, bool) or not isinstance(bs, int) or not 1 <= bs <= 4096:
+        raise RailbenchInputError("study.batch_size", bs, "allowed: an integer 1 <= batch_size <= 4096")
+    if "config" not in st:
+        raise RailbenchInputError("study.config", None, "missing: the base run configuration file")
+    cfg_path = Path(_resolve_file(st["config"], path.parent, "study.config"))
+    base = path.parent
+    axes = []
+    for aname, spec in doc.get("axes", {}).items():
+        if not isinstance(spec, dict):
+            raise RailbenchInputError(f"axes.{aname}", spec, "must be a table")
+        if "values" in spec:
+            bad = sorted(set(spec) - {"values", "path"})
+            if bad:
+                raise RailbenchInputError(f"axes.{aname}.{bad[0]}", spec[bad[0]], "unknown key; allowed: path, values")
+            vals = spec["values"]
+            if not isinstance(vals, list) or not vals:
+                raise RailbenchInputError(f"axes.{aname}.values", vals, "must be a non-empty list")
+            p = spec.get("path", aname)
+            levels = [(_fmt(v), _checked_overrides({p: v}, f"axes.{aname}", base)) for v in vals]
+            axes.append(Axis(aname, levels, named=False))
+        else:
+            if not spec:
+                raise RailbenchInputError(f"axes.{aname}", spec, "needs values = [...] or named levels")
+            levels = [(lv, _checked_overrides(ov, f"axes.{aname}.{lv}", base)) for lv, ov in spec.items()]
+            axes.append(Axis(aname, levels, named=True))
+    sizes = {}
+    for sname, ov in doc.get("size", {}).items():
+        if sname not in SIZES or sname == "full":
+            raise RailbenchInputError(f"size.{sname}", ov, "allowed size tables: [size.quick]")
+        sizes[sname] = _checked_overrides(ov, f"size.{sname}", base)
+    comp = doc.get("compare", {})
+    bad = sorted(set(comp) - {"baseline", "model_axis", "outputs", "bands", "third_octave_Hz", "wheel"})
+    if bad:
+        raise RailbenchInputError(f"compare.{bad[0]}", comp[bad[0]], "unknown key; allowed: baseline, model_axis, "
+                                  "outputs, bands, third_octave_Hz, wheel")
+    for bname, edges in comp.get("bands", {}).items():
+        if (not isinstance(edges, list) or len(edges) != 2 or not all(isinstance(x, (int, float)) for x in edges)
+                or not 0 <= edges[0] < edges[1]):
+            raise RailbenchInputError(f"compare.bands.{bname}", edges, "must be [f1_Hz, f2_Hz] with 0 <= f1 < f2")
+    rec = doc.get("receptance")
+    if kind == "receptance" and rec is None:
+        rec = {}
+    if rec is not None:
+        bad = sorted(set(rec) - {"fmin_Hz", "fmax_Hz", "df_Hz", "bays", "models"})
+        if bad:
+            raise RailbenchInputError(f"receptance.{bad[0]}", rec[bad[0]], "unknown key; allowed: fmin_Hz, "
+                                      "fmax_Hz, df_Hz, bays, models")
+    study = Study(name=name, title=st.get("title", name), description=st.get("description", ""), kind=kind,
+                  path=path, text=text, base_doc=_load_toml(cfg_path), base_dir=cfg_path.parent,
+                  overrides=_checked_overrides(doc.get("set", {}), "set", base), axes=axes, sizes=sizes,
+                  compare=comp, receptance=rec, paper=doc.get("paper", {}), batch_size=bs, size=size)
+    if size != "full" and size not in sizes:
+        raise RailbenchInputError("--quick", size, f"study {name!r} defines no [size.{size}] table")
+    study.variants = expand(study)
+    mb = study.compare.get("baseline")
+    ma = study.model_axis
+    if mb is not None and ma is not None:
+        levels = [lv for lv, _ in next(a for a in axes if a.name == ma).levels]
+        if mb not in levels:
+            raise RailbenchInputError("compare.baseline", mb, f"allowed: a level of axis {ma!r}: " + ", ".join(levels))
+    return study
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _set_path(doc: dict, dotted: str, value: Any) -> None:
+    parts = dotted.split(".")
+    cur = doc
+    for p in parts[:-1]:
+        nxt = cur.get(p)
+        if not isinstance(nxt, dict):
+            nxt = {}
+            cur[p] = nxt
+        cur = nxt
+    if parts[-1] == "file":          # a new parameter file replaces the old one's content
+        cur.pop("file", None)
+    cur[parts[-1]] = copy.deepcopy(value)
+
+
+def variant_hash(cfg: RunConfig) -> str:
+    """sha256 of the variant's full resolved input (all sections) and the software version."""
+    payload = {s: to_dict(getattr(cfg, s)) for s in SECTIONS}
+    payload["software_version"] = __version__
+    return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def expand(study: Study) -> list[StudyVariant]:
+    out = []
+    size_ov = study.sizes.get(study.size, {}) if study.size != "full" else {}
+    combos = itertools.product(*(a.levels for a in study.axes)) if study.axes else [()]
+    for combo in combos:
+        doc = copy.deepcopy(study.base_doc)
+        for k in ("variants", "sweep", "name", "description"):
+            doc.pop(k, None)
+        values: dict[str, Any] = {}
+        for ov in (study.overrides, *(s for _, s in combo), size_ov):
+            for p, v in ov.items():
+                _set_path(doc, p, v)
+        for _, s in combo:
+            values.update(s)
+        levels = {a.name: lv for a, (lv, _) in zip(study.axes, combo)}
+        label = ", ".join(lv if a.named else f"{a.name}={lv}" for a, (lv, _) in zip(study.axes, combo)) or "base"
+        resolved = resolve_document(doc, study.base_dir)
+        try:
+            cfg = dataclasses.replace(base_config(resolved), label=label)
+        except RailbenchInputError as exc:
+            raise RailbenchInputError(f"variant {label!r}: {exc.field}", exc.value, exc.allowed) from None
+        out.append(StudyVariant(label=label, levels=levels, values=values, config=cfg, doc=resolved,
+                                hash=variant_hash(cfg)))
+    return out
+
+
+def group_key(cfg: RunConfig) -> tuple:
+    """Inputs that must be equal within one batch (one kernel launch; see runner.prepare)."""
+    r, t, run = cfg.rail, cfg.track, cfg.run
+    return (r.model, r.web.kind if r.n_layers == 2 else "none", r.elements_per_bay if r.is_fe else 0,
+            t.sleeper_spacing_m, run.duration_s, run.output_rate_Hz, run.alpha, run.beta, run.time_step_s,
+            run.observation_position_m, run.chunk_steps)
+
+
+def batches(study: Study) -> list[Batch]:
+    """Variants grouped per rail model (and everything else a batch must share), in study order,
+    split into chunks of ``batch_size``."""
+    groups: dict[tuple, list[StudyVariant]] = {}
+    for v in study.variants:
+        groups.setdefault(group_key(v.config), []).append(v)
+    out = []
+    for members in groups.values():
+        for i in range(0, len(members), study.batch_size):
+            chunk = members[i:i + study.batch_size]
+            key = hashlib.sha256(",".join(v.hash for v in chunk).encode()).hexdigest()
+            out.append(Batch(index=len(out), key=key, variants=chunk))
+    return out
+
+
+def variant_columns(study: Study) -> dict[str, tuple[list, str]]:
+    """Variant-table columns: every dotted path an axis sets, with units ('-' for file names),
+    and the level label of every axis under ``levels/<axis>``."""
+    cols: dict[str, tuple[list, str]] = {}
+    for a in study.axes:
+        for p in a.paths:
+            vals = [v.values.get(p) for v in study.variants]
+            if p.endswith(".file"):
+                vals = [Path(x).relative_to(REPO_ROOT).as_posix() if x and Path(x).is_relative_to(REPO_ROOT)
+                        else x for x in vals]
+                unit = "-"
+            else:
+                try:
+                    unit = field_unit(study.variants[0].config, p)
+                except (AttributeError, KeyError, StopIteration):
+                    unit = "-"
+            cols[p] = (vals, unit)
+    for a in study.axes:
+        cols[f"levels/{a.name}"] = ([v.levels[a.name] for v in study.variants], "-")
+    return cols
+
+
+# ------------------------------------------------------------------------------------------
+# Cost estimate (for ``study show``)
+# ------------------------------------------------------------------------------------------
+# Measured here (docs/performance.md): modal rails ~ 2.0e8 variant-DOF-steps per second per core,
+# FE rails ~ 1.0e8 (sparse rows are longer); set-up ~ 1 s per distinct variant.
+RATE_MODAL = 2.0e8
+RATE_FE = 1.0e8
+
+
+def estimate(study: Study) -> list[dict]:
+    """Rough cost per batch: DOFs, time step guess and core-seconds (no eigen-analysis)."""
+    rows = []
+    for b in batches(study):
+        c = b.variants[0].config
+        r = c.rail
+        ls = c.track.sleeper_spacing_m
+        run_dist = max(v.config.run.speed_m_per_s for v in b.variants) * c.run.duration_s
+        veh = 2 * (c.vehicle.bogie_semi_spacing_m + c.vehicle.wheelset_semi_spacing_m)
+        L = r.length_m or math.ceil((2 * r.end_margin_m + veh + run_dist) / ls) * ls
+        n_sl = int(round(L / ls))
+        if r.is_fe:
+            dof = 10 + 2 * (n_sl * r.elements_per_bay + 1) * r.n_layers + 2 * n_sl
+            dt = c.run.time_step_s or 5e-6
+            rate = RATE_FE
+        else:
+            from .rail_modal import choose_n_modes
+            nm = choose_n_modes(r, L, ls)
+            dof = 10 + 2 * nm * r.n_layers + 2 * n_sl
+            dt = c.run.time_step_s or 1e-5
+            rate = RATE_MODAL
+        steps = int(c.run.duration_s / dt)
+        rows.append({"batch": b.name, "rail_model": r.model, "variants": len(b.variants), "dof": dof,
+                     "steps_guess": steps, "core_s": len(b.variants) * dof * steps / rate + len(b.variants)})
+    return rows

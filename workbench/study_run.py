@@ -1,0 +1,426 @@
+"""Running a study: batches in spawned worker processes (one Taichi runtime each) or on a
+dask.distributed cluster; the parent alone writes files (part files per batch, then the study
+file), each atomically. See workbench.study for the file format and the resumability rule."""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import h5py
+import numpy as np
+
+from .errors import DivergenceError, RailbenchInputError
+from .study import REPO_ROOT, Batch, Study, batches, variant_columns
+
+class StudyDivergedError(RuntimeError):
+    """A batch diverged: the study file is not written; finished batches are kept."""
+
+
+OUTPUT_KEYS = ("o_force", "o_veh", "o_wr", "o_obs", "o_pad", "diag")
+
+
+# ------------------------------------------------------------------------------------------
+# One batch (runs in a worker process or on a dask worker; returns picklable data)
+# ------------------------------------------------------------------------------------------
+def execute_batch(index: int, variants: list, arch: str = "cpu", queue=None):
+    """prepare + run one batch with one Taichi thread; the returned RunResult holds only the
+    outputs (divergence is checked by the parent, which names the variant and step)."""
+    from .runner import prepare, run_batch
+    from .runtime import init_taichi
+    init_taichi(arch, threads=1)
+    t0 = time.perf_counter()
+    b = prepare(variants)
+    t_setup = time.perf_counter() - t0
+    if queue is not None:
+        queue.put((index, 0, b.n_steps))
+    prog = (lambda c: queue.put((index, c, b.n_steps))) if queue is not None else None
+    r = run_batch(b, arch, workers=1, progress=prog, raise_on_divergence=False)
+    r.arrays = {k: r.arrays[k] for k in OUTPUT_KEYS}
+    b.arrays = {}
+    r.setup_s = t_setup
+    return r
+
+
+def _pool_task(payload):
+    return execute_batch(*payload)
+
+
+# ------------------------------------------------------------------------------------------
+# Files
+# ------------------------------------------------------------------------------------------
+def parts_dir(study: Study, out_dir: Path) -> Path:
+    return out_dir / f".{study.result_name()}.parts"
+
+
+def part_path(study: Study, out_dir: Path, b: Batch) -> Path:
+    return parts_dir(study, out_dir) / f"{b.key[:32]}.h5"
+
+
+def study_hash(study: Study) -> str:
+    return hashlib.sha256(",".join(v.hash for v in study.variants).encode()).hexdigest()
+
+
+def _write_part(study: Study, b: Batch, result, path: Path) -> None:
+    from .store import write_result
+    doc = {"study": study.name, "batch": b.name, "batch_key": b.key,
+           "variant_hashes": [v.hash for v in b.variants]}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_result(result, path, doc, study.text, overwrite=True)
+    with h5py.File(path, "a") as h:          # the rename already happened: mark what it belongs to
+        h.attrs["batch_key"] = b.key
+        h.attrs["setup_time_s"] = float(getattr(result, "setup_s", 0.0))
+
+
+def _part_ok(path: Path, b: Batch) -> bool:
+    if not path.is_file():
+        return False
+    try:
+        with h5py.File(path, "r") as h:
+            if h.attrs.get("batch_key") != b.key:
+                return False
+            cfgs = [json.loads(x) for x in h["variant_table/_config_json"][()]]
+    except (OSError, KeyError, ValueError):
+        return False
+    from .study import variant_hash
+    return [variant_hash(_cfg_from_json(c, v.label)) for c, v in zip(cfgs, b.variants)] == [v.hash for v in b.variants]
+
+
+def _cfg_from_json(d: dict, label: str):
+    from .params import SECTION_TYPES, RunConfig, build
+    return RunConfig(label=label, **{s: build(cls, d.get(s, {}), s) for s, cls in SECTION_TYPES.items()})
+
+
+def _fix_scales(g: h5py.Group) -> None:
+    """h5py/HDF5 copies do not carry dimension-scale links: re-make them from each dataset's
+    ``dims`` attribute (scales are the datasets of ``g`` named like a dimension)."""
+    def visit(_name, obj):
+        if isinstance(obj, h5py.Dataset) and "dims" in obj.attrs:
+            for a in ("DIMENSION_LIST", "REFERENCE_LIST"):
+                if a in obj.attrs:
+                    del obj.attrs[a]
+    g.visititems(visit)
+    scales = {n for n in g if isinstance(g[n], h5py.Dataset) and g[n].attrs.get("CLASS") == b"DIMENSION_SCALE"}
+    for n in scales:
+        g[n].make_scale(n)
+
+    def attach(_name, obj):
+        if isinstance(obj, h5py.Dataset) and "dims" in obj.attrs and obj.name.rsplit("/", 1)[-1] not in scales:
+            for i, d in enumerate(json.loads(obj.attrs["dims"])):
+                if d in scales and i < obj.ndim and g[d].shape[0] == obj.shape[i]:
+                    obj.dims[i].attach_scale(g[d])
+                    obj.dims[i].label = d
+    g.visititems(attach)
+
+
+def copy_tree(src: Path, dst: h5py.Group, name: str) -> h5py.Group:
+    with h5py.File(src, "r") as s:
+        s.copy(s["/"], dst, name=name)
+    g = dst[name]
+    _fix_scales(g)
+    return g
+
+
+# ------------------------------------------------------------------------------------------
+# Receptance of the study's rail levels
+# ------------------------------------------------------------------------------------------
+def receptance_jobs(study: Study) -> tuple[list[tuple[str, object, str]], dict[str, int]]:
+    """(label, RunConfig, receptance model name) per distinct rail definition and track of the
+    study, and variant label -> index of the job that is its own rail model (pinned-pinned band)."""
+    rec = study.receptance or {}
+    jobs, index, seen = [], {}, {}
+    ma = study.model_axis
+    for v in study.variants:
+        names = rec.get("models") or [v.config.rail.model]
+        for m in names:
+            key = (repr(v.config.rail), repr(v.config.track), m)
+            if key not in seen:
+                seen[key] = len(jobs)
+                jobs.append([v, v.config, m])
+            if m == v.config.rail.model:
+                index[v.label] = seen[key]
+    out = []
+    for v, cfg, m in jobs:
+        if study.kind == "receptance" and len(study.variants) == 1:
+            label = m
+        elif ma is not None and not rec.get("models"):
+            label = v.levels[ma]
+        else:
+            label = f"{v.label}: {m}"
+        out.append((label, cfg, m))
+    labels = [j[0] for j in out]
+    if len(set(labels)) != len(labels):               # several tracks per level: name them fully
+        out = [(f"{v.label}: {m}", cfg, m) for v, cfg, m in jobs]
+    return out, index
+
+
+def compute_receptance(study: Study, path: Path) -> Path:
+    from .receptance import detect_resonances, single_rail_of, third_octave_bands, track_receptance, decay_rate_dB_per_m
+    from .store import write_receptance
+    rec = study.receptance or {}
+    fmin, fmax, df = float(rec.get("fmin_Hz", 20.0)), float(rec.get("fmax_Hz", 2000.0)), float(rec.get("df_Hz", 5.0))
+    bays = int(rec.get("bays", 120))
+    if not 0 < fmin < fmax or not 0 < df <= (fmax - fmin) / 4:
+        raise RailbenchInputError("receptance.fmin_Hz/fmax_Hz/df_Hz", [fmin, fmax, df],
+                                  "allowed: 0 < fmin < fmax and 0 < df <= (fmax - fmin)/4 [Hz]")
+    if bays < 20:
+        raise RailbenchInputError("receptance.bays", bays, "allowed: >= 20")
+    freqs = np.arange(fmin, fmax + 0.5 * df, df)
+    results, resonances, labels = [], [], []
+    for label, cfg, m in receptance_jobs(study)[0]:
+        double = m in ("modal-double-timoshenko", "fe-double-timoshenko")
+        if double and cfg.rail.n_layers != 2:
+            raise RailbenchInputError("receptance.models", m, f"needs a double rail definition (level {label!r})")
+        rail = cfg.rail if double else single_rail_of(cfg.rail)
+        r = track_receptance(m, rail, cfg.track, cfg.vehicle, freqs, n_bays=bays,
+                             elements_per_bay=cfg.rail.elements_per_bay)
+        results.append(r)
+        resonances.append(detect_resonances(r, rail.layers[0], cfg.track, euler=m == "fe-euler"))
+        labels.append(label)
+    bands = third_octave_bands(fmin, fmax)
+    decay = np.array([decay_rate_dB_per_m(r.freqs_Hz, r.transfer_m_per_N, r.transfer_x_m, bands) for r in results])
+    return write_receptance(results, resonances, bands, decay, path, {"study": study.name}, study.text,
+                            overwrite=True, labels=labels)
+
+
+# ------------------------------------------------------------------------------------------
+# The run
+# ------------------------------------------------------------------------------------------
+@dataclass
+class StudyRun:
+    path: Path
+    computed: list[str]
+    reused: list[str]
+    failed: dict[str, str]
+    wall_s: float
+
+
+class Reporter:
+    """Progress callbacks (the CLI draws bars; tests pass nothing)."""
+
+    def start(self, batches_: list[Batch], todo: list[Batch]) -> None: ...
+    def batch_progress(self, b: Batch, done_steps: float, total_steps: int) -> None: ...
+    def batch_done(self, b: Batch, ok: bool, note: str = "") -> None: ...
+    def message(self, text: str) -> None: ...
+
+
+def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", workers: int = 0,
+              scheduler: str | None = None, overwrite: bool = False, reporter: Reporter | None = None,
+              max_batches: int | None = None) -> StudyRun:
+    """Run every missing batch of ``study`` and write ``<out_dir>/<name>.h5``.
+
+    ``scheduler``: None (spawned worker processes), ``"local"`` (a dask LocalCluster on loopback)
+    or a dask scheduler address. ``max_batches`` stops after that many computed batches
+    (leaving the study incomplete; used to test the resumable restart)."""
+    rep = reporter or Reporter()
+    out_dir = Path(out_dir)
+    out = out_dir / f"{study.result_name()}.h5"
+    t0 = time.perf_counter()
+    if out.is_dir():
+        raise RailbenchInputError("--out", str(out), "must not be a folder")
+    if out.exists() and not overwrite:
+        if _up_to_date(out, study):
+            rep.message(f"{out} is up to date (same inputs); nothing to run")
+            return StudyRun(out, [], [b.name for b in batches(study)], {}, 0.0)
+        raise RailbenchInputError("--out", str(out), "a result of a different version of this study exists; "
+                                  "pass --overwrite to replace it")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if study.kind == "receptance":
+        tmp_rec = parts_dir(study, out_dir) / f"receptance-{study_hash(study)[:24]}.h5"
+        tmp_rec.parent.mkdir(parents=True, exist_ok=True)
+        if not tmp_rec.is_file():
+            compute_receptance(study, tmp_rec)
+        _assemble(study, [], {}, out, tmp_rec, overwrite=True)
+        return StudyRun(out, ["receptance"], [], {}, time.perf_counter() - t0)
+
+    bl = batches(study)
+    todo = [b for b in bl if not _part_ok(part_path(study, out_dir, b), b)]
+    reused = [b.name for b in bl if b not in todo]
+    if max_batches is not None:
+        todo = todo[:max_batches]
+    rep.start(bl, todo)
+    if reused:
+        rep.message(f"reusing {len(reused)} finished batch(es) from {parts_dir(study, out_dir)}")
+    computed, failed = [], {}
+
+    def finish(b: Batch, result) -> None:
+        from .runner import check_divergence
+        try:
+            check_divergence(result.batch, result.arrays)
+        except DivergenceError as exc:
+            failed[b.name] = str(exc)
+            rep.batch_done(b, False, str(exc))
+            return
+        _write_part(study, b, result, part_path(study, out_dir, b))
+        computed.append(b.name)
+        rep.batch_done(b, True)
+
+    if todo:
+        if scheduler is not None:
+            _run_dask(todo, arch, workers, scheduler, finish, rep)
+        else:
+            _run_local(todo, arch, workers, finish, rep)
+    missing = [b.name for b in bl if not _part_ok(part_path(study, out_dir, b), b)]
+    if failed:
+        raise StudyDivergedError(
+            "study incomplete, diverged: " + "; ".join(f"{k}: {v}" for k, v in failed.items())
+            + f" (finished batches kept in {parts_dir(study, out_dir)})")
+    if missing:
+        rep.message(f"stopped with {len(missing)} batch(es) missing; run again to continue")
+        return StudyRun(out, computed, reused, failed, time.perf_counter() - t0)
+    rec_path = None
+    if study.receptance is not None:
+        rec_path = parts_dir(study, out_dir) / f"receptance-{study_hash(study)[:24]}.h5"
+        if not rec_path.is_file():
+            rep.message("receptance of the rail levels")
+            compute_receptance(study, rec_path)
+    _assemble(study, bl, {b.name: part_path(study, out_dir, b) for b in bl}, out, rec_path, overwrite=True)
+    return StudyRun(out, computed, reused, failed, time.perf_counter() - t0)
+
+
+def _up_to_date(out: Path, study: Study) -> bool:
+    try:
+        with h5py.File(out, "r") as h:
+            return h.attrs.get("study_hash") == study_hash(study) and h.attrs.get("kind") == "study"
+    except OSError:
+        return False
+
+
+# Every batch runs in a spawned process with single-threaded BLAS, as dask's workers do
+# (distributed sets OMP/OPENBLAS/MKL_NUM_THREADS=1): the static solve and eigen-analysis then
+# round identically whatever the scheduler, so local and dask results are bit-for-bit equal.
+BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def _single_thread_blas():
+    old = {k: os.environ.get(k) for k in BLAS_ENV}
+    os.environ.update({k: "1" for k in BLAS_ENV})
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _run_local(todo: list[Batch], arch: str, workers: int, finish: Callable, rep: Reporter) -> None:
+    n = max(1, min(workers or (os.cpu_count() or 1), len(todo))) if arch == "cpu" else 1
+    ctx = mp.get_context("spawn")
+    by_index = {b.index: b for b in todo}
+    with _single_thread_blas(), ctx.Manager() as mgr:
+        queue = mgr.Queue()
+        pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+        try:
+            futs = {pool.submit(_pool_task, (b.index, [v.config for v in b.variants], arch, queue)): b for b in todo}
+            done_steps = {b.index: 0.0 for b in todo}
+            pending = set(futs)
+            while pending:
+                done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                while not queue.empty():
+                    idx, c, tot = queue.get_nowait()
+                    done_steps[idx] += c
+                    rep.batch_progress(by_index[idx], done_steps[idx], tot)
+                for f in done:
+                    finish(futs[f], f.result())
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            for p in list((getattr(pool, "_processes", None) or {}).values()):
+                p.terminate()
+            raise
+        pool.shutdown(wait=True)
+
+
+def _run_dask(todo: list[Batch], arch: str, workers: int, scheduler: str, finish: Callable, rep: Reporter) -> None:
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise RailbenchInputError("--scheduler", scheduler, "needs dask.distributed: pip install 'railbench[dask]'") from None
+    cluster = None
+    if scheduler == "local":
+        n = max(1, min(workers or (os.cpu_count() or 1), len(todo)))
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler, timeout=20)
+    try:
+        futs = {client.submit(execute_batch, b.index, [v.config for v in b.variants], arch, pure=False,
+                              key=f"railbench-{b.key[:16]}-{time.time_ns()}"): b for b in todo}
+        for fut in as_completed(list(futs)):
+            b = futs[fut]
+            r = fut.result()
+            rep.batch_progress(b, r.batch.n_steps, r.batch.n_steps)
+            finish(b, r)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _assemble(study: Study, bl: list[Batch], parts: dict[str, Path], out: Path, rec_path: Path | None,
+              overwrite: bool) -> None:
+    """The study file: provenance, the variant table, one group per batch, receptance."""
+    from .store import _atomic_h5, _create, _provenance
+    with _atomic_h5(out, overwrite) as h:
+        seeds = {v.label: {"excitation.seed": v.config.excitation.seed} for v in study.variants}
+        _provenance(h, {"study": study.name, "size": study.size,
+                        "variants": {v.label: v.doc for v in study.variants}}, study.text, seeds)
+        h.attrs["kind"] = "study"
+        h.attrs["study_name"] = study.name
+        h.attrs["study_title"] = study.title
+        h.attrs["study_description"] = study.description
+        h.attrs["study_kind"] = study.kind
+        h.attrs["study_size"] = study.size
+        h.attrs["study_hash"] = study_hash(study)
+        h.attrs["study_file"] = (study.path.relative_to(REPO_ROOT).as_posix()
+                                 if study.path.is_relative_to(REPO_ROOT) else str(study.path))
+        h.attrs["compare_json"] = json.dumps(study.compare)
+        h.attrs["paper_json"] = json.dumps(study.paper)
+        h.attrs["model_axis"] = study.model_axis or ""
+        h.attrs["axes_json"] = json.dumps([{"name": a.name, "named": a.named, "levels": [lv for lv, _ in a.levels]}
+                                           for a in study.axes])
+        sv = _create(h, "study_variant", np.array([v.label for v in study.variants], dtype=h5py.string_dtype()),
+                     ("study_variant",), "1", "variant label (study order)", compress=False)
+        sv.make_scale("study_variant")
+        vt = h.create_group("variant_table")
+        vt.attrs["description"] = ("one row per study variant: swept values (units attribute), its input hash "
+                                   "and where its results are (batch group, row)")
+        where = {}
+        for b in bl:
+            for row, v in enumerate(b.variants):
+                where[v.label] = (b.name, row)
+        cols = {
+            "variant_hash": ([v.hash for v in study.variants], "-"),
+            "batch": ([where.get(v.label, ("", -1))[0] for v in study.variants], "-"),
+            "batch_row": ([where.get(v.label, ("", -1))[1] for v in study.variants], "1"),
+            "rail.model": ([v.config.rail.model for v in study.variants], "-"),
+        }
+        cols.update(variant_columns(study))
+        if study.receptance is not None:
+            rix = receptance_jobs(study)[1]
+            cols["receptance_index"] = ([rix.get(v.label, -1) for v in study.variants], "1")
+        for name, (vals, unit) in cols.items():
+            if all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in vals):
+                arr = np.array(vals, dtype=np.int64 if all(isinstance(x, int) for x in vals) else float)
+            else:
+                arr = np.array([x if isinstance(x, str) else json.dumps(x) for x in vals], dtype=h5py.string_dtype())
+            ds = _create(vt, name, arr, ("study_variant",), unit, f"study column {name}", compress=False)
+            ds.dims[0].attach_scale(sv)
+        g = h.create_group("batches")
+        g.attrs["description"] = "one group per batch, each laid out like a railbench simulate file"
+        for b in bl:
+            bg = copy_tree(parts[b.name], g, b.name)
+            bg.attrs["batch_key"] = b.key
+        if rec_path is not None:
+            copy_tree(rec_path, h, "receptance_study")
