@@ -149,23 +149,249 @@ def receptance(
 
 @app.command()
 def compare(
-    file: Annotated[Path, typer.Argument(help="result file (HDF5) from railbench simulate")],
-    baseline: Annotated[str | None, typer.Option(help="variant label to compare against (default: the first)")] = None,
-    output: Annotated[str, typer.Option(help="[variant, time, wheel] result to analyse in bands")] = "wheel_rail_force",
+    file: Annotated[Path, typer.Argument(help="result file (HDF5): a study file or a railbench simulate file")],
+    baseline: Annotated[str | None, typer.Option(help="baseline MODEL (a level of the study's model axis or a "
+                                                 "rail.model) or a variant label; default: the study's")] = None,
+    output: Annotated[str, typer.Option(help="signal to analyse in bands (see workbench.compare.SIGNALS)")] = "wheel_rail_force",
+    wheel: Annotated[int, typer.Option(help="wheel 1..4 (1 = leading)")] = 1,
 ) -> None:
-    """Band levels (0-200 Hz, 200-1000 Hz, pinned-pinned) and time-domain metrics per variant,
-    differences to the baseline in dB and %; printed and stored in the file under /comparison."""
-    from .compare import compare_result, format_table
-    from .store import check_file, read_result, store_comparison
+    """Band levels (0-200 Hz, 200-1000 Hz, pinned-pinned, third octaves) and time-domain metrics per
+    variant, differences to the baseline model in dB and %; printed and stored under /comparison."""
+    from .compare import compare_file, format_table
+    from .results import load
+    from .store import check_file, store_comparison
     try:
         if not file.is_file() or check_file(file):
             raise RailbenchInputError("FILE", str(file), "must be a result file that passes railbench inspect")
-        table = compare_result(read_result(file), baseline, output)
+        table = compare_file(load(file), output, baseline, wheel - 1)
     except RailbenchInputError as exc:
         _fail(str(exc))
     typer.echo(format_table(table))
     store_comparison(file, table)
     typer.echo(f"stored /comparison/{output} in {file}")
+
+
+@app.command()
+def report(
+    file: Annotated[Path, typer.Argument(help="result file (HDF5)")],
+    out: Annotated[Path, typer.Option("--out", help="folder for the HTML and PDF report")] = Path("results/report"),
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="replace an existing report")] = False,
+) -> None:
+    """Model-comparison report (self-contained HTML and PDF) from the HDF5 file alone."""
+    from .report import write_report
+    from .store import check_file
+    try:
+        if not file.is_file() or check_file(file):
+            raise RailbenchInputError("FILE", str(file), "must be a result file that passes railbench inspect")
+        paths = write_report(file, out, overwrite=overwrite)
+    except RailbenchInputError as exc:
+        _fail(str(exc))
+    typer.echo(f"report: {paths['html']}")
+    typer.echo(f"        {paths['pdf']}")
+
+
+@app.command()
+def export(
+    file: Annotated[Path, typer.Argument(help="result file (HDF5)")],
+    format: Annotated[str, typer.Option("--format", help="csv or npz")] = "csv",
+    out: Annotated[Path, typer.Option("--out", help="folder to write into")] = Path("results/export"),
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="replace existing exported files")] = False,
+) -> None:
+    """Time histories, the variant table and receptances as CSV (header with units) or NPZ."""
+    from .export import export as do_export
+    from .store import check_file
+    try:
+        if not file.is_file() or check_file(file):
+            raise RailbenchInputError("FILE", str(file), "must be a result file that passes railbench inspect")
+        paths = do_export(file, format, out, overwrite=overwrite)
+    except RailbenchInputError as exc:
+        _fail(str(exc))
+    typer.echo(f"wrote {len(paths)} file(s) under {out}")
+
+
+# ------------------------------------------------------------------------------------------
+# Studies
+# ------------------------------------------------------------------------------------------
+study_app = typer.Typer(no_args_is_help=True, help="Studies: many variants from one TOML file in studies/.")
+app.add_typer(study_app, name="study")
+
+
+@study_app.command("list")
+def study_list() -> None:
+    """The studies shipped in studies/."""
+    from .study import list_studies, load_study
+    for name in list_studies():
+        try:
+            s = load_study(name)
+            typer.echo(f"{name:<22} {len(s.variants):>4} variant(s)  {s.kind:<10} {s.title}")
+        except RailbenchInputError as exc:
+            typer.echo(f"{name:<22}  INVALID: {exc}")
+
+
+@study_app.command("show")
+def study_show(
+    name: Annotated[str, typer.Argument(help="study name (in studies/) or path to a study TOML")],
+    quick: Annotated[bool, typer.Option("--quick", help="the reduced size ([size.quick])")] = False,
+) -> None:
+    """The expanded variant table (every swept value, with units), the batches and a cost estimate."""
+    from .study import batches, estimate, load_study, variant_columns
+    try:
+        s = load_study(name, "quick" if quick else "full")
+    except RailbenchInputError as exc:
+        _fail(str(exc))
+    typer.echo(f"study {s.name} ({s.kind}, size {s.size}): {s.title}")
+    if s.description:
+        typer.echo(f"  {s.description}")
+    cols = {k: v for k, v in variant_columns(s).items() if not k.startswith("levels/")}
+    head = f"{'#':>3}  {'label':<34}" + "".join(f"{k + ' [' + u + ']':>40}" for k, (_, u) in cols.items())
+    typer.echo(head)
+    for i, v in enumerate(s.variants):
+        typer.echo(f"{i:>3}  {v.label:<34}" + "".join(f"{_short(c[0][i]):>40}" for c in cols.values()))
+    if s.kind == "receptance":
+        typer.echo(f"receptance study: {len(s.variants)} rail definition(s); cost: seconds")
+        return
+    typer.echo("batches:")
+    total = 0.0
+    bl = {b.name: b for b in batches(s)}
+    for row in estimate(s):
+        total += row["core_s"]
+        typer.echo(f"  {row['batch']}: {row['variants']} x {row['rail_model']}, {row['dof']} DOFs, "
+                   f"~{row['steps_guess']} steps, ~{row['core_s']:.0f} core-s  "
+                   f"[{', '.join(v.label for v in bl[row['batch']].variants)}]")
+    typer.echo(f"estimated cost: ~{total:.0f} core-seconds (~{total / max(1, os.cpu_count() or 1):.0f} s on "
+               f"{os.cpu_count()} cores)")
+
+
+def _short(x) -> str:
+    text = f"{x:g}" if isinstance(x, float) else str(x)
+    return text if len(text) <= 38 else "..." + text[-35:]
+
+
+@study_app.command("run")
+def study_run(
+    name: Annotated[str, typer.Argument(help="study name (in studies/) or path to a study TOML")],
+    out: Annotated[Path, typer.Option("--out", help="folder for <study>.h5 (and its .parts cache)")] = Path("results"),
+    arch: Annotated[str, typer.Option(help="Taichi backend: cpu or cuda")] = "cpu",
+    workers: Annotated[int, typer.Option(help="worker processes (0 = one per core)")] = 0,
+    scheduler: Annotated[str | None, typer.Option(help="dask.distributed scheduler ADDRESS")] = None,
+    dask: Annotated[str | None, typer.Option("--dask", help="'local': start a dask LocalCluster on loopback")] = None,
+    quick: Annotated[bool, typer.Option("--quick", help="the reduced size ([size.quick])")] = False,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="replace a result of a changed study")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="no progress bars")] = False,
+) -> None:
+    """Run the missing batches of a study and write <out>/<study>.h5 (resumable: finished batches
+    are kept and recognised by the hash of their inputs)."""
+    path = _run_study_cli(name, out, arch, workers, scheduler, dask, quick, overwrite, quiet)
+    typer.echo(f"wrote {path}")
+
+
+def _run_study_cli(name, out, arch, workers, scheduler, dask, quick, overwrite, quiet) -> Path:
+    from .study import load_study
+    from .study_run import StudyDivergedError, run_study
+    try:
+        if arch not in ("cpu", "cuda"):
+            raise RailbenchInputError("--arch", arch, "allowed: one of 'cpu', 'cuda'")
+        if dask is not None and dask != "local":
+            raise RailbenchInputError("--dask", dask, "allowed: 'local' (use --scheduler ADDRESS for a cluster)")
+        if dask is not None and scheduler is not None:
+            raise RailbenchInputError("--scheduler", scheduler, "give either --scheduler or --dask local, not both")
+        if arch == "cuda":
+            from .runtime import cuda_available
+            if not cuda_available():
+                raise RailbenchInputError("--arch", arch, "allowed: 'cpu' here: no CUDA device is present")
+        s = load_study(name, "quick" if quick else "full")
+    except RailbenchInputError as exc:
+        _fail(str(exc))
+    sched = "local" if dask == "local" else scheduler
+    rep = _BarReporter(quiet)
+    try:
+        with rep:
+            res = run_study(s, out, arch=arch, workers=workers, scheduler=sched, overwrite=overwrite, reporter=rep)
+    except RailbenchInputError as exc:
+        _fail(str(exc))
+    except StudyDivergedError as exc:
+        _fail(str(exc), code=3)
+    except KeyboardInterrupt:
+        _fail(f"interrupted; finished batches are kept; run the same command again to continue", code=130)
+    typer.echo(f"{s.name}: {len(res.computed)} batch(es) computed, {len(res.reused)} reused, "
+               f"{res.wall_s:.1f} s", err=True)
+    return res.path
+
+
+class _BarReporter:
+    """rich progress: one bar per batch and an overall one."""
+
+    def __init__(self, quiet: bool):
+        self.quiet = quiet
+        self.prog = None
+        self.tasks: dict = {}
+
+    def __enter__(self):
+        if not self.quiet:
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+            self.prog = Progress(TextColumn("{task.description:<44}"), BarColumn(),
+                                 TextColumn("{task.percentage:>5.1f} %"), TimeElapsedColumn())
+            self.prog.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self.prog is not None:
+            self.prog.__exit__(*exc)
+
+    def start(self, batches_, todo) -> None:
+        if self.prog is None:
+            return
+        self.overall = self.prog.add_task("[bold]all batches", total=len(todo) or 1)
+        for b in todo:
+            desc = f"{b.name} ({len(b.variants)} x {b.variants[0].config.rail.model})"
+            self.tasks[b.index] = self.prog.add_task(desc, total=1.0)
+
+    def batch_progress(self, b, done, total) -> None:
+        if self.prog is not None and total:
+            self.prog.update(self.tasks[b.index], completed=min(1.0, done / total))
+
+    def batch_done(self, b, ok, note="") -> None:
+        if self.prog is not None:
+            self.prog.update(self.tasks[b.index], completed=1.0)
+            self.prog.update(self.overall, advance=1)
+        if not ok:
+            typer.echo(f"batch {b.name} failed: {note}", err=True)
+
+    def message(self, text: str) -> None:
+        if self.prog is not None:
+            self.prog.console.print(text)
+        else:
+            typer.echo(text, err=True)
+
+
+PAPER_STUDIES = ("paper-harmonic", "paper-polygon", "paper-random", "receptance-models")
+
+
+@app.command()
+def paper(
+    out: Annotated[Path, typer.Option("--out", help="folder for the study files and reports")] = Path("results"),
+    full: Annotated[bool, typer.Option("--full", help="full size (default: the reduced [size.quick])")] = False,
+    workers: Annotated[int, typer.Option(help="worker processes (0 = one per core)")] = 0,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="replace results of changed studies and reports")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="no progress bars")] = False,
+) -> None:
+    """The main job: run the seed paper's studies (harmonic, polygon, random, receptance), compare
+    the models and write one report per study plus an index page."""
+    from .report import write_report
+    from .reportindex import write_index
+    size = "full" if full else "quick"
+    index = out / "report" / ("index.html" if full else "index-quick.html")
+    typer.echo(f"report: {index}")
+    reports = []
+    for name in PAPER_STUDIES:
+        typer.echo(f"== {name} ({size})", err=True)
+        path = _run_study_cli(name, out, "cpu", workers, None, None, not full, overwrite, quiet)
+        try:
+            reports.append((name, path, write_report(path, out / "report", overwrite=True)))
+        except RailbenchInputError as exc:
+            _fail(str(exc))
+    write_index(index, reports)
+    typer.echo(f"report: {index}")
 
 
 excitation_app = typer.Typer(no_args_is_help=True, help="Inspect excitations before running.")

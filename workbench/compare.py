@@ -88,48 +88,135 @@ def time_metrics(t: np.ndarray, force_N: np.ndarray, wheelset_m: np.ndarray, fra
     }
 
 
-WHEEL_OUTPUTS = ("wheel_rail_force", "rail_displacement_under_wheel", "rail_acceleration_under_wheel",
-                 "head_foot_relative_displacement_under_wheel")
+# Outputs that can be compared: name -> (description, how to pick the signal of one variant)
+SIGNALS = {
+    "wheel_rail_force": "wheel-rail force of the chosen wheel [N]",
+    "rail_displacement_under_wheel": "rail (head) displacement under the chosen wheel [m]",
+    "rail_acceleration_under_wheel": "rail (head) acceleration under the chosen wheel [m/s^2]",
+    "head_foot_relative_displacement_under_wheel": "head minus foot under the chosen wheel [m]",
+    "wheelset_acceleration": "acceleration of the chosen wheelset [m/s^2]",
+    "frame_acceleration": "front bogie frame bounce acceleration [m/s^2]",
+    "rail_acceleration_at_observation": "rail (head) acceleration at the mid-span observation point [m/s^2]",
+    "rail_displacement_at_observation": "rail (head) displacement at the mid-span observation point [m]",
+    "pad_force_at_observation_sleepers": "rail pad force at the first observation sleeper [N]",
+}
+# Level references (ISO 1683 where it has one): dB re 1 N, 1e-12 m, 1e-6 m/s^2
+LEVEL_REFERENCE = {"N": 1.0, "m": 1e-12, "m/s^2": 1e-6}
+WHEEL_OUTPUTS = tuple(k for k in SIGNALS if k.endswith("_under_wheel")) + ("wheel_rail_force",)
 
 
-def compare_result(data: dict, baseline: str | None = None, output: str = "wheel_rail_force", wheel: int = 0) -> dict:
-    """Table of metrics per variant of a result file (as read by workbench.store.read_result):
-    time-domain metrics of the leading wheel, band RMS of ``output`` (a [variant, time, wheel]
-    result) in the named bands, and their differences to the baseline variant."""
+def signal(v, output: str, wheel: int = 0) -> tuple[np.ndarray, str]:
+    """One variant's time signal for ``output`` (see SIGNALS) and its unit."""
+    R = v.results
+    if output in ("wheel_rail_force", "rail_displacement_under_wheel", "rail_acceleration_under_wheel",
+                  "head_foot_relative_displacement_under_wheel"):
+        return R[output][:, wheel], v.units[output]
+    if output == "wheelset_acceleration":
+        return R["vehicle_acceleration"][:, 6 + wheel], "m/s^2"
+    if output == "frame_acceleration":
+        return R["vehicle_acceleration"][:, 2], "m/s^2"
+    if output in ("rail_acceleration_at_observation", "rail_displacement_at_observation"):
+        return R[output][:, 0, 0], v.units[output]
+    if output == "pad_force_at_observation_sleepers":
+        return R[output][:, 0], "N"
+    raise KeyError(output)
+
+
+def resolve_baseline(rf, baseline: str | None) -> tuple[str, list[int | None]]:
+    """Baseline partner index per variant. ``baseline``: a model (level of the study's model axis,
+    or a rail.model name) -> each variant is compared with the variant of that model in the same
+    case (same levels of every other axis); or a variant label -> every variant against that one."""
     from .errors import RailbenchInputError
-    labels = [str(x) for x in data["variant"]]
-    if baseline is not None and baseline not in labels:
-        raise RailbenchInputError("--baseline", baseline, "allowed: one of " + ", ".join(labels))
-    if output not in WHEEL_OUTPUTS:
-        raise RailbenchInputError("--output", output, "allowed: one of " + ", ".join(WHEEL_OUTPUTS))
-    base = labels.index(baseline) if baseline is not None else 0
-    t = data["time"]
-    fs = 1.0 / (t[1] - t[0])
-    R = data["results"]
-    pp = data["model"]["pinned_pinned_estimate"]
-    rows = []
-    for v, lab in enumerate(labels):
-        F = R["wheel_rail_force"][v, :, wheel]
-        f, p = psd(R[output][v, :, wheel], fs)
-        row = {"variant": lab}
-        row.update(time_metrics(t, F, R["vehicle_displacement"][v, :, 6 + wheel],
-                                R["vehicle_acceleration"][v, :, 2], float(data["model"]["static_wheel_load"][v, wheel])))
-        for name, (f1, f2) in named_bands(float(pp[v])).items():
-            row[f"rms {name}"] = band_rms(f, p, f1, min(f2, fs / 2))
+    vs = rf.variants
+    labels = [v.label for v in vs]
+    ma = rf.model_axis
+    models = list(dict.fromkeys(v.group_label(ma) for v in vs))
+    if baseline is None:
+        baseline = rf.compare_settings.get("baseline") or (models[0] if ma else labels[0])
+    if baseline in models and (ma or baseline not in labels):
+        partners = []
+        for v in vs:
+            cand = [j for j, w in enumerate(vs) if w.group_label(ma) == baseline and w.case(ma) == v.case(ma)]
+            partners.append(cand[0] if cand else None)
+        return f"model {baseline!r}", partners
+    if baseline in labels:
+        return f"variant {baseline!r}", [labels.index(baseline)] * len(vs)
+    raise RailbenchInputError("--baseline", baseline, "allowed: a model (" + ", ".join(models) + ") or a variant ("
+                              + ", ".join(labels) + ")")
+
+
+def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = None, wheel: int = 0,
+                 bands: dict | None = None, third_octave_Hz: tuple[float, float] | None = None) -> dict:
+    """Comparison table of a result file (workbench.results.load): per variant the time-domain
+    metrics of the chosen wheel, RMS and level of ``output`` in the named bands (0-200 Hz,
+    200-1000 Hz, the pinned-pinned band of that variant's track, plus ``bands``) and in third
+    octaves, and the differences to its baseline partner in dB and %."""
+    from .errors import RailbenchInputError
+    from .receptance import third_octave_bands
+    if output not in SIGNALS:
+        raise RailbenchInputError("--output", output, "allowed: one of " + ", ".join(SIGNALS))
+    if not 0 <= wheel <= 3:
+        raise RailbenchInputError("--wheel", wheel + 1, "allowed: 1 <= wheel <= 4")
+    if not rf.variants:
+        raise RailbenchInputError("FILE", str(rf.path), "holds no time-domain results to compare")
+    cs = rf.compare_settings
+    bands = dict(bands if bands is not None else cs.get("bands", {}))
+    lo, hi = third_octave_Hz or tuple(cs.get("third_octave_Hz", (20.0, 2000.0)))
+    desc, partners = resolve_baseline(rf, baseline)
+    ma = rf.model_axis
+    rows, levels3, spectra = [], [], []
+    fs_min = min(v.fs_Hz for v in rf.variants)
+    tob = third_octave_bands(lo, min(hi, 0.5 * fs_min))
+    unit = signal(rf.variants[0], output, wheel)[1]
+    ref = LEVEL_REFERENCE.get(unit, 1.0)
+    for v in rf.variants:
+        t = v.time_s
+        x, _ = signal(v, output, wheel)
+        fs = v.fs_Hz
+        f, p = psd(x, fs)
+        fa, amp = amplitude_spectrum(x, fs)
+        spectra.append((fa, amp))
+        row = {"variant": v.label, "model": v.group_label(ma)}
+        F = v.results["wheel_rail_force"][:, wheel]
+        row.update(time_metrics(t, F, v.results["vehicle_displacement"][:, 6 + wheel],
+                                v.results["vehicle_acceleration"][:, 2], float(v.model["static_wheel_load"][wheel])))
+        row["pinned_pinned_Hz"] = v.pinned_pinned_Hz
+        for name, (f1, f2) in {**named_bands(v.pinned_pinned_Hz), **bands}.items():
+            row[f"rms {name}"] = band_rms(f, p, f1, min(f2, fs / 2)) if f1 < fs / 2 else float("nan")
         rows.append(row)
-    for row in rows:
-        for key in [k for k in row if k.startswith("rms ")]:
-            b = rows[base][key]
-            row[key.replace("rms ", "dB ")] = band_level_dB(row[key], b) if b > 0 else float("nan")
-            row[key.replace("rms ", "% ")] = 100.0 * (row[key] / b - 1) if b > 0 else float("nan")
-    return {"baseline": labels[base], "output": output, "units": data["units"][output], "rows": rows}
+        levels3.append([band_level_dB(band_rms(f, p, b[0], b[2]), ref) for b in tob])
+    levels3 = np.array(levels3)
+    diff3 = np.full_like(levels3, np.nan)
+    metric_keys = ["peak_wheel_rail_force_N", "peak_wheelset_displacement_m", "peak_frame_acceleration_g",
+                   "force_attenuation_time_s"]
+    for i, (row, j) in enumerate(zip(rows, partners)):
+        row["baseline"] = rows[j]["variant"] if j is not None else ""
+        for key in [k for k in list(row) if k.startswith("rms ")]:
+            b = rows[j][key] if j is not None else float("nan")
+            ok = j is not None and b > 0 and np.isfinite(b)
+            row[key.replace("rms ", "dB ")] = band_level_dB(row[key], b) if ok else float("nan")
+            row[key.replace("rms ", "% ")] = 100.0 * (row[key] / b - 1) if ok else float("nan")
+        for key in metric_keys:
+            b = rows[j][key] if j is not None else float("nan")
+            row[f"% {key}"] = 100.0 * (row[key] / b - 1) if j is not None and b and np.isfinite(b) else float("nan")
+        if j is not None:
+            diff3[i] = levels3[i] - levels3[j]
+    return {"output": output, "units": unit, "baseline": desc, "wheel": wheel + 1, "model_axis": ma or "",
+            "rows": rows, "third_octave": {"lower_Hz": tob[:, 0], "centre_Hz": tob[:, 1], "upper_Hz": tob[:, 2],
+                                           "level_dB": levels3, "difference_dB": diff3, "reference": ref,
+                                           "reference_unit": unit},
+            "level_reference": ref}
 
 
-def format_table(table: dict) -> str:
+def format_table(table: dict, keys: list[str] | None = None) -> str:
     rows = table["rows"]
-    keys = [k for k in rows[0] if k != "variant"]
-    head = f"{'variant':<24}" + "".join(f"{k[:22]:>24}" for k in keys)
-    lines = [f"comparison of {table['output']} [{table['units']}] against baseline {table['baseline']!r}", head]
+    keys = keys or [k for k in rows[0] if k not in ("variant", "model", "baseline") and not k.startswith("% ")
+                    or k in ("% peak_wheel_rail_force_N", "% peak_wheelset_displacement_m")]
+    w = max(12, max(len(r["variant"]) for r in rows) + 2)
+    head = f"{'variant':<{w}}" + "".join(f"{k[:22]:>24}" for k in keys)
+    lines = [f"comparison of {table['output']} [{table['units']}], wheel {table['wheel']}, against baseline "
+             f"{table['baseline']}", head]
     for r in rows:
-        lines.append(f"{r['variant'][:24]:<24}" + "".join(f"{r[k]:>24.5g}" for k in keys))
+        lines.append(f"{r['variant']:<{w}}" + "".join(f"{r[k]:>24.5g}" if isinstance(r[k], float) else f"{r[k]!s:>24}"
+                                                     for k in keys))
     return "\n".join(lines)

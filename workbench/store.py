@@ -306,37 +306,76 @@ def check_file(path: str | Path) -> list[str]:
             problems.append(f"schema_version {h.attrs.get('schema_version')!r} is not {SCHEMA_VERSION!r}")
         if h.attrs.get("kind") == "receptance":
             return problems + check_receptance_file(h)
-        for s in SCALES:
-            if s not in h:
-                problems.append(f"dimension scale /{s} missing")
-        if problems:
-            return problems
-        sizes = {s: h[s].shape[0] for s in SCALES}
-        for grp, table in (("results", RESULTS), ("model", MODEL)):
-            if grp not in h:
-                problems.append(f"group /{grp} missing")
+        if h.attrs.get("kind") == "study":
+            return problems + check_study_file(h)
+        return problems + _check_simulation(h, "")
+
+
+def _check_simulation(h: h5py.Group, where: str) -> list[str]:
+    problems = []
+    for s in SCALES:
+        if s not in h:
+            problems.append(f"dimension scale {where}/{s} missing")
+    if problems:
+        return problems
+    sizes = {s: h[s].shape[0] for s in SCALES}
+    for grp, table in (("results", RESULTS), ("model", MODEL)):
+        if grp not in h:
+            problems.append(f"group {where}/{grp} missing")
+            continue
+        for name, (dims, units, _) in table.items():
+            if name not in h[grp]:
+                problems.append(f"{where}/{grp}/{name} missing")
                 continue
-            for name, (dims, units, _) in table.items():
-                if name not in h[grp]:
-                    problems.append(f"/{grp}/{name} missing")
-                    continue
-                ds = h[grp][name]
-                want = tuple(sizes[d] for d in dims)
-                if ds.shape != want:
-                    problems.append(f"/{grp}/{name} has shape {ds.shape}, expected {want} for dims {dims}")
-                if ds.attrs.get("units") != units:
-                    problems.append(f"/{grp}/{name} units {ds.attrs.get('units')!r}, expected {units!r}")
-                if ds.dtype.kind == "f" and not np.all(np.isfinite(ds[()])):
-                    problems.append(f"/{grp}/{name} holds non-finite values")
-        for name, ds in h.get("variant_table", {}).items():
+            ds = h[grp][name]
+            want = tuple(sizes[d] for d in dims)
+            if ds.shape != want:
+                problems.append(f"{where}/{grp}/{name} has shape {ds.shape}, expected {want} for dims {dims}")
+            if ds.attrs.get("units") != units:
+                problems.append(f"{where}/{grp}/{name} units {ds.attrs.get('units')!r}, expected {units!r}")
+            if ds.dtype.kind == "f" and not np.all(np.isfinite(ds[()])):
+                problems.append(f"{where}/{grp}/{name} holds non-finite values")
+    for name, ds in h.get("variant_table", {}).items():
+        if "units" not in ds.attrs:
+            problems.append(f"{where}/variant_table/{name} has no units")
+    return problems
+
+
+def check_study_file(h: h5py.File) -> list[str]:
+    problems = []
+    for key in ("study_name", "study_hash", "study_kind"):
+        if key not in h.attrs:
+            problems.append(f"root attribute {key!r} missing")
+    if "study_variant" not in h or "variant_table" not in h:
+        return problems + ["/study_variant or /variant_table missing"]
+    n = h["study_variant"].shape[0]
+
+    def col(name, ds):
+        if isinstance(ds, h5py.Dataset):
             if "units" not in ds.attrs:
                 problems.append(f"/variant_table/{name} has no units")
+            if ds.shape != (n,):
+                problems.append(f"/variant_table/{name} has shape {ds.shape}, expected ({n},)")
+    h["variant_table"].visititems(col)
+    if h.attrs.get("study_kind") == "simulation":
+        batches = [x.decode() if isinstance(x, bytes) else x for x in h["variant_table/batch"][()]]
+        for b in sorted(set(batches)):
+            if f"batches/{b}" not in h:
+                problems.append(f"/batches/{b} missing")
+            else:
+                problems += _check_simulation(h["batches"][b], f"/batches/{b}")
+    if "receptance_study" in h:
+        problems += check_receptance_file(h["receptance_study"])
+    elif h.attrs.get("study_kind") == "receptance":
+        problems.append("/receptance_study missing")
     return problems
 
 
 def summary(path: str | Path) -> str:
     """Human-readable summary of a result file."""
     with h5py.File(path, "r") as h:
+        if h.attrs.get("kind") == "study":
+            return _study_summary(path, h)
         if h.attrs.get("kind") == "receptance":
             models = [x.decode() if isinstance(x, bytes) else x for x in h["model"][()]]
             f = h["frequency"][()]
@@ -370,6 +409,33 @@ def summary(path: str | Path) -> str:
         cols = [k for k in h["variant_table"] if not k.startswith("_")]
         if cols:
             lines.append("varied inputs   " + ", ".join(cols))
+    return "\n".join(lines)
+
+
+def _study_summary(path, h: h5py.File) -> str:
+    def s_(x):
+        return x.decode() if isinstance(x, bytes) else x
+    labels = [s_(x) for x in h["study_variant"][()]]
+    models = [s_(x) for x in h["variant_table/rail.model"][()]]
+    lines = [f"file            {path}",
+             f"study           {h.attrs['study_name']} ({h.attrs.get('study_kind')}, size {h.attrs.get('study_size')}): "
+             f"{h.attrs.get('study_title')}",
+             f"schema          {h.attrs.get('schema_version')}  railbench {h.attrs.get('software_version')}  "
+             f"commit {h.attrs.get('git_commit')}  created {h.attrs.get('created_utc')}",
+             f"variants        {len(labels)} in {len(h.get('batches', {}))} batch(es)"]
+    batches = [s_(x) for x in h["variant_table/batch"][()]] if "variant_table/batch" in h else [""] * len(labels)
+    rows = h["variant_table/batch_row"][()] if "variant_table/batch_row" in h else [0] * len(labels)
+    for i, (lb, m, b) in enumerate(zip(labels, models, batches)):
+        extra = ""
+        if b:
+            F = h[f"batches/{b}/results/wheel_rail_force"][int(rows[i])]
+            dt = h[f"batches/{b}/model"].attrs["time_step_s"]
+            extra = f", force {F.min() / 1e3:.1f} .. {F.max() / 1e3:.1f} kN, dt {dt:.3g} s"
+        lines.append(f"  [{i}] {lb}: {m}{extra}")
+    if "receptance_study" in h:
+        g = h["receptance_study"]
+        pp = g["resonances/pinned_pinned_peak_Hz"][()]
+        lines.append("receptance      " + ", ".join(f"{s_(n)} pinned-pinned {p:.0f} Hz" for n, p in zip(g["model"][()], pp)))
     return "\n".join(lines)
 
 
@@ -457,32 +523,66 @@ def check_receptance_file(h: h5py.File) -> list[str]:
     return problems
 
 
+def _metric_unit(key: str, table: dict) -> str:
+    if key.startswith("% "):
+        return "%"
+    if key.startswith("dB "):
+        return "dB"
+    if key.startswith("rms "):
+        return table["units"]
+    for suffix, unit in (("_Hz", "Hz"), ("_N", "N"), ("_m", "m"), ("_g", "g"), ("_s", "s")):
+        if key.endswith(suffix):
+            return unit
+    return "-"
+
+
 def store_comparison(path: str | Path, table: dict) -> None:
-    """Add /comparison/<output> (one dataset per metric, [variant]) to a result file, atomically:
-    the file is copied, extended and renamed over the original."""
+    """Add /comparison/<output> (one dataset per metric over the variants, third-octave levels and
+    differences [variant, band]) to a result file, atomically: the file is copied, extended and
+    renamed over the original."""
     import shutil
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     shutil.copyfile(path, tmp)
     try:
         with h5py.File(tmp, "a") as h:
+            scale = h["study_variant"] if "study_variant" in h else h["variant"]
             g = h.require_group("comparison")
             if table["output"] in g:
                 del g[table["output"]]
             grp = g.create_group(table["output"])
             grp.attrs["baseline"] = table["baseline"]
+            grp.attrs["wheel"] = table["wheel"]
+            grp.attrs["units"] = table["units"]
+            grp.attrs["level_reference"] = table["level_reference"]
             grp.attrs["created_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
             for key in table["rows"][0]:
                 if key == "variant":
                     continue
-                vals = np.array([r[key] for r in table["rows"]], dtype=float)
-                unit = ("N" if key.endswith("_N") else "m" if key.endswith("_m") else "g" if key.endswith("_g")
-                        else "s" if key.endswith("_s") else table["units"] if key.startswith("rms ")
-                        else "dB" if key.startswith("dB ") else "%")
-                ds = grp.create_dataset(key.replace("/", "_"), data=vals)
-                ds.attrs["units"] = unit
+                vals = [r[key] for r in table["rows"]]
+                if isinstance(vals[0], str):
+                    data = np.array(vals, dtype=h5py.string_dtype())
+                else:
+                    data = np.array(vals, dtype=float)
+                ds = grp.create_dataset(key.replace("/", "_"), data=data)
+                ds.attrs["units"] = _metric_unit(key, table)
                 ds.attrs["dims"] = json.dumps(["variant"])
-                ds.dims[0].attach_scale(h["variant"])
+                ds.dims[0].attach_scale(scale)
+            to = table["third_octave"]
+            tg = grp.create_group("third_octave")
+            tg.attrs["description"] = (f"band levels dB re {to['reference']:g} {to['reference_unit']} and "
+                                       "differences to each variant's baseline partner")
+            for name in ("lower_Hz", "centre_Hz", "upper_Hz"):
+                ds = tg.create_dataset(name, data=np.asarray(to[name]))
+                ds.attrs["units"] = "Hz"
+                ds.attrs["dims"] = json.dumps(["band"])
+            tg["centre_Hz"].make_scale("band")
+            for name in ("level_dB", "difference_dB"):
+                ds = tg.create_dataset(name, data=np.asarray(to[name]))
+                ds.attrs["units"] = "dB"
+                ds.attrs["dims"] = json.dumps(["variant", "band"])
+                ds.dims[0].attach_scale(scale)
+                ds.dims[1].attach_scale(tg["centre_Hz"])
         os.replace(tmp, path)
     finally:
         if tmp.exists():

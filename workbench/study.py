@@ -7,7 +7,9 @@ Layout of a study file (docs/studies.md)::
     [set]       study-wide overrides, dotted paths into the run configuration
     [axes.X]    either  path = "<dotted path>" (default: X) and values = [...]
                 or      named levels:  level = { "<dotted path>" = value, ... }, one per level
-    [size.quick]  overrides for the reduced size (``--quick``; the full size is the file as written)
+    [size.quick]  overrides for the reduced size (``--quick``; the full size is the file as written);
+                ``levels = { axis = [...] }`` keeps only those levels of an axis;
+                ``"receptance.bays" = 60`` etc. change the receptance settings
     [compare]   baseline = "<level of the model axis>", model_axis = "rail", outputs = [...],
                 bands = { "name" = [f1_Hz, f2_Hz] }, third_octave_Hz = [f_lo, f_hi]
     [receptance] fmin_Hz, fmax_Hz, df_Hz, bays (receptance of every rail level, stored with the
@@ -203,10 +205,19 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
                 raise RailbenchInputError(f"axes.{aname}", spec, "needs values = [...] or named levels")
             levels = [(lv, _checked_overrides(ov, f"axes.{aname}.{lv}", base)) for lv, ov in spec.items()]
             axes.append(Axis(aname, levels, named=True))
-    sizes = {}
+    sizes, size_levels, size_rec = {}, {}, {}
     for sname, ov in doc.get("size", {}).items():
         if sname not in SIZES or sname == "full":
             raise RailbenchInputError(f"size.{sname}", ov, "allowed size tables: [size.quick]")
+        ov = dict(ov)
+        keep = {a: [_fmt(x) for x in lv] if isinstance(lv, list) else lv for a, lv in ov.pop("levels", {}).items()}
+        for aname, lv in keep.items():
+            ax = next((a for a in axes if a.name == aname), None)
+            if ax is None or not isinstance(lv, list) or not lv or any(x not in [n for n, _ in ax.levels] for x in lv):
+                raise RailbenchInputError(f"size.{sname}.levels.{aname}", lv, "must list levels of an axis of this "
+                                          "study" + (": " + ", ".join(n for n, _ in ax.levels) if ax else ""))
+        size_levels[sname] = keep
+        size_rec[sname] = {k.split(".", 1)[1]: ov.pop(k) for k in list(ov) if k.startswith("receptance.")}
         sizes[sname] = _checked_overrides(ov, f"size.{sname}", base)
     comp = doc.get("compare", {})
     bad = sorted(set(comp) - {"baseline", "model_axis", "outputs", "bands", "third_octave_Hz", "wheel"})
@@ -231,6 +242,11 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
                   compare=comp, receptance=rec, paper=doc.get("paper", {}), batch_size=bs, size=size)
     if size != "full" and size not in sizes:
         raise RailbenchInputError("--quick", size, f"study {name!r} defines no [size.{size}] table")
+    if study.receptance is not None:
+        study.receptance.update(size_rec.get(size, {}))
+    for aname, keep in size_levels.get(size, {}).items():       # the reduced size may drop levels
+        ax = next(a for a in axes if a.name == aname)
+        ax.levels = [(n, o) for n, o in ax.levels if n in keep]
     study.variants = expand(study)
     mb = study.compare.get("baseline")
     ma = study.model_axis
@@ -242,6 +258,8 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
 
 
 def _fmt(v: Any) -> str:
+    if isinstance(v, list):
+        return _fmt(v[0]) if len(v) == 1 else "+".join(_fmt(x) for x in v)
     return f"{v:g}" if isinstance(v, float) else str(v)
 
 
@@ -327,9 +345,10 @@ def variant_columns(study: Study) -> dict[str, tuple[list, str]]:
                         else x for x in vals]
                 unit = "-"
             else:
+                holder = next((v for v in study.variants if p in v.values), study.variants[0])
                 try:
-                    unit = field_unit(study.variants[0].config, p)
-                except (AttributeError, KeyError, StopIteration):
+                    unit = field_unit(holder.config, p)
+                except (AttributeError, KeyError, TypeError):
                     unit = "-"
             cols[p] = (vals, unit)
     for a in study.axes:
@@ -340,34 +359,40 @@ def variant_columns(study: Study) -> dict[str, tuple[list, str]]:
 # ------------------------------------------------------------------------------------------
 # Cost estimate (for ``study show``)
 # ------------------------------------------------------------------------------------------
-# Measured here (docs/performance.md): modal rails ~ 2.0e8 variant-DOF-steps per second per core,
-# FE rails ~ 1.0e8 (sparse rows are longer); set-up ~ 1 s per distinct variant.
-RATE_MODAL = 2.0e8
-RATE_FE = 1.0e8
+# Rough rates measured on the 2-core development machine (one worker per batch, quick paper
+# studies): modal rails ~5e7 (sleeper x mode x layer) updates per second, FE rails ~3e7 DOF
+# updates per second; set-up (static solve + stability eigen-analysis) ~3 s per modal variant,
+# ~6 s for an FE single rail and ~35 s for an FE double rail at 16 elements per bay.
+RATE_MODAL = 5.0e7
+RATE_FE = 3.0e7
 
 
 def estimate(study: Study) -> list[dict]:
-    """Rough cost per batch: DOFs, time step guess and core-seconds (no eigen-analysis)."""
+    """Rough cost per batch: DOFs, time-step guess and core-seconds (no eigen-analysis)."""
+    from .rail_modal import choose_n_modes
     rows = []
     for b in batches(study):
         c = b.variants[0].config
         r = c.rail
+        nl = r.n_layers
         ls = c.track.sleeper_spacing_m
         run_dist = max(v.config.run.speed_m_per_s for v in b.variants) * c.run.duration_s
         veh = 2 * (c.vehicle.bogie_semi_spacing_m + c.vehicle.wheelset_semi_spacing_m)
         L = r.length_m or math.ceil((2 * r.end_margin_m + veh + run_dist) / ls) * ls
         n_sl = int(round(L / ls))
+        V = len(b.variants)
         if r.is_fe:
-            dof = 10 + 2 * (n_sl * r.elements_per_bay + 1) * r.n_layers + 2 * n_sl
-            dt = c.run.time_step_s or 5e-6
-            rate = RATE_FE
+            dof = 10 + 2 * (n_sl * r.elements_per_bay + 1) * nl + 2 * n_sl
+            dt = c.run.time_step_s or 8e-5 / r.elements_per_bay / nl
+            steps = int(c.run.duration_s / dt)
+            setup = 6.0 * (nl * r.elements_per_bay / 16.0) ** 2.5
+            core = V * (steps * dof / RATE_FE + setup)
         else:
-            from .rail_modal import choose_n_modes
             nm = choose_n_modes(r, L, ls)
-            dof = 10 + 2 * nm * r.n_layers + 2 * n_sl
-            dt = c.run.time_step_s or 1e-5
-            rate = RATE_MODAL
-        steps = int(c.run.duration_s / dt)
-        rows.append({"batch": b.name, "rail_model": r.model, "variants": len(b.variants), "dof": dof,
-                     "steps_guess": steps, "core_s": len(b.variants) * dof * steps / rate + len(b.variants)})
+            dof = 10 + 2 * nm * nl + 2 * n_sl
+            dt = c.run.time_step_s or 2e-5 / nl
+            steps = int(c.run.duration_s / dt)
+            core = V * (steps * n_sl * nm * nl / RATE_MODAL + 3.0)
+        rows.append({"batch": b.name, "rail_model": r.model, "variants": V, "dof": dof,
+                     "steps_guess": steps, "core_s": core})
     return rows

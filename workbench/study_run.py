@@ -50,10 +50,6 @@ def execute_batch(index: int, variants: list, arch: str = "cpu", queue=None):
     return r
 
 
-def _pool_task(payload):
-    return execute_batch(*payload)
-
-
 # ------------------------------------------------------------------------------------------
 # Files
 # ------------------------------------------------------------------------------------------
@@ -162,33 +158,49 @@ def receptance_jobs(study: Study) -> tuple[list[tuple[str, object, str]], dict[s
     return out, index
 
 
-def compute_receptance(study: Study, path: Path) -> Path:
-    from .receptance import detect_resonances, single_rail_of, third_octave_bands, track_receptance, decay_rate_dB_per_m
-    from .store import write_receptance
+def _receptance_settings(study: Study) -> tuple[np.ndarray, int]:
     rec = study.receptance or {}
     fmin, fmax, df = float(rec.get("fmin_Hz", 20.0)), float(rec.get("fmax_Hz", 2000.0)), float(rec.get("df_Hz", 5.0))
-    bays = int(rec.get("bays", 120))
+    bays = rec.get("bays", 60)
     if not 0 < fmin < fmax or not 0 < df <= (fmax - fmin) / 4:
         raise RailbenchInputError("receptance.fmin_Hz/fmax_Hz/df_Hz", [fmin, fmax, df],
                                   "allowed: 0 < fmin < fmax and 0 < df <= (fmax - fmin)/4 [Hz]")
-    if bays < 20:
-        raise RailbenchInputError("receptance.bays", bays, "allowed: >= 20")
-    freqs = np.arange(fmin, fmax + 0.5 * df, df)
-    results, resonances, labels = [], [], []
+    if isinstance(bays, bool) or not isinstance(bays, int) or bays < 20:
+        raise RailbenchInputError("receptance.bays", bays, "allowed: an integer >= 20")
     for label, cfg, m in receptance_jobs(study)[0]:
-        double = m in ("modal-double-timoshenko", "fe-double-timoshenko")
-        if double and cfg.rail.n_layers != 2:
-            raise RailbenchInputError("receptance.models", m, f"needs a double rail definition (level {label!r})")
-        rail = cfg.rail if double else single_rail_of(cfg.rail)
-        r = track_receptance(m, rail, cfg.track, cfg.vehicle, freqs, n_bays=bays,
-                             elements_per_bay=cfg.rail.elements_per_bay)
-        results.append(r)
-        resonances.append(detect_resonances(r, rail.layers[0], cfg.track, euler=m == "fe-euler"))
-        labels.append(label)
-    bands = third_octave_bands(fmin, fmax)
+        if m in ("modal-double-timoshenko", "fe-double-timoshenko") and cfg.rail.n_layers != 2:
+            raise RailbenchInputError("receptance.models", m, f"needs a double rail definition ({label!r})")
+    return np.arange(fmin, fmax + 0.5 * df, df), bays
+
+
+def execute_receptance(cfg, model: str, freqs_Hz: np.ndarray, bays: int):
+    """Receptance and resonances of one rail model on one track (worker side, no Taichi)."""
+    from .receptance import detect_resonances, single_rail_of, track_receptance
+    double = model in ("modal-double-timoshenko", "fe-double-timoshenko")
+    rail = cfg.rail if double else single_rail_of(cfg.rail)
+    r = track_receptance(model, rail, cfg.track, cfg.vehicle, freqs_Hz, n_bays=bays,
+                         elements_per_bay=cfg.rail.elements_per_bay)
+    return r, detect_resonances(r, rail.layers[0], cfg.track, euler=model == "fe-euler")
+
+
+def write_receptance_part(study: Study, outputs: list, path: Path) -> Path:
+    from .receptance import decay_rate_dB_per_m, third_octave_bands
+    from .store import write_receptance
+    jobs = receptance_jobs(study)[0]
+    results = [o[0] for o in outputs]
+    freqs = results[0].freqs_Hz
+    bands = third_octave_bands(float(freqs[0]), float(freqs[-1]))
     decay = np.array([decay_rate_dB_per_m(r.freqs_Hz, r.transfer_m_per_N, r.transfer_x_m, bands) for r in results])
-    return write_receptance(results, resonances, bands, decay, path, {"study": study.name}, study.text,
-                            overwrite=True, labels=labels)
+    return write_receptance(results, [o[1] for o in outputs], bands, decay, path, {"study": study.name}, study.text,
+                            overwrite=True, labels=[j[0] for j in jobs])
+
+
+def receptance_part(study: Study, out_dir: Path) -> Path:
+    freqs, bays = _receptance_settings(study)
+    key = hashlib.sha256((study_hash(study) + json.dumps(
+        [[j[0], repr(j[1].rail), repr(j[1].track), j[2]] for j in receptance_jobs(study)[0]])
+        + f"{freqs[0]}-{freqs[-1]}-{len(freqs)}-{bays}").encode()).hexdigest()
+    return parts_dir(study, out_dir) / f"receptance-{key[:32]}.h5"
 
 
 # ------------------------------------------------------------------------------------------
@@ -212,6 +224,15 @@ class Reporter:
     def message(self, text: str) -> None: ...
 
 
+@dataclass
+class _Task:
+    name: str
+    fn: Callable
+    args: tuple
+    done: Callable                  # done(result) in the parent
+    batch: Batch | None = None      # batch tasks report progress
+
+
 def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", workers: int = 0,
               scheduler: str | None = None, overwrite: bool = False, reporter: Reporter | None = None,
               max_batches: int | None = None) -> StudyRun:
@@ -219,7 +240,8 @@ def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", 
 
     ``scheduler``: None (spawned worker processes), ``"local"`` (a dask LocalCluster on loopback)
     or a dask scheduler address. ``max_batches`` stops after that many computed batches
-    (leaving the study incomplete; used to test the resumable restart)."""
+    (leaving the study incomplete; used to test the resumable restart). Receptance jobs run in
+    the same workers as the batches."""
     rep = reporter or Reporter()
     out_dir = Path(out_dir)
     out = out_dir / f"{study.result_name()}.h5"
@@ -233,15 +255,7 @@ def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", 
         raise RailbenchInputError("--out", str(out), "a result of a different version of this study exists; "
                                   "pass --overwrite to replace it")
     out_dir.mkdir(parents=True, exist_ok=True)
-    if study.kind == "receptance":
-        tmp_rec = parts_dir(study, out_dir) / f"receptance-{study_hash(study)[:24]}.h5"
-        tmp_rec.parent.mkdir(parents=True, exist_ok=True)
-        if not tmp_rec.is_file():
-            compute_receptance(study, tmp_rec)
-        _assemble(study, [], {}, out, tmp_rec, overwrite=True)
-        return StudyRun(out, ["receptance"], [], {}, time.perf_counter() - t0)
-
-    bl = batches(study)
+    bl = batches(study) if study.kind == "simulation" else []
     todo = [b for b in bl if not _part_ok(part_path(study, out_dir, b), b)]
     reused = [b.name for b in bl if b not in todo]
     if max_batches is not None:
@@ -263,25 +277,29 @@ def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", 
         computed.append(b.name)
         rep.batch_done(b, True)
 
-    if todo:
+    tasks = [_Task(b.name, execute_batch, (b.index, [v.config for v in b.variants], arch),
+                   (lambda r, b=b: finish(b, r)), batch=b) for b in todo]
+    rec_path = receptance_part(study, out_dir) if study.receptance is not None else None
+    rec_out: dict[int, tuple] = {}
+    if rec_path is not None and not rec_path.is_file() and max_batches is None:
+        freqs, bays = _receptance_settings(study)
+        for i, (label, cfg, m) in enumerate(receptance_jobs(study)[0]):
+            tasks.append(_Task(f"receptance {label}", execute_receptance, (cfg, m, freqs, bays),
+                               (lambda r, i=i: rec_out.__setitem__(i, r))))
+    if tasks:
         if scheduler is not None:
-            _run_dask(todo, arch, workers, scheduler, finish, rep)
+            _run_dask(tasks, workers, scheduler, rep)
         else:
-            _run_local(todo, arch, workers, finish, rep)
+            _run_local(tasks, arch, workers, rep)
+    if rec_out:
+        write_receptance_part(study, [rec_out[i] for i in sorted(rec_out)], rec_path)
     missing = [b.name for b in bl if not _part_ok(part_path(study, out_dir, b), b)]
     if failed:
-        raise StudyDivergedError(
-            "study incomplete, diverged: " + "; ".join(f"{k}: {v}" for k, v in failed.items())
-            + f" (finished batches kept in {parts_dir(study, out_dir)})")
-    if missing:
+        raise StudyDivergedError("study incomplete, diverged: " + "; ".join(f"{k}: {v}" for k, v in failed.items())
+                                 + f" (finished batches kept in {parts_dir(study, out_dir)})")
+    if missing or (rec_path is not None and not rec_path.is_file()):
         rep.message(f"stopped with {len(missing)} batch(es) missing; run again to continue")
         return StudyRun(out, computed, reused, failed, time.perf_counter() - t0)
-    rec_path = None
-    if study.receptance is not None:
-        rec_path = parts_dir(study, out_dir) / f"receptance-{study_hash(study)[:24]}.h5"
-        if not rec_path.is_file():
-            rep.message("receptance of the rail levels")
-            compute_receptance(study, rec_path)
     _assemble(study, bl, {b.name: part_path(study, out_dir, b) for b in bl}, out, rec_path, overwrite=True)
     return StudyRun(out, computed, reused, failed, time.perf_counter() - t0)
 
@@ -294,7 +312,7 @@ def _up_to_date(out: Path, study: Study) -> bool:
         return False
 
 
-# Every batch runs in a spawned process with single-threaded BLAS, as dask's workers do
+# Every task runs in a spawned process with single-threaded BLAS, as dask's workers do
 # (distributed sets OMP/OPENBLAS/MKL_NUM_THREADS=1): the static solve and eigen-analysis then
 # round identically whatever the scheduler, so local and dask results are bit-for-bit equal.
 BLAS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
@@ -314,16 +332,27 @@ def _single_thread_blas():
                 os.environ[k] = v
 
 
-def _run_local(todo: list[Batch], arch: str, workers: int, finish: Callable, rep: Reporter) -> None:
-    n = max(1, min(workers or (os.cpu_count() or 1), len(todo))) if arch == "cpu" else 1
+def _pool_call(payload):
+    fn, args, queue = payload
+    if queue is not None:
+        return fn(*args, queue=queue)
+    return fn(*args)
+
+
+def _run_local(tasks: list[_Task], arch: str, workers: int, rep: Reporter) -> None:
+    n = max(1, min(workers or (os.cpu_count() or 1), len(tasks)))
+    if arch != "cpu":
+        n = 1                                        # one GPU: one process
     ctx = mp.get_context("spawn")
-    by_index = {b.index: b for b in todo}
     with _single_thread_blas(), ctx.Manager() as mgr:
         queue = mgr.Queue()
         pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx)
         try:
-            futs = {pool.submit(_pool_task, (b.index, [v.config for v in b.variants], arch, queue)): b for b in todo}
-            done_steps = {b.index: 0.0 for b in todo}
+            # batches first (longest), receptance jobs fill the gaps
+            futs = {pool.submit(_pool_call, (t.fn, t.args, queue if t.batch is not None else None)): t
+                    for t in tasks}
+            by_index = {t.batch.index: t.batch for t in tasks if t.batch is not None}
+            done_steps = {i: 0.0 for i in by_index}
             pending = set(futs)
             while pending:
                 done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
@@ -332,7 +361,7 @@ def _run_local(todo: list[Batch], arch: str, workers: int, finish: Callable, rep
                     done_steps[idx] += c
                     rep.batch_progress(by_index[idx], done_steps[idx], tot)
                 for f in done:
-                    finish(futs[f], f.result())
+                    futs[f].done(f.result())
         except BaseException:
             pool.shutdown(wait=False, cancel_futures=True)
             for p in list((getattr(pool, "_processes", None) or {}).values()):
@@ -341,27 +370,33 @@ def _run_local(todo: list[Batch], arch: str, workers: int, finish: Callable, rep
         pool.shutdown(wait=True)
 
 
-def _run_dask(todo: list[Batch], arch: str, workers: int, scheduler: str, finish: Callable, rep: Reporter) -> None:
+def _run_dask(tasks: list[_Task], workers: int, scheduler: str, rep: Reporter) -> None:
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
         raise RailbenchInputError("--scheduler", scheduler, "needs dask.distributed: pip install 'railbench[dask]'") from None
     cluster = None
     if scheduler == "local":
-        n = max(1, min(workers or (os.cpu_count() or 1), len(todo)))
+        n = max(1, min(workers or (os.cpu_count() or 1), len(tasks)))
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                                dashboard_address=None)
         client = Client(cluster)
     else:
-        client = Client(scheduler, timeout=20)
+        try:
+            client = Client(scheduler, timeout=20)
+        except OSError as exc:
+            raise RailbenchInputError("--scheduler", scheduler, "must be a reachable dask scheduler address",
+                                      str(exc)) from None
     try:
-        futs = {client.submit(execute_batch, b.index, [v.config for v in b.variants], arch, pure=False,
-                              key=f"railbench-{b.key[:16]}-{time.time_ns()}"): b for b in todo}
+        futs = {client.submit(t.fn, *t.args, pure=False,
+                              key=f"railbench-{hashlib.sha1(t.name.encode()).hexdigest()[:12]}-{time.time_ns()}"): t
+                for t in tasks}
         for fut in as_completed(list(futs)):
-            b = futs[fut]
+            t = futs[fut]
             r = fut.result()
-            rep.batch_progress(b, r.batch.n_steps, r.batch.n_steps)
-            finish(b, r)
+            if t.batch is not None:
+                rep.batch_progress(t.batch, 1, 1)
+            t.done(r)
     finally:
         client.close()
         if cluster is not None:

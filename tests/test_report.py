@@ -1,0 +1,285 @@
+"""Report (HTML + PDF) and export (CSV / NPZ) of result files: the smoke study, a plain simulate
+file and a receptance file. Oracles: the HDF5 arrays themselves (read with h5py, not through
+workbench.results), the section list of the brief, and the file formats' own markers."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import shutil
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from workbench.errors import RailbenchInputError
+
+DATA = Path(__file__).parent / "data"
+STUDY_SECTIONS = ["summary", "time-histories", "spectra", "receptance", "bands", "differences", "variants",
+                  "provenance"]
+
+
+@pytest.fixture(scope="module")
+def smoke_h5(tmp_path_factory) -> Path:
+    from workbench.study import load_study
+    from workbench.study_run import run_study
+    tmp = tmp_path_factory.mktemp("smoke")
+    res = run_study(load_study(DATA / "smoke_study.toml"), tmp, workers=2)
+    assert res.path == tmp / "smoke.h5" and res.path.is_file()
+    return res.path
+
+
+@pytest.fixture(scope="module")
+def smoke_report(smoke_h5, tmp_path_factory) -> dict:
+    from workbench.report import write_report
+    out = tmp_path_factory.mktemp("report")
+    return write_report(smoke_h5, out)
+
+
+def _section_ids(text: str) -> list[str]:
+    return re.findall(r'<section id="([^"]+)">', text)
+
+
+def _pdf_pages(path: Path) -> int:
+    return len(re.findall(rb"/Type\s*/Page(?![a-zA-Z])", path.read_bytes()))
+
+
+def _study_rows(h5: h5py.File) -> list[tuple[str, str, int]]:
+    """(label, batch, row) of every study variant, from the file's own variant table."""
+    labels = [x.decode() if isinstance(x, bytes) else x for x in h5["study_variant"][()]]
+    batch = [x.decode() if isinstance(x, bytes) else x for x in h5["variant_table/batch"][()]]
+    rows = h5["variant_table/batch_row"][()]
+    return [(lb, b, int(r)) for lb, b, r in zip(labels, batch, rows)]
+
+
+# ------------------------------------------------------------------------------------------
+# Report of the smoke study
+# ------------------------------------------------------------------------------------------
+def test_report_html_sections_and_embedded_figures(smoke_report):
+    """Oracle: the brief's section order for a study with time-domain and receptance data; every
+    returned figure is embedded exactly once as a base64 PNG and nothing refers outside the file."""
+    html_text = smoke_report["html"].read_text(encoding="utf-8")
+    assert _section_ids(html_text) == STUDY_SECTIONS
+    figs = smoke_report["figures"]
+    # 2 cases x (time histories, spectra) + receptance magnitude + decay rate + third-octave difference
+    assert len(figs) == 7
+    assert all(p.is_file() and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in figs)
+    assert {p.parent.name for p in figs} == {"smoke_figures"}
+    assert html_text.count('src="data:image/png;base64,') == len(figs)
+    assert len(re.findall(r"<img ", html_text)) == len(figs)
+    for bad in ('src="http', "src='http", 'href="http', "<link", "<script", "url("):
+        assert bad not in html_text
+    # the embedded images are the PNG files written beside the report
+    import base64
+    embedded = re.findall(r'src="data:image/png;base64,([^"]+)"', html_text)
+    assert sorted(base64.b64decode(e) for e in embedded) == sorted(p.read_bytes() for p in figs)
+    # tables name the models and the band units
+    assert "RMS 200-1000 Hz [N]" in html_text and "RMS 0-200 Hz [m/s²]" in html_text
+    assert "single, depth=0.0001" in html_text and "double, depth=0.0002" in html_text
+    # no temporary files left behind (atomic writes)
+    out = smoke_report["html"].parent
+    assert not [p for p in out.rglob("*") if p.name.startswith(".")]
+
+
+def test_report_pdf_pages(smoke_report):
+    """Oracle: PDF magic bytes and one page per figure plus at least one text page."""
+    pdf = smoke_report["pdf"]
+    data = pdf.read_bytes()
+    assert data.startswith(b"%PDF")
+    assert data.rstrip().endswith(b"%%EOF")
+    assert _pdf_pages(pdf) >= len(smoke_report["figures"]) + 1
+
+
+def test_report_refuses_to_overwrite(smoke_h5, smoke_report):
+    """Oracle: the brief's error (field --out, names the existing file, says --overwrite)."""
+    from workbench.report import write_report
+    out = smoke_report["html"].parent
+    before = smoke_report["html"].read_bytes()
+    with pytest.raises(RailbenchInputError) as exc:
+        write_report(smoke_h5, out)
+    assert exc.value.field == "--out"
+    assert "--overwrite" in str(exc.value) and str(smoke_report["html"]) in str(exc.value)
+    assert smoke_report["html"].read_bytes() == before
+
+
+def test_report_summary_names_largest_difference(smoke_h5):
+    """Oracle: compare_file's own table: the summary bullet for the 200-1000 Hz force band names
+    the variant with the largest |dB| difference and its value."""
+    from workbench.compare import compare_file
+    from workbench.report import build_sections
+    from workbench.results import load
+    rf = load(smoke_h5)
+    rows = [r for r in compare_file(rf, output="wheel_rail_force")["rows"] if r["baseline"] != r["variant"]]
+    worst = max(rows, key=lambda r: abs(r["dB 200-1000 Hz"]))
+    secs = build_sections(rf)
+    summary = secs[0]
+    bullets = [x for b in summary.blocks if hasattr(b, "items") for x in b.items]
+    want = (f"wheel_rail_force, 200-1000 Hz: largest difference {worst['variant']} vs {worst['baseline']}: "
+            f"{worst['dB 200-1000 Hz']:+.2f} dB")
+    assert any(x.startswith(want) for x in bullets), bullets
+
+
+def test_report_paper_section(smoke_h5, monkeypatch):
+    """Oracle: the claims returned by workbench.paper.evaluate_claims appear, escaped, in a
+    'paper' section right after the summary."""
+    paper = pytest.importorskip("workbench.paper")
+    from workbench.report import build_sections, render_html
+    from workbench.results import load
+    claims = [{"claim": "peak force <double> vs single", "paper": "+9.0 %", "ours": "-4.1 %",
+               "verdict": "disagrees", "sentence": "The paper says 9 % & we get -4.1 %."}]
+    monkeypatch.setattr(paper, "evaluate_claims", lambda rf: claims)
+    rf = load(smoke_h5)
+    text = render_html(rf, build_sections(rf))
+    assert _section_ids(text) == ["summary", "paper"] + STUDY_SECTIONS[1:]
+    assert "peak force &lt;double&gt; vs single" in text and "<double>" not in text
+    assert "The paper says 9 % &amp; we get -4.1 %." in text
+
+
+# ------------------------------------------------------------------------------------------
+# Export of the smoke study
+# ------------------------------------------------------------------------------------------
+def test_export_csv_matches_hdf5(smoke_h5, tmp_path):
+    """Oracle: the HDF5 arrays read with h5py: time axis and wheel-1 force of every variant, exact
+    after a %.17g round trip; header cells carry units in brackets; one row per time sample."""
+    from workbench.export import export, safe_names
+    paths = export(smoke_h5, "csv", tmp_path)
+    folder = tmp_path / "smoke"
+    assert {p.name for p in paths} >= {"variants.csv", "receptance.csv"}
+    with h5py.File(smoke_h5, "r") as h:
+        rows = _study_rows(h)
+        names = safe_names([lb for lb, _, _ in rows])
+        for (lb, b, r), nm in zip(rows, names):
+            p = folder / f"{nm}.csv"
+            assert p in paths
+            with open(p, newline="") as fh:
+                header = next(csv.reader(fh))
+            assert header[0] == "time [s]" and header[1] == "wheel_rail_force_wheel1 [N]"
+            assert all(re.fullmatch(r"\S+ \[[^\]]+\]", c) for c in header), header
+            assert "front_bogie_bounce_acceleration [m/s^2]" in header
+            assert "car_body_pitch_displacement [rad]" in header
+            assert "rail_acceleration_mid_span [m/s^2]" in header
+            data = np.loadtxt(p, delimiter=",", skiprows=1, ndmin=2)
+            t = h[f"batches/{b}/time"][()]
+            assert data.shape == (len(t), len(header))
+            np.testing.assert_array_equal(data[:, 0], t)
+            np.testing.assert_array_equal(data[:, 1], h[f"batches/{b}/results/wheel_rail_force"][r, :, 0])
+            j = header.index("wheelset1_bounce_displacement [m]")
+            np.testing.assert_array_equal(data[:, j], h[f"batches/{b}/results/vehicle_displacement"][r, :, 6])
+            j = header.index("rail_displacement_above_sleeper [m]")
+            np.testing.assert_array_equal(data[:, j],
+                                          h[f"batches/{b}/results/rail_displacement_at_observation"][r, :, 0, 1])
+        with open(folder / "variants.csv", newline="") as fh:
+            vt = list(csv.reader(fh))
+        assert vt[0][:2] == ["label", "model"] and "excitation.depth_m [m]" in vt[0]
+        assert [row[0] for row in vt[1:]] == [lb for lb, _, _ in rows]
+        with open(folder / "receptance.csv", newline="") as fh:
+            rh = next(csv.reader(fh))
+        rec = np.loadtxt(folder / "receptance.csv", delimiter=",", skiprows=1)
+        np.testing.assert_array_equal(rec[:, 0], h["receptance_study/frequency"][()])
+        H = h["receptance_study/receptance/point_receptance"][0, 0]
+        assert rh[1] == "|point receptance| single mid_span [m/N]"
+        np.testing.assert_array_equal(rec[:, 1], np.abs(H))
+        np.testing.assert_array_equal(rec[:, 2], np.angle(H))
+    with pytest.raises(RailbenchInputError, match="--overwrite"):
+        export(smoke_h5, "csv", tmp_path)
+    assert export(smoke_h5, "csv", tmp_path, overwrite=True) == paths
+
+
+def test_export_npz_round_trip(smoke_h5, tmp_path):
+    """Oracle: the HDF5 arrays read with h5py, bit-for-bit, and their units attributes."""
+    from workbench.export import export, safe_names
+    (p,) = export(smoke_h5, "npz", tmp_path)
+    assert p == tmp_path / "smoke.npz"
+    z = np.load(p, allow_pickle=False)
+    units = json.loads(str(z["units"]))
+    with h5py.File(smoke_h5, "r") as h:
+        rows = _study_rows(h)
+        for (lb, b, r), nm in zip(rows, safe_names([x for x, _, _ in rows])):
+            np.testing.assert_array_equal(z[f"{nm}/time_s"], h[f"batches/{b}/time"][()])
+            assert str(z[f"{nm}/label"]) == lb
+            for k in h[f"batches/{b}/results"]:
+                ds = h[f"batches/{b}/results/{k}"]
+                np.testing.assert_array_equal(z[f"{nm}/{k}"], ds[r])
+                u = ds.attrs["units"]
+                assert units[f"{nm}/{k}"] == (u.decode() if isinstance(u, bytes) else u)
+        np.testing.assert_array_equal(z["receptance/point_receptance"],
+                                      h["receptance_study/receptance/point_receptance"][()])
+        np.testing.assert_array_equal(z["variants/excitation.depth_m"], h["variant_table/excitation.depth_m"][()])
+    assert units["receptance/point_receptance"] == "m/N" and units["variants/excitation.depth_m"] == "m"
+
+
+def test_export_bad_format(smoke_h5, tmp_path):
+    """Oracle: the brief's message (field --format, allowed values); nothing is written."""
+    from workbench.export import export
+    with pytest.raises(RailbenchInputError) as exc:
+        export(smoke_h5, "xlsx", tmp_path)
+    assert exc.value.field == "--format"
+    assert str(exc.value) == "--format = 'xlsx': allowed: one of 'csv', 'npz'"
+    assert not list(tmp_path.iterdir())
+
+
+# ------------------------------------------------------------------------------------------
+# Plain simulate file and receptance file
+# ------------------------------------------------------------------------------------------
+SIM_VARIANTS = """
+[[variants]]
+label = "deep"
+
+[[variants]]
+label = "shallow"
+set = { "excitation.depth_m" = 0.1e-3 }
+"""
+
+
+def test_report_and_export_of_simulate_file(taichi_cpu, tmp_path):
+    """Oracle: a `railbench simulate` file has no receptance, so the section list is the study's
+    without it; time axis in the CSV equals the file's /time."""
+    from typer.testing import CliRunner
+
+    from helpers import config_text
+    from workbench.cli import app
+    from workbench.export import export
+    from workbench.report import write_report
+    cfg = tmp_path / "sim.toml"
+    cfg.write_text(config_text(duration=0.02, start=0.3, extra=SIM_VARIANTS))
+    h5p = tmp_path / "sim.h5"
+    r = CliRunner().invoke(app, ["simulate", str(cfg), "--out", str(h5p), "--workers", "1", "--quiet"])
+    assert r.exit_code == 0, r.output
+    paths = write_report(h5p, tmp_path / "report")
+    text = paths["html"].read_text(encoding="utf-8")
+    assert _section_ids(text) == [s for s in STUDY_SECTIONS if s != "receptance"]
+    assert len(paths["figures"]) == 3          # time histories, spectra, third-octave difference
+    assert text.count("data:image/png;base64,") == 3
+    assert "variant &#x27;deep&#x27;" in text        # the baseline: first variant
+    assert _pdf_pages(paths["pdf"]) >= 4
+    files = export(h5p, "csv", tmp_path / "csv")
+    assert sorted(p.name for p in files) == ["deep.csv", "shallow.csv", "variants.csv"]
+    data = np.loadtxt(tmp_path / "csv" / "sim" / "shallow.csv", delimiter=",", skiprows=1)
+    with h5py.File(h5p, "r") as h:
+        np.testing.assert_array_equal(data[:, 0], h["time"][()])
+        np.testing.assert_array_equal(data[:, 1], h["results/wheel_rail_force"][1, :, 0])
+
+
+def test_report_of_receptance_file(tmp_path):
+    """Oracle: a receptance file has no time-domain data: only summary, receptance, variants and
+    provenance; the resonance table holds the file's detected peaks."""
+    from typer.testing import CliRunner
+
+    from workbench.cli import app
+    from workbench.report import write_report
+    h5p = tmp_path / "rec.h5"
+    cfg = DATA.parent.parent / "data" / "configs" / "seed_harmonic_double.toml"
+    r = CliRunner().invoke(app, ["receptance", str(cfg), "--out", str(h5p),
+                                 "--fmin", "100", "--fmax", "1500", "--df", "20", "--bays", "30",
+                                 "--models", "modal-timoshenko,modal-double-timoshenko"])
+    assert r.exit_code == 0, r.output
+    paths = write_report(h5p, tmp_path / "report")
+    text = paths["html"].read_text(encoding="utf-8")
+    assert _section_ids(text) == ["summary", "receptance", "variants", "provenance"]
+    assert len(paths["figures"]) == 2 and text.count("data:image/png;base64,") == 2
+    with h5py.File(h5p, "r") as h:
+        for f in h["resonances/pinned_pinned_peak_Hz"][()]:
+            assert f"{f:.1f}" in text
+    shutil.rmtree(tmp_path / "report")

@@ -1,0 +1,871 @@
+"""Model-comparison report from a result file alone: a self-contained HTML page (figures embedded
+as base64 PNG, inline CSS, no external resources) and a PDF with the same content.
+
+The report reads the HDF5 file only through ``workbench.results.load`` and computes every table
+with ``workbench.compare.compare_file``; nothing else is needed to rebuild it. Sections, in order
+(``<section id=...>``; a section without data is left out, except summary, variants and
+provenance)::
+
+    summary, paper, time-histories, spectra, receptance, bands, differences, variants, provenance
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import html
+import io
+import json
+import math
+import os
+import textwrap
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import RailbenchInputError
+
+SECTION_TITLES = {
+    "summary": "Summary",
+    "paper": "The seed paper beside ours",
+    "time-histories": "Time histories",
+    "spectra": "Amplitude spectra",
+    "receptance": "Track receptance",
+    "bands": "Band levels and time-domain metrics",
+    "differences": "Differences to the baseline",
+    "variants": "Variants",
+    "provenance": "Provenance",
+}
+MAX_CASE_FIGURES = 8
+DEFAULT_OUTPUTS = ("wheel_rail_force", "rail_acceleration_under_wheel")
+DPI = 110
+SPECTRUM_FMAX_HZ = 2000.0
+BAND_EDGES_HZ = (200.0, 1000.0)
+
+# Quantities of the time-history and spectrum figures: (key, title, display unit (matplotlib), scale from SI)
+QUANTITIES = (
+    ("wheel_rail_force", "Wheel-rail force, wheel 1", "force", "kN", 1e-3),
+    ("wheelset_acceleration", "Wheelset 1 acceleration", "acceleration", "m/s$^2$", 1.0),
+    ("frame_acceleration", "Front bogie frame acceleration", "acceleration", "m/s$^2$", 1.0),
+    ("rail_displacement_under_wheel", "Rail displacement under wheel 1 (positive down)", "displacement", "mm", 1e3),
+)
+RESONANCE_KEYS = (
+    ("pinned_pinned_peak_Hz", "pinned-pinned peak", "v"),
+    ("pinned_pinned_antiresonance_Hz", "pinned-pinned anti-resonance", "^"),
+    ("rail_on_pad_peak_Hz", "rail on pad", "o"),
+    ("sleeper_on_ballast_peak_Hz", "sleeper on ballast", "s"),
+)
+OUTPUT_UNITS_HTML = {"m/s^2": "m/s²"}
+
+
+# ------------------------------------------------------------------------------------------
+# Document model: sections of blocks, rendered to HTML and to PDF pages
+# ------------------------------------------------------------------------------------------
+@dataclass
+class Para:
+    text: str
+
+
+@dataclass
+class Bullets:
+    items: list[str]
+
+
+@dataclass
+class Table:
+    header: list[str]
+    rows: list[list[str]]
+    caption: str = ""
+
+
+@dataclass
+class Pre:
+    text: str
+    caption: str = ""
+
+
+@dataclass
+class Fig:
+    name: str                      # file stem of the PNG
+    figure: object                 # matplotlib.figure.Figure
+    caption: str
+    png: bytes = b""
+    number: int = 0
+
+
+@dataclass
+class Section:
+    id: str
+    blocks: list = field(default_factory=list)
+
+    @property
+    def title(self) -> str:
+        return SECTION_TITLES[self.id]
+
+
+def _num(x, fmt: str = ".4g", scale: float = 1.0) -> str:
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return str(x)
+    return f"{x * scale:{fmt}}" if math.isfinite(x) else "n/a"
+
+
+def _is_num(c: str) -> bool:
+    if c in ("n/a", ""):
+        return True
+    try:
+        float(c)
+    except ValueError:
+        return False
+    return True
+
+
+def _sig(x, digits: int = 4) -> str:
+    """``digits`` significant digits in fixed notation for 1e-3 <= |x| < 1e7, else scientific."""
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return str(x)
+    if not math.isfinite(x):
+        return "n/a"
+    if x == 0:
+        return "0"
+    if 1e-3 <= abs(x) < 1e7:
+        return f"{x:.{max(0, digits - 1 - math.floor(math.log10(abs(x))))}f}"
+    return f"{x:.{digits - 1}e}"
+
+
+def _unit_html(u: str) -> str:
+    return OUTPUT_UNITS_HTML.get(u, u)
+
+
+def _colors() -> list[str]:
+    import matplotlib
+    return list(matplotlib.colormaps["tab10"].colors)
+
+
+def _new_figure(w: float, h: float):
+    from matplotlib.figure import Figure
+    return Figure(figsize=(w, h), layout="constrained")
+
+
+# ------------------------------------------------------------------------------------------
+# Grouping of variants into cases (variants of one case differ only in model)
+# ------------------------------------------------------------------------------------------
+def _cases(rf) -> list[tuple[tuple, list]]:
+    groups: dict[tuple, list] = {}
+    for v in rf.variants:
+        groups.setdefault(v.case(rf.model_axis), []).append(v)
+    return list(groups.items())
+
+
+def _case_title(case: tuple) -> str:
+    return ", ".join(f"{k} = {val}" for k, val in case) if case else "all variants"
+
+
+def _models(rf) -> list[str]:
+    return list(dict.fromkeys(v.group_label(rf.model_axis) for v in rf.variants))
+
+
+def _style_of(rf):
+    """Colour per model when the figures overlay models of one case, else per variant."""
+    cols = _colors()
+    models = _models(rf)
+    one_per_model = all(len({v.group_label(rf.model_axis) for v in vs}) == len(vs) for _, vs in _cases(rf))
+    labels = rf.labels()
+
+    def style(v):
+        if one_per_model and len(models) > 1:
+            return cols[models.index(v.group_label(rf.model_axis)) % len(cols)], v.group_label(rf.model_axis)
+        name = v.label if v.label == v.group_label(rf.model_axis) or not rf.model_axis else \
+            f"{v.label} ({v.group_label(rf.model_axis)})"
+        return cols[labels.index(v.label) % len(cols)], name
+    return style
+
+
+def _quantity(v, key: str, scale: float) -> np.ndarray:
+    from .compare import signal
+    return np.asarray(signal(v, key, 0)[0], dtype=float) * scale
+
+
+# ------------------------------------------------------------------------------------------
+# Figures
+# ------------------------------------------------------------------------------------------
+def _legend(fig, axes, title: str = "") -> None:
+    h, lab = axes[0].get_legend_handles_labels()
+    if h:
+        fig.legend(h, lab, loc="outside lower center", ncol=min(len(h), 4), fontsize=9, title=title or None,
+                   title_fontsize=9, frameon=False)
+
+
+def _time_figure(rf, case, vs, style, idx: int) -> Fig:
+    fig = _new_figure(11, 7.2)
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    for ax, (key, title, what, unit, scale) in zip(axes, QUANTITIES):
+        for v in vs:
+            col, name = style(v)
+            ax.plot(v.time_s, _quantity(v, key, scale), color=col, lw=1.0, label=name)
+        ax.set_title(title, fontsize=10)
+        ax.set_ylabel(f"{what} [{unit}]")
+        ax.grid(True, alpha=0.3)
+        ax.margins(x=0)
+    for ax in axes[2:]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(f"Time histories: {_case_title(case)}", fontsize=11)
+    _legend(fig, axes)
+    models = ", ".join(style(v)[1] for v in vs)
+    return Fig(f"time-histories-{idx + 1:02d}", fig,
+               f"Time histories, {_case_title(case)}: {models}. Wheel-rail force and rail displacement under "
+               "the leading wheel, leading wheelset and front bogie frame bounce acceleration.")
+
+
+def _spectrum_figure(rf, case, vs, style, idx: int) -> Fig:
+    from .compare import amplitude_spectrum
+    fig = _new_figure(11, 7.2)
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    fmax = min(SPECTRUM_FMAX_HZ, min(v.fs_Hz for v in vs) / 2)
+    for ax, (key, title, what, unit, scale) in zip(axes, QUANTITIES):
+        top, low = 0.0, np.inf
+        for v in vs:
+            col, name = style(v)
+            f, a = amplitude_spectrum(_quantity(v, key, scale), v.fs_Hz)
+            sel = (f > 0) & (f <= fmax)
+            a_sel = np.where(a[sel] > 0, a[sel], np.nan)
+            pp = v.pinned_pinned_Hz
+            lab = f"{name} (pinned-pinned {pp:.0f} Hz)" if math.isfinite(pp) else name
+            ax.plot(f[sel], a_sel, color=col, lw=1.0, label=lab)
+            if np.isfinite(a_sel).any():
+                top = max(top, float(np.nanmax(a_sel)))
+                low = min(low, float(np.nanmin(a_sel)))
+            if math.isfinite(pp) and pp <= fmax:
+                ax.axvline(pp, color=col, ls=":", lw=1.1)
+        ax.set_yscale("log")
+        if top > 0:
+            ax.set_ylim(max(low, top * 1e-6) / 2, top * 3)
+        for e in BAND_EDGES_HZ:
+            if e < fmax:
+                ax.axvline(e, color="0.4", ls="--", lw=0.8)
+        ax.set_xlim(0, fmax)
+        ax.set_title(title, fontsize=10)
+        ax.set_ylabel(f"{what} amplitude [{unit}]")
+        ax.grid(True, which="both", alpha=0.25)
+    for ax in axes[2:]:
+        ax.set_xlabel("frequency [Hz]")
+    fig.suptitle(f"Amplitude spectra: {_case_title(case)} (dashed: band edges 200 / 1000 Hz; "
+                 "dotted: pinned-pinned frequency)", fontsize=11)
+    _legend(fig, axes)
+    return Fig(f"spectra-{idx + 1:02d}", fig,
+               f"Amplitude spectra (Hann window, single-sided, amplitude-scaled), {_case_title(case)}. Dashed grey "
+               "lines: the 0-200 / 200-1000 Hz band edges; dotted lines: each variant's pinned-pinned frequency.")
+
+
+def _receptance_figures(rec) -> list[Fig]:
+    cols = _colors()
+    from matplotlib.lines import Line2D
+    fig = _new_figure(11, 5.2)
+    axes = fig.subplots(1, len(rec.drive_names), sharey=True, squeeze=False)[0]
+    for d, ax in enumerate(axes):
+        for i, lb in enumerate(rec.labels):
+            col = cols[i % len(cols)]
+            mag = np.abs(rec.point_m_per_N[i, d])
+            ax.loglog(rec.freqs_Hz, mag, color=col, lw=1.1, label=lb)
+            for key, _, mk in RESONANCE_KEYS:
+                if key == "pinned_pinned_peak_Hz" and d != 0 or key == "pinned_pinned_antiresonance_Hz" and d == 0:
+                    continue
+                fr = rec.resonances.get(key)
+                if fr is None or not np.isfinite(fr[i]):
+                    continue
+                ax.plot([fr[i]], [np.interp(fr[i], rec.freqs_Hz, mag)], mk, color=col, ms=6, mfc="none", mew=1.3)
+        name = rec.drive_names[d].replace("_", " ")
+        ax.set_title(f"Point receptance, driven {'at ' if 'mid' in name else ''}{name}", fontsize=10)
+        ax.set_xlabel("frequency [Hz]")
+        ax.grid(True, which="both", alpha=0.25)
+    axes[0].set_ylabel("|receptance| [m/N]")
+    h, lab = axes[0].get_legend_handles_labels()
+    marks = [Line2D([], [], ls="", marker=mk, color="k", mfc="none", label=t) for _, t, mk in RESONANCE_KEYS]
+    fig.legend(h + marks, lab + [m.get_label() for m in marks], loc="outside right center", fontsize=8, frameon=False)
+    figs = [Fig("receptance-point", fig, "Point receptance magnitude of the track (no vehicle) per model, driven at "
+                "mid-span and above a sleeper; markers: detected resonances (pinned-pinned peak at mid-span, "
+                "pinned-pinned anti-resonance above the sleeper, rail on pad, sleeper on ballast).")]
+    if rec.decay_dB_per_m.size:
+        fig = _new_figure(9, 4.8)
+        ax = fig.subplots()
+        for i, lb in enumerate(rec.labels):
+            ax.semilogx(rec.band_centres_Hz, rec.decay_dB_per_m[i], "o-", color=cols[i % len(cols)], ms=3.5, lw=1.0,
+                        label=lb)
+        ax.set_xlabel("third-octave band centre [Hz]")
+        ax.set_ylabel("decay rate [dB/m]")
+        ax.set_ylim(bottom=0)
+        ax.grid(True, which="both", alpha=0.25)
+        ax.set_title("Track decay rate (EN 15461 estimator)", fontsize=10)
+        fig.legend(loc="outside right center", fontsize=8, frameon=False)
+        figs.append(Fig("receptance-decay", fig, "Track decay rate per third-octave band and model."))
+    return figs
+
+
+def _difference_figure(tables: dict[str, dict]) -> Fig | None:
+    usable = {o: t for o, t in tables.items() if any(r["baseline"] and r["baseline"] != r["variant"]
+                                                     for r in t["rows"])}
+    if not usable:
+        return None
+    cols = _colors()
+    fig = _new_figure(11, 4.6 if len(usable) <= 2 else 8)
+    n = len(usable)
+    axes = fig.subplots(1 if n <= 2 else math.ceil(n / 2), min(n, 2), squeeze=False).ravel()
+    for ax, (out, t) in zip(axes, usable.items()):
+        to = t["third_octave"]
+        k = 0
+        for i, r in enumerate(t["rows"]):
+            if not r["baseline"] or r["baseline"] == r["variant"]:
+                continue
+            d = np.asarray(to["difference_dB"][i], dtype=float)
+            ax.semilogx(to["centre_Hz"], d, "o-", ms=3, lw=1.0, color=cols[k % len(cols)],
+                        label=f"{r['variant']} vs {r['baseline']}")
+            k += 1
+        ax.axhline(0, color="k", lw=0.7)
+        ax.set_xlabel("third-octave band centre [Hz]")
+        ax.set_ylabel("level difference [dB]")
+        ax.set_title(f"{out.replace('_', ' ')} (levels re {t['level_reference']:g} "
+                     f"{t['units'].replace('^2', '$^2$')})", fontsize=10)
+        ax.grid(True, which="both", alpha=0.25)
+    for ax in axes[len(usable):]:
+        ax.set_visible(False)
+    h, lab = axes[0].get_legend_handles_labels()
+    fig.legend(h, lab, loc="outside lower center", ncol=min(len(h), 3), fontsize=8, frameon=False)
+    fig.suptitle(f"Third-octave level difference to the baseline ({next(iter(usable.values()))['baseline']})",
+                 fontsize=11)
+    return Fig("differences-third-octave", fig, "Third-octave band level of each variant minus that of its "
+               "baseline partner [dB].")
+
+
+# ------------------------------------------------------------------------------------------
+# Sections
+# ------------------------------------------------------------------------------------------
+def _outputs(rf) -> list[str]:
+    from .compare import SIGNALS
+    outs = rf.compare_settings.get("outputs") or list(DEFAULT_OUTPUTS)
+    return [o for o in dict.fromkeys(outs) if o in SIGNALS]
+
+
+def _band_names(t: dict) -> list[str]:
+    names: list[str] = []
+    for r in t["rows"]:
+        for k in r:
+            if k.startswith("rms ") and k[4:] not in names:
+                names.append(k[4:])
+    return names
+
+
+def _compared(r: dict) -> bool:
+    return bool(r["baseline"]) and r["baseline"] != r["variant"]
+
+
+def _summary(rf, tables: dict, claims: list[dict]) -> Section:
+    s = Section("summary")
+    kind = {"study": "study", "simulation": "simulation (railbench simulate)", "receptance": "receptance"}.get(
+        rf.kind, rf.kind)
+    s.blocks.append(Para(f"Report of {rf.path.name}: {rf.title} ({kind} file)."))
+    try:
+        doc = json.loads(rf.attrs.get("input_json", "{}"))
+    except ValueError:
+        doc = {}
+    doc = doc if isinstance(doc, dict) else {}
+    if rf.kind != "study" and doc.get("name"):
+        s.blocks.append(Para(f"Input configuration: {doc['name']}."))
+    desc = str(rf.attrs.get("study_description") or doc.get("description") or "")
+    if desc:
+        s.blocks.append(Para(desc))
+    facts = []
+    if rf.variants:
+        models = _models(rf)
+        cases = _cases(rf)
+        ax = f" (study axis {rf.model_axis!r})" if rf.model_axis else " (rail.model)"
+        facts.append(f"Compared: {len(rf.variants)} variant(s); models{ax}: {', '.join(models)}; "
+                     f"{len(cases)} case(s)" + (": " + "; ".join(_case_title(c) for c, _ in cases[:MAX_CASE_FIGURES])
+                                               if cases[0][0] else "") + ("; ..." if len(cases) > MAX_CASE_FIGURES
+                                                                          else "") + ".")
+        v0 = rf.variants[0]
+        facts.append(f"Record: {v0.time_s[-1] - v0.time_s[0]:.4g} s at {v0.fs_Hz:.6g} Hz output rate "
+                     f"(first variant); outputs compared: {', '.join(tables) or 'none'}.")
+        if tables:
+            t0 = next(iter(tables.values()))
+            how = ("the variant of the baseline model in the same case" if t0["baseline"].startswith("model")
+                   else "that variant")
+            facts.append(f"Baseline: {t0['baseline']}; each variant is compared with {how}.")
+    if rf.receptance is not None:
+        facts.append(f"Receptance of {len(rf.receptance.labels)} model(s): {', '.join(rf.receptance.labels)}, "
+                     f"{rf.receptance.freqs_Hz[0]:.6g}-{rf.receptance.freqs_Hz[-1]:.6g} Hz.")
+    s.blocks.append(Bullets(facts))
+    diffs = []
+    for out, t in tables.items():
+        rows = [r for r in t["rows"] if _compared(r)]
+        for b in _band_names(t):
+            cand = [r for r in rows if math.isfinite(r.get(f"dB {b}", float("nan")))]
+            if not cand:
+                continue
+            r = max(cand, key=lambda r: abs(r[f"dB {b}"]))
+            diffs.append(f"{out}, {b}: largest difference {r['variant']} vs {r['baseline']}: "
+                         f"{r[f'dB {b}']:+.2f} dB ({r[f'% {b}']:+.1f} %).")
+    if tables:
+        rows = [r for r in next(iter(tables.values()))["rows"] if _compared(r)]
+        for key, what in (("peak_wheel_rail_force_N", "peak wheel-rail force"),
+                          ("peak_frame_acceleration_g", "peak frame acceleration"),
+                          ("force_attenuation_time_s", "force attenuation time")):
+            cand = [r for r in rows if math.isfinite(r.get(f"% {key}", float("nan")))]
+            if cand:
+                r = max(cand, key=lambda r: abs(r[f"% {key}"]))
+                diffs.append(f"{what}: largest difference {r['variant']} vs {r['baseline']}: {r[f'% {key}']:+.1f} %.")
+    rec = rf.receptance
+    if rec is not None and len(rec.labels) > 1:
+        for key, what, _ in RESONANCE_KEYS:
+            fr = rec.resonances.get(key)
+            if fr is None or not np.isfinite(fr).any():
+                continue
+            lo, hi = int(np.nanargmin(fr)), int(np.nanargmax(fr))
+            edge = ""
+            if np.isclose(fr[lo], rec.freqs_Hz[0]) or np.isclose(fr[hi], rec.freqs_Hz[-1]):
+                edge = " (at the edge of the computed range: the true peak may lie outside it)"
+            if fr[hi] - fr[lo] < 0.05:
+                diffs.append(f"receptance, {what}: {fr[lo]:.1f} Hz for every model{edge}.")
+            else:
+                diffs.append(f"receptance, {what}: {fr[lo]:.1f} Hz ({rec.labels[lo]}) to {fr[hi]:.1f} Hz "
+                             f"({rec.labels[hi]}), a spread of {fr[hi] - fr[lo]:.1f} Hz{edge}.")
+    if claims:
+        n_ok = sum(c["verdict"] == "agrees" for c in claims)
+        diffs.append(f"seed paper: {n_ok} of {len(claims)} statement(s) agree with ours (see below).")
+    if diffs:
+        s.blocks.append(Para("Largest differences between models:" if len(_models(rf)) > 1 or rec is not None
+                             else "Largest differences between variants:"))
+        s.blocks.append(Bullets(diffs))
+    elif rf.variants:
+        s.blocks.append(Para("No variant has a baseline partner other than itself: nothing to compare."))
+    return s
+
+
+def _paper(claims: list[dict]) -> Section | None:
+    if not claims:
+        return None
+    s = Section("paper")
+    s.blocks.append(Table(["statement", "paper", "ours", "verdict"],
+                          [[c["claim"], c["paper"], c["ours"], c["verdict"]] for c in claims],
+                          "The seed paper's reported figures beside ours (verdict computed from the tolerance)."))
+    s.blocks.append(Bullets([c["sentence"] for c in claims]))
+    return s
+
+
+def _case_sections(rf) -> tuple[Section | None, Section | None]:
+    if not rf.variants:
+        return None, None
+    style = _style_of(rf)
+    cases = _cases(rf)
+    shown = cases[:MAX_CASE_FIGURES]
+    th, sp = Section("time-histories"), Section("spectra")
+    note = (f"Showing {len(shown)} of {len(cases)} cases; the band tables below cover every variant."
+            if len(cases) > len(shown) else "")
+    for sec in (th, sp):
+        if note:
+            sec.blocks.append(Para(note))
+    for i, (case, vs) in enumerate(shown):
+        th.blocks.append(_time_figure(rf, case, vs, style, i))
+        sp.blocks.append(_spectrum_figure(rf, case, vs, style, i))
+    return th, sp
+
+
+def _receptance(rf) -> Section | None:
+    rec = rf.receptance
+    if rec is None or not rec.labels:
+        return None
+    s = Section("receptance")
+    keys = [k for k, _, _ in RESONANCE_KEYS if k in rec.resonances]
+    keys += [k for k in rec.resonances if k not in keys]
+    names = [rec.model_names[i] if i < len(rec.model_names) else lb for i, lb in enumerate(rec.labels)]
+    show_def = names != list(rec.labels)
+    header = ["model"] + (["rail model"] if show_def else []) + [
+        k.replace("_Hz", "").replace("_", " ") + " [Hz]" for k in keys]
+    rows = [[lb] + ([names[i]] if show_def else []) + [_num(rec.resonances[k][i], ".1f") for k in keys]
+            for i, lb in enumerate(rec.labels)]
+    s.blocks.append(Table(header, rows, "Detected resonances (peaks of |point receptance|) and closed-form "
+                                        f"estimates per model; computed from {rec.freqs_Hz[0]:.6g} to "
+                                        f"{rec.freqs_Hz[-1]:.6g} Hz in steps of "
+                                        f"{rec.freqs_Hz[1] - rec.freqs_Hz[0]:.3g} Hz."))
+    s.blocks.extend(_receptance_figures(rec))
+    return s
+
+
+def _bands(rf, tables: dict) -> Section | None:
+    if not tables:
+        return None
+    s = Section("bands")
+    for out, t in tables.items():
+        bands = _band_names(t)
+        u = _unit_html(t["units"])
+        s.blocks.append(Table(["variant", "model", "pinned-pinned [Hz]"] + [f"RMS {b} [{u}]" for b in bands],
+                              [[r["variant"], r["model"], _num(r["pinned_pinned_Hz"], ".0f")]
+                               + [_sig(r.get(f"rms {b}")) for b in bands] for r in t["rows"]],
+                              f"{out}: RMS in the named bands (wheel {t['wheel']}; pinned-pinned band: "
+                              "(1 ± 0.1) × that variant's pinned-pinned frequency)."))
+    t = next(iter(tables.values()))
+    s.blocks.append(Table(["variant", "model", "peak force [kN]", "peak wheelset displacement [mm]",
+                           "peak frame acceleration [g]", "attenuation time [ms]"],
+                          [[r["variant"], r["model"], _num(r["peak_wheel_rail_force_N"], ".2f", 1e-3),
+                            _num(r["peak_wheelset_displacement_m"], ".4f", 1e3),
+                            _num(r["peak_frame_acceleration_g"], ".4f"),
+                            _num(r["force_attenuation_time_s"], ".2f", 1e3)] for r in t["rows"]],
+                          f"Time-domain metrics of wheel {t['wheel']} (wheelset displacement from its initial "
+                          "static value; attenuation time: from the first force peak until |F - F_static| stays "
+                          "below 10 % of it; n/a when it never settles within the record)."))
+    return s
+
+
+def _differences(rf, tables: dict) -> Section | None:
+    if not any(_compared(r) for t in tables.values() for r in t["rows"]):
+        return None
+    s = Section("differences")
+    for out, t in tables.items():
+        bands = _band_names(t)
+        rows = [r for r in t["rows"] if _compared(r)]
+        s.blocks.append(Table(["variant", "baseline"] + [f"{b} [dB]" for b in bands] + [f"{b} [%]" for b in bands],
+                              [[r["variant"], r["baseline"]] + [_num(r.get(f"dB {b}"), "+.2f") for b in bands]
+                               + [_num(r.get(f"% {b}"), "+.1f") for b in bands] for r in rows],
+                              f"{out}: band level difference to the baseline partner (20 log10 of the RMS ratio) "
+                              f"and relative RMS difference; baseline {t['baseline']}."))
+    t = next(iter(tables.values()))
+    keys = (("peak_wheel_rail_force_N", "peak force"), ("peak_wheelset_displacement_m", "peak wheelset displacement"),
+            ("peak_frame_acceleration_g", "peak frame acceleration"), ("force_attenuation_time_s", "attenuation time"))
+    s.blocks.append(Table(["variant", "baseline"] + [f"{w} [%]" for _, w in keys],
+                          [[r["variant"], r["baseline"]] + [_num(r.get(f"% {k}"), "+.1f") for k, _ in keys]
+                           for r in t["rows"] if _compared(r)],
+                          "Time-domain metrics: relative difference to the baseline partner."))
+    fig = _difference_figure(tables)
+    if fig is not None:
+        s.blocks.append(fig)
+    return s
+
+
+def _variants(rf) -> Section:
+    from .export import variant_table_rows
+    s = Section("variants")
+    if rf.variant_table or rf.variants:
+        header, units, rows = variant_table_rows(rf)
+        shown = range(len(header))
+        head = [h if units[j] in ("-", "") else f"{h} [{_unit_html(units[j])}]" for j, h in enumerate(header)]
+        out_rows = []
+        for r in rows:
+            cells = []
+            for j in shown:
+                x = r[j]
+                if header[j] == "variant_hash":
+                    cells.append(str(x)[:10])
+                elif isinstance(x, float):
+                    cells.append(_num(x, ".6g"))
+                else:
+                    cells.append(str(x))
+            out_rows.append(cells)
+        s.blocks.append(Table(head, out_rows, "One row per variant: label, model and the input fields that differ "
+                                              "(variant_hash: first 10 characters)."))
+        if rf.variants:
+            s.blocks.append(Table(["variant", "rail model", "time step [s]", "output rate [Hz]", "modes",
+                                   "rail length [m]", "pinned-pinned [Hz]", "pinned-pinned from"],
+                                  [[v.label, v.rail_model, _num(v.batch_attrs.get("time_step_s")),
+                                    _num(v.batch_attrs.get("output_rate_Hz"), ".6g"),
+                                    str(v.batch_attrs.get("n_modes", "")), _num(v.batch_attrs.get("rail_length_m")),
+                                    _num(v.pinned_pinned_Hz, ".1f"), v.pinned_pinned_source] for v in rf.variants],
+                                  "Model set-up of each variant (from its batch)."))
+    elif rf.receptance is not None:
+        rec = rf.receptance
+        s.blocks.append(Table(["model", "definition"], [[lb, rec.model_names[i] if i < len(rec.model_names) else lb]
+                                                         for i, lb in enumerate(rec.labels)],
+                              "Receptance file: one track per model, no time-domain variants."))
+    else:
+        s.blocks.append(Para("The file holds no variants."))
+    return s
+
+
+PROVENANCE_KEYS = ("kind", "software_version", "git_commit", "created_utc", "schema_version", "study_name",
+                   "study_kind", "study_size", "study_file", "study_hash", "rail_model", "arch", "workers",
+                   "wall_time_s")
+
+
+def _provenance(rf) -> Section:
+    s = Section("provenance")
+    rows = [[k, str(rf.attrs[k])] for k in PROVENANCE_KEYS if k in rf.attrs]
+    rows.append(["report written", _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")])
+    s.blocks.append(Table(["attribute", "value"], rows, f"Root attributes of {rf.path.name}."))
+    try:
+        seeds = json.loads(rf.attrs.get("seeds_json", "{}"))
+    except ValueError:
+        seeds = {}
+    if seeds:
+        keys = list(dict.fromkeys(k for d in seeds.values() if isinstance(d, dict) for k in d))
+        s.blocks.append(Table(["variant"] + keys, [[lb] + [str(d.get(k, "")) if isinstance(d, dict) else str(d)
+                                                           for k in keys] for lb, d in seeds.items()],
+                              "Random seeds per variant."))
+    toml = str(rf.attrs.get("input_toml", ""))
+    if toml:
+        s.blocks.append(Pre(toml, "Input TOML as stored in the file (attribute input_toml)."))
+    return s
+
+
+def build_sections(rf) -> list[Section]:
+    """Every section of the report of ``rf`` (a workbench.results.ResultFile), in order."""
+    from .compare import compare_file
+    tables = {}
+    if rf.variants:
+        for out in _outputs(rf):
+            tables[out] = compare_file(rf, output=out, baseline=None)
+    claims = []
+    if rf.variants:
+        from .paper import evaluate_claims
+        claims = evaluate_claims(rf)
+    th, sp = _case_sections(rf)
+    secs = [_summary(rf, tables, claims), _paper(claims), th, sp, _receptance(rf), _bands(rf, tables),
+            _differences(rf, tables), _variants(rf), _provenance(rf)]
+    return [s for s in secs if s is not None]
+
+
+# ------------------------------------------------------------------------------------------
+# HTML
+# ------------------------------------------------------------------------------------------
+CSS = """
+body { font-family: -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; margin: 2em auto; max-width: 1200px;
+       padding: 0 1em; color: #222; line-height: 1.45; }
+h1 { font-size: 1.6em; border-bottom: 2px solid #444; padding-bottom: .2em; }
+h2 { font-size: 1.3em; border-bottom: 1px solid #bbb; margin-top: 2em; }
+nav a { margin-right: 1em; }
+table { border-collapse: collapse; margin: .8em 0 1.6em; font-size: .86em; }
+caption { caption-side: top; text-align: left; font-style: italic; padding-bottom: .3em; color: #444; }
+th, td { border: 1px solid #ccc; padding: .25em .6em; text-align: right; }
+th { background: #eef1f5; }
+td.text, th.text { text-align: left; }
+tr:nth-child(even) td { background: #fafafa; }
+figure { margin: 1em 0 2em; }
+figure img { max-width: 100%; border: 1px solid #ddd; }
+figcaption { font-size: .9em; color: #444; }
+pre { background: #f5f5f5; border: 1px solid #ddd; padding: .8em; overflow-x: auto; font-size: .85em; }
+.meta { color: #555; font-size: .9em; }
+"""
+
+
+def _html_block(b) -> str:
+    e = html.escape
+    if isinstance(b, Para):
+        return f"<p>{e(b.text)}</p>"
+    if isinstance(b, Bullets):
+        return "<ul>" + "".join(f"<li>{e(x)}</li>" for x in b.items) + "</ul>"
+    if isinstance(b, Table):
+        cap = f"<caption>{e(b.caption)}</caption>" if b.caption else ""
+        numeric = [all(_is_num(str(r[j])) for r in b.rows) for j in range(len(b.header))]
+        cls = ["" if n else " class=\"text\"" for n in numeric]
+        head = "".join(f"<th{cls[j]}>{e(h)}</th>" for j, h in enumerate(b.header))
+        body = "".join("<tr>" + "".join(f"<td{cls[j]}>{e(str(c))}</td>" for j, c in enumerate(r)) + "</tr>"
+                       for r in b.rows)
+        return f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+    if isinstance(b, Pre):
+        cap = f"<p class=\"meta\">{e(b.caption)}</p>" if b.caption else ""
+        return f"{cap}<pre>{e(b.text)}</pre>"
+    if isinstance(b, Fig):
+        data = base64.b64encode(b.png).decode("ascii")
+        return (f"<figure id=\"fig-{e(b.name)}\"><img src=\"data:image/png;base64,{data}\" alt=\"{e(b.caption)}\">"
+                f"<figcaption>Figure {b.number}: {e(b.caption)}</figcaption></figure>")
+    raise TypeError(type(b))
+
+
+def render_html(rf, sections: list[Section]) -> str:
+    e = html.escape
+    nav = " ".join(f"<a href=\"#{s.id}\">{e(s.title)}</a>" for s in sections)
+    parts = ["<!DOCTYPE html>", "<html lang=\"en\"><head><meta charset=\"utf-8\">",
+             f"<title>{e(rf.title)}: railbench report</title><style>{CSS}</style></head><body>",
+             f"<h1>{e(rf.title)}</h1>",
+             f"<p class=\"meta\">railbench model-comparison report of {e(rf.path.name)}, written from the HDF5 file "
+             "alone.</p>", f"<nav>{nav}</nav>"]
+    for s in sections:
+        parts.append(f"<section id=\"{e(s.id)}\"><h2>{e(s.title)}</h2>")
+        parts.extend(_html_block(b) for b in s.blocks)
+        parts.append("</section>")
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
+
+
+# ------------------------------------------------------------------------------------------
+# PDF: text pages drawn with matplotlib, then the same figures
+# ------------------------------------------------------------------------------------------
+PAGE_W, PAGE_H = 8.27, 11.69       # A4 portrait [in]
+MARGIN = 0.6                       # [in]
+
+
+class _PdfText:
+    def __init__(self, pdf):
+        self.pdf = pdf
+        self.fig = None
+        self.y = 0.0
+        self.pages = 0
+
+    def _page(self):
+        from matplotlib.figure import Figure
+        self.fig = Figure(figsize=(PAGE_W, PAGE_H))
+        self.y = PAGE_H - MARGIN
+
+    def flush(self):
+        if self.fig is not None:
+            self.pdf.savefig(self.fig)
+            self.pages += 1
+            self.fig = None
+
+    def line(self, text: str, size: float = 9.0, weight: str = "normal", family: str = "sans-serif",
+             indent: float = 0.0, color: str = "black", style: str = "normal"):
+        h = size * 1.45 / 72.0
+        if self.fig is None or self.y - h < MARGIN:
+            self.flush()
+            self._page()
+        self.fig.text((MARGIN + indent) / PAGE_W, self.y / PAGE_H, text, fontsize=size, fontweight=weight,
+                      family=family, va="top", ha="left", color=color, style=style, parse_math=False)
+        self.y -= h
+
+    def gap(self, inches: float = 0.08):
+        self.y -= inches
+
+    def wrapped(self, text: str, size: float = 9.0, indent: float = 0.0, first: str = "", **kw):
+        width = PAGE_W - 2 * MARGIN - indent
+        chars = max(20, int(width * 72 / (size * (0.6 if kw.get("family") == "monospace" else 0.56))))
+        lines = textwrap.wrap(text, chars - len(first), subsequent_indent=" " * len(first)) or [""]
+        for i, ln in enumerate(lines):
+            self.line((first if i == 0 else "") + ln, size=size, indent=indent, **kw)
+
+    def table(self, t: Table, size: float = 6.5):
+        if t.caption:
+            self.wrapped(t.caption, size=8, style="italic", color="0.25")
+        chars = int((PAGE_W - 2 * MARGIN) * 72 / (size * 0.6))
+        maxw = max(12, chars // min(3, len(t.header)) - 2)
+        cells = [[str(c) for c in r] for r in [t.header] + t.rows]
+        cells = [[c if len(c) <= maxw else c[:maxw - 1] + "~" for c in r] for r in cells]
+        widths = [max(len(r[j]) for r in cells) for j in range(len(t.header))]
+        numeric = [all(_is_num(r[j]) for r in t.rows) for j in range(len(t.header))]
+        # split wide tables into column chunks, repeating the first column
+        chunks, cur, used = [], [0], widths[0]
+        for j in range(1, len(widths)):
+            if used + 2 + widths[j] > chars and len(cur) > 1:
+                chunks.append(cur)
+                cur, used = [0], widths[0]
+            cur.append(j)
+            used += 2 + widths[j]
+        chunks.append(cur)
+        for cols in chunks:
+            for i, r in enumerate(cells):
+                txt = "  ".join(r[j].rjust(widths[j]) if numeric[j] else r[j].ljust(widths[j]) for j in cols).rstrip()
+                self.line(txt, size=size, family="monospace", weight="bold" if i == 0 else "normal")
+                if i == 0:
+                    self.line("-" * min(chars, len(txt)), size=size, family="monospace")
+            self.gap()
+
+
+def write_pdf(rf, sections: list[Section], path: Path) -> int:
+    """Write the PDF; returns its page count."""
+    from matplotlib.backends.backend_pdf import PdfPages
+    with PdfPages(path, metadata={"Title": f"{rf.title}: railbench report", "Creator": "railbench"}) as pdf:
+        w = _PdfText(pdf)
+        w.line(rf.title, size=15, weight="bold")
+        w.wrapped(f"railbench model-comparison report of {rf.path.name}, written from the HDF5 file alone.",
+                  size=9, color="0.3")
+        w.gap(0.15)
+        figs = 0
+        for s in sections:
+            w.gap(0.1)
+            w.line(s.title, size=12, weight="bold")
+            w.gap(0.04)
+            section_figs = [b for b in s.blocks if isinstance(b, Fig)]
+            for b in s.blocks:
+                if isinstance(b, Para):
+                    w.wrapped(b.text)
+                    w.gap(0.05)
+                elif isinstance(b, Bullets):
+                    for x in b.items:
+                        w.wrapped(x, first="- ")
+                    w.gap(0.05)
+                elif isinstance(b, Table):
+                    w.table(b)
+                elif isinstance(b, Pre):
+                    if b.caption:
+                        w.wrapped(b.caption, size=8, style="italic", color="0.25")
+                    for ln in b.text.splitlines():
+                        w.wrapped(ln.replace("\t", "    "), size=7, family="monospace")
+                    w.gap()
+            if section_figs:
+                w.wrapped("Figures of this section, on the pages that follow:", size=8, color="0.25")
+                for b in section_figs:
+                    w.wrapped(f"Figure {b.number}: {b.caption}", size=8, first="- ", color="0.25")
+                w.flush()
+                for b in section_figs:
+                    pdf.savefig(b.figure)
+                    figs += 1
+        w.flush()
+        return w.pages + figs
+
+
+# ------------------------------------------------------------------------------------------
+# Entry point
+# ------------------------------------------------------------------------------------------
+def _tmp(path: Path) -> Path:
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+
+
+def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = False) -> dict:
+    """Write ``<out_dir>/<stem>.html``, ``<out_dir>/<stem>.pdf`` and the figures as PNG under
+    ``<out_dir>/<stem>_figures/``; returns {"html": Path, "pdf": Path, "figures": [Path, ...]}.
+    Refuses to replace existing outputs unless ``overwrite``; every file is written under a
+    temporary name in its folder and renamed."""
+    from .results import load
+    h5_path = Path(h5_path)
+    out_dir = Path(out_dir)
+    stem = h5_path.stem
+    html_path, pdf_path = out_dir / f"{stem}.html", out_dir / f"{stem}.pdf"
+    fig_dir = out_dir / f"{stem}_figures"
+    if out_dir.exists() and not out_dir.is_dir():
+        raise RailbenchInputError("--out", str(out_dir), "must be a folder")
+    for p in (html_path, pdf_path):
+        if p.is_dir():
+            raise RailbenchInputError("--out", str(p), "is a folder; cannot write the report there")
+        if p.exists() and not overwrite:
+            raise RailbenchInputError("--out", str(p), "file exists; pass --overwrite to replace it")
+    if fig_dir.exists() and not fig_dir.is_dir():
+        raise RailbenchInputError("--out", str(fig_dir), "must be a folder")
+    if fig_dir.is_dir() and any(fig_dir.glob("*.png")) and not overwrite:
+        raise RailbenchInputError("--out", str(fig_dir), "file exists; pass --overwrite to replace it")
+    rf = load(h5_path)
+    sections = build_sections(rf)
+    figs = [b for s in sections for b in s.blocks if isinstance(b, Fig)]
+    for i, f in enumerate(figs):
+        f.number = i + 1
+        buf = io.BytesIO()
+        f.figure.savefig(buf, format="png", dpi=DPI)
+        f.png = buf.getvalue()
+        f.figure.set_layout_engine("none")      # keep the computed layout for the PDF (saves a re-layout)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fig_dir.mkdir(exist_ok=True)
+    written: list[tuple[Path, Path]] = []
+    try:
+        fig_paths = []
+        for f in figs:
+            p = fig_dir / f"{f.name}.png"
+            t = _tmp(p)
+            t.write_bytes(f.png)
+            written.append((t, p))
+            fig_paths.append(p)
+        t = _tmp(html_path)
+        t.write_text(render_html(rf, sections), encoding="utf-8")
+        written.append((t, html_path))
+        t = _tmp(pdf_path)
+        write_pdf(rf, sections, t)
+        written.append((t, pdf_path))
+        for t, p in written:
+            os.replace(t, p)
+    finally:
+        for t, _ in written:
+            if t.exists():
+                t.unlink()
+    keep = set(fig_paths)
+    for old in fig_dir.glob("*.png"):            # stale figures of an earlier report (overwrite only)
+        if old not in keep:
+            old.unlink()
+    return {"html": html_path, "pdf": pdf_path, "figures": fig_paths}
