@@ -51,7 +51,7 @@ def test_compare_command_prints_and_stores(taichi_cpu, tmp_path):
     assert "200-1000 Hz" in res.output and "soft" in res.output
     with h5py.File(out) as h:
         g = h["comparison/wheel_rail_force"]
-        assert g.attrs["baseline"] == "a"
+        assert g.attrs["baseline"] == "variant 'a'"
         assert g["dB 200-1000 Hz"][0] == 0.0 and g["peak_wheel_rail_force_N"].attrs["units"] == "N"
     assert runner.invoke(app, ["inspect", str(out)]).exit_code == 0
     bad = runner.invoke(app, ["compare", str(out), "--baseline", "nope"])

@@ -153,7 +153,7 @@ def compare(
     baseline: Annotated[str | None, typer.Option(help="baseline MODEL (a level of the study's model axis or a "
                                                  "rail.model) or a variant label; default: the study's")] = None,
     output: Annotated[str, typer.Option(help="signal to analyse in bands (see workbench.compare.SIGNALS)")] = "wheel_rail_force",
-    wheel: Annotated[int, typer.Option(help="wheel 1..4 (1 = leading)")] = 1,
+    wheel: Annotated[int | None, typer.Option(help="wheel 1..4 (1 = leading); default: the study's, else 1")] = None,
 ) -> None:
     """Band levels (0-200 Hz, 200-1000 Hz, pinned-pinned, third octaves) and time-domain metrics per
     variant, differences to the baseline model in dB and %; printed and stored under /comparison."""
@@ -163,7 +163,7 @@ def compare(
     try:
         if not file.is_file() or check_file(file):
             raise RailbenchInputError("FILE", str(file), "must be a result file that passes railbench inspect")
-        table = compare_file(load(file), output, baseline, wheel - 1)
+        table = compare_file(load(file), output, baseline, None if wheel is None else wheel - 1)
     except RailbenchInputError as exc:
         _fail(str(exc))
     typer.echo(format_table(table))

@@ -7,8 +7,11 @@ Definitions (all inputs SI, signals sampled uniformly at fs [Hz]):
 * PSD: Welch, Hann window, 50 % overlap, one-sided, density scaling [unit^2/Hz];
 * band RMS over [f1, f2): sqrt of the PSD integrated over the band (trapezoid on the Welch grid);
   band level: 20 log10(band RMS / reference) dB;
-* named bands: 0-200 Hz and 200-1000 Hz (the seed's), third octaves, and a pinned-pinned band
-  pp (1 +- 0.1) around the pinned-pinned frequency of that track;
+* named bands: 0-200 Hz and 200-1000 Hz (the seed's), third octaves (NaN where a band is narrower
+  than two PSD bins: too short a record to resolve it), and a pinned-pinned band pp (1 +- 0.1)
+  around the pinned-pinned frequency of *each variant's own* track (the receptance peak detected
+  for its rail model where the file holds receptances, else the closed-form estimate): the
+  pinned-pinned difference compares each model's response around its own resonance;
 * difference to a baseline: level difference [dB] and relative RMS difference [%];
 * attenuation time of the force after a local excitation: time from the first peak of
   |F - F_ref| after the excitation is first felt until |F - F_ref| stays below 10 % of that peak,
@@ -145,7 +148,7 @@ def resolve_baseline(rf, baseline: str | None) -> tuple[str, list[int | None]]:
                               + ", ".join(labels) + ")")
 
 
-def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = None, wheel: int = 0,
+def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = None, wheel: int | None = None,
                  bands: dict | None = None, third_octave_Hz: tuple[float, float] | None = None) -> dict:
     """Comparison table of a result file (workbench.results.load): per variant the time-domain
     metrics of the chosen wheel, RMS and level of ``output`` in the named bands (0-200 Hz,
@@ -153,6 +156,8 @@ def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = No
     octaves, and the differences to its baseline partner in dB and %."""
     from .errors import RailbenchInputError
     from .receptance import third_octave_bands
+    if wheel is None:
+        wheel = int(rf.compare_settings.get("wheel", 1)) - 1
     if output not in SIGNALS:
         raise RailbenchInputError("--output", output, "allowed: one of " + ", ".join(SIGNALS))
     if not 0 <= wheel <= 3:
@@ -184,7 +189,9 @@ def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = No
         for name, (f1, f2) in {**named_bands(v.pinned_pinned_Hz), **bands}.items():
             row[f"rms {name}"] = band_rms(f, p, f1, min(f2, fs / 2)) if f1 < fs / 2 else float("nan")
         rows.append(row)
-        levels3.append([band_level_dB(band_rms(f, p, b[0], b[2]), ref) for b in tob])
+        df = f[1] - f[0]                  # bands narrower than two PSD bins are not resolved: NaN
+        levels3.append([band_level_dB(band_rms(f, p, b[0], b[2]), ref) if b[2] - b[0] >= 2 * df else float("nan")
+                        for b in tob])
     levels3 = np.array(levels3)
     diff3 = np.full_like(levels3, np.nan)
     metric_keys = ["peak_wheel_rail_force_N", "peak_wheelset_displacement_m", "peak_frame_acceleration_g",

@@ -224,6 +224,13 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
     if bad:
         raise RailbenchInputError(f"compare.{bad[0]}", comp[bad[0]], "unknown key; allowed: baseline, model_axis, "
                                   "outputs, bands, third_octave_Hz, wheel")
+    from .compare import SIGNALS
+    for o in comp.get("outputs", []):
+        if o not in SIGNALS:
+            raise RailbenchInputError("compare.outputs", o, "allowed: " + ", ".join(SIGNALS))
+    w = comp.get("wheel", 1)
+    if isinstance(w, bool) or not isinstance(w, int) or not 1 <= w <= 4:
+        raise RailbenchInputError("compare.wheel", w, "allowed: an integer 1 <= wheel <= 4")
     for bname, edges in comp.get("bands", {}).items():
         if (not isinstance(edges, list) or len(edges) != 2 or not all(isinstance(x, (int, float)) for x in edges)
                 or not 0 <= edges[0] < edges[1]):

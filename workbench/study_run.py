@@ -255,6 +255,7 @@ def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", 
         raise RailbenchInputError("--out", str(out), "a result of a different version of this study exists; "
                                   "pass --overwrite to replace it")
     out_dir.mkdir(parents=True, exist_ok=True)
+    _remove_stale_temps(parts_dir(study, out_dir))
     bl = batches(study) if study.kind == "simulation" else []
     todo = [b for b in bl if not _part_ok(part_path(study, out_dir, b), b)]
     reused = [b.name for b in bl if b not in todo]
@@ -293,6 +294,7 @@ def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", 
             _run_local(tasks, arch, workers, rep)
     if rec_out:
         write_receptance_part(study, [rec_out[i] for i in sorted(rec_out)], rec_path)
+        computed.append("receptance")
     missing = [b.name for b in bl if not _part_ok(part_path(study, out_dir, b), b)]
     if failed:
         raise StudyDivergedError("study incomplete, diverged: " + "; ".join(f"{k}: {v}" for k, v in failed.items())
@@ -302,6 +304,18 @@ def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", 
         return StudyRun(out, computed, reused, failed, time.perf_counter() - t0)
     _assemble(study, bl, {b.name: part_path(study, out_dir, b) for b in bl}, out, rec_path, overwrite=True)
     return StudyRun(out, computed, reused, failed, time.perf_counter() - t0)
+
+
+def _remove_stale_temps(folder: Path) -> None:
+    """Temporary files of a killed run (``.<name>.tmp-<pid>`` whose process is gone)."""
+    for tmp in folder.glob(".*.tmp-*") if folder.is_dir() else []:
+        try:
+            pid = int(tmp.name.rsplit("-", 1)[1])
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            tmp.unlink(missing_ok=True)
+        except (ValueError, PermissionError, OSError):
+            pass
 
 
 def _up_to_date(out: Path, study: Study) -> bool:
