@@ -27,7 +27,7 @@ import functools
 import taichi as ti
 
 from .contact import contact_force
-from .diagnostics import check_vehicle_state
+from .diagnostics import check_vehicle_state, output_weights
 from .integrator import zhai_predict
 from .layout import (DG_STATUS, FS_CRES, FS_ETA_X0, FS_G, FS_HEAD0, FS_LE, FS_PHI, FS_SPEED,
                      FS_WHEEL_DS, STATE_A, STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA,
@@ -94,13 +94,13 @@ def build_kernels(n_layers: int):
             st[v, STATE_A, i] *= inv_m[v, i]
 
     @ti.func
-    def record(v: ti.i32, idx: ti.i32, st: ti.template(), fsc: ti.template(), obs_dof: ti.template(),
+    def record(v: ti.i32, idx: ti.i32, w: ti.f64, st: ti.template(), fsc: ti.template(), obs_dof: ti.template(),
                pad_dof: ti.template(), pad_kc: ti.template(), wheel_scr: ti.template(), o_force: ti.template(),
                o_veh: ti.template(), o_wr: ti.template(), o_obs: ti.template(), o_pad: ti.template(), n_nodes: ti.i32):
         for i in range(10):
-            o_veh[v, idx, 0, i] = st[v, STATE_X, i]
-            o_veh[v, idx, 1, i] = st[v, STATE_V, i]
-            o_veh[v, idx, 2, i] = st[v, STATE_A, i]
+            o_veh[v, idx, 0, i] += w * (st[v, STATE_X, i])
+            o_veh[v, idx, 1, i] += w * (st[v, STATE_V, i])
+            o_veh[v, idx, 2, i] += w * (st[v, STATE_A, i])
         for j in ti.static(range(4)):
             d0, N = head_element(v, wheel_scr[v, WS_X, j], fsc, n_nodes)
             wd = 0.0
@@ -111,34 +111,33 @@ def build_kernels(n_layers: int):
                 wa += N[a] * st[v, STATE_A, d0 + a]
                 if ti.static(n_layers == 2):
                     wf += N[a] * st[v, STATE_X, d0 + 2 * n_nodes + a]
-            o_force[v, idx, j] = wheel_scr[v, WS_P, j]
-            o_wr[v, idx, WR_DISP, j] = wd
-            o_wr[v, idx, WR_ACC, j] = wa
-            o_wr[v, idx, WR_REL, j] = wd - wf
+            o_force[v, idx, j] += w * (wheel_scr[v, WS_P, j])
+            o_wr[v, idx, WR_DISP, j] += w * (wd)
+            o_wr[v, idx, WR_ACC, j] += w * (wa)
+            o_wr[v, idx, WR_REL, j] += w * (wd - wf)
         for layer in ti.static(range(n_layers)):
             for o in range(obs_dof.shape[1]):
-                o_obs[v, idx, 0, layer, o] = st[v, STATE_X, obs_dof[layer, o]]
-                o_obs[v, idx, 1, layer, o] = st[v, STATE_A, obs_dof[layer, o]]
+                o_obs[v, idx, 0, layer, o] += w * (st[v, STATE_X, obs_dof[layer, o]])
+                o_obs[v, idx, 1, layer, o] += w * (st[v, STATE_A, obs_dof[layer, o]])
         for m in range(pad_dof.shape[0]):
             r, sl = pad_dof[m, 0], pad_dof[m, 1]
-            o_pad[v, idx, m] = pad_kc[v, 0] * (st[v, STATE_X, r] - st[v, STATE_X, sl]) \
-                + pad_kc[v, 1] * (st[v, STATE_V, r] - st[v, STATE_V, sl])
+            o_pad[v, idx, m] += w * (pad_kc[v, 0] * (st[v, STATE_X, r] - st[v, STATE_X, sl]) + pad_kc[v, 1] * (st[v, STATE_V, r] - st[v, STATE_V, sl]))
 
     @ti.kernel
     def start(st: F64_3, inv_m: F64_2, grav: F64_2, kval: F64_2, cval: F64_2, indptr: I32_1, indices: I32_1,
               fsc: F64_2, wheel_x0: F64_2, eta_r: F64_2, eta_w: F64_3, obs_dof: I32_2, pad_dof: I32_2,
               pad_kc: F64_2, wheel_scr: F64_3, diag: I32_2, o_force: F64_3, o_veh: F64_4, o_wr: F64_4,
-              o_obs: F64_5, o_pad: F64_3, n_nodes: ti.i32, dx: ti.f64):
+              o_obs: F64_5, o_pad: F64_3, n_nodes: ti.i32, dx: ti.f64, w0: ti.f64):
         for v in range(st.shape[0]):
             accelerations(v, 0.0, st, inv_m, grav, kval, cval, indptr, indices, fsc, wheel_x0, eta_r, eta_w,
                           wheel_scr, n_nodes, dx)
             for i in range(st.shape[2]):
                 st[v, STATE_AP, i] = st[v, STATE_A, i]
             check_vehicle_state(v, 0, st, wheel_scr, diag)
-            record(v, 0, st, fsc, obs_dof, pad_dof, pad_kc, wheel_scr, o_force, o_veh, o_wr, o_obs, o_pad, n_nodes)
+            record(v, 0, w0, st, fsc, obs_dof, pad_dof, pad_kc, wheel_scr, o_force, o_veh, o_wr, o_obs, o_pad, n_nodes)
 
     @ti.kernel
-    def advance(n0: ti.i32, count: ti.i32, decim: ti.i32, dt: ti.f64, psi: ti.f64, phi: ti.f64,
+    def advance(n0: ti.i32, count: ti.i32, decim: ti.i32, out_mean: ti.i32, dt: ti.f64, psi: ti.f64, phi: ti.f64,
                 st: F64_3, inv_m: F64_2, grav: F64_2, kval: F64_2, cval: F64_2, indptr: I32_1, indices: I32_1,
                 fsc: F64_2, wheel_x0: F64_2, eta_r: F64_2, eta_w: F64_3, obs_dof: I32_2, pad_dof: I32_2,
                 pad_kc: F64_2, wheel_scr: F64_3, diag: I32_2, o_force: F64_3, o_veh: F64_4, o_wr: F64_4,
@@ -155,8 +154,15 @@ def build_kernels(n_layers: int):
                     accelerations(v, n * dt, st, inv_m, grav, kval, cval, indptr, indices, fsc, wheel_x0, eta_r,
                                   eta_w, wheel_scr, n_nodes, dx)
                     check_vehicle_state(v, n, st, wheel_scr, diag)
-                    if n % decim == 0:
-                        record(v, n // decim, st, fsc, obs_dof, pad_dof, pad_kc, wheel_scr, o_force, o_veh, o_wr,
+                    if out_mean != 0:
+                        ka, wa, kb, wb = output_weights(n, decim)
+                        record(v, ka, wa, st, fsc, obs_dof, pad_dof, pad_kc, wheel_scr, o_force, o_veh, o_wr,
+                               o_obs, o_pad, n_nodes)
+                        if wb > 0.0:
+                            record(v, kb, wb, st, fsc, obs_dof, pad_dof, pad_kc, wheel_scr, o_force, o_veh, o_wr,
+                               o_obs, o_pad, n_nodes)
+                    elif n % decim == 0:
+                        record(v, n // decim, 1.0, st, fsc, obs_dof, pad_dof, pad_kc, wheel_scr, o_force, o_veh, o_wr,
                                o_obs, o_pad, n_nodes)
 
     return start, advance

@@ -34,3 +34,21 @@ def check_vehicle_state(v: ti.i32, n: ti.i32, state: ti.template(), wheel_scr: t
     state of the modal kernel and the full state of the assembled kernel share that layout)."""
     z = ti.Vector([state[v, STATE_X, 6], state[v, STATE_X, 7], state[v, STATE_X, 8], state[v, STATE_X, 9]])
     check_state(v, n, z, wheel_scr, diag)
+
+
+@ti.func
+def output_weights(n: ti.i32, decim: ti.i32):
+    """Centred box average of the outputs over one output interval (decim steps): step n adds
+    weight 1/decim to its nearest output sample; for even decim a step half-way between two
+    samples adds 1/(2 decim) to each. Returns (k_a, w_a, k_b, w_b), w_b = 0 when unused. The end
+    samples get only (decim + 1)/(2 decim) in total (normalised by the runner)."""
+    k = n // decim
+    r = n % decim
+    inv = 1.0 / decim
+    ka, wa, kb, wb = k, inv, k + 1, 0.0
+    if 2 * r > decim:
+        ka = k + 1
+    elif 2 * r == decim:
+        wa = 0.5 * inv
+        wb = 0.5 * inv
+    return ka, wa, kb, wb

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import taichi as ti
 
 from .contact import contact_force
-from .diagnostics import check_vehicle_state
+from .diagnostics import check_vehicle_state, output_weights
 from .integrator import zhai_predict
 from .layout import (DG_STATUS, SC_CRES, SC_ETA_X0, SC_G, SC_NORM0, SC_NORM1, SC_SPEED, SC_WHEEL_DS,
                      SCR_FOLD_D_H, SCR_FOLD_D_P, SCR_FOLD_V_H, SCR_FOLD_V_P, SCR_LOAD_H, SCR_LOAD_P,
@@ -152,25 +152,25 @@ def build_kernels(settings: KernelSettings):
                 supp[v, STATE_AP, b, i] = supp[v, STATE_A, b, i]
 
     @ti.func
-    def record(v: ti.i32, idx: ti.i32, veh: ti.template(), rail: ti.template(), scal: ti.template(),
+    def record(v: ti.i32, idx: ti.i32, w: ti.f64, veh: ti.template(), rail: ti.template(), scal: ti.template(),
                obs_sin: ti.template(), obs_sl: ti.template(), scratch: ti.template(), wheel_scr: ti.template(),
                o_force: ti.template(), o_veh: ti.template(), o_wr: ti.template(), o_obs: ti.template(),
                o_pad: ti.template(), L: ti.f64):
         norm0 = scal[v, SC_NORM0]
         for i in range(10):
-            o_veh[v, idx, 0, i] = veh[v, STATE_X, i]
-            o_veh[v, idx, 1, i] = veh[v, STATE_V, i]
-            o_veh[v, idx, 2, i] = veh[v, STATE_A, i]
+            o_veh[v, idx, 0, i] += w * (veh[v, STATE_X, i])
+            o_veh[v, idx, 1, i] += w * (veh[v, STATE_V, i])
+            o_veh[v, idx, 2, i] += w * (veh[v, STATE_A, i])
         wd = rail_at_wheels(v, rail, 0, STATE_X, norm0, L, wheel_scr)
         wa = rail_at_wheels(v, rail, 0, STATE_A, norm0, L, wheel_scr)
         rel = ti.Vector([0.0, 0.0, 0.0, 0.0])
         if ti.static(n_layers == 2):
             rel = wd - rail_at_wheels(v, rail, 1, STATE_X, scal[v, SC_NORM1], L, wheel_scr)
         for j in ti.static(range(4)):
-            o_force[v, idx, j] = wheel_scr[v, WS_P, j]
-            o_wr[v, idx, WR_DISP, j] = wd[j]
-            o_wr[v, idx, WR_ACC, j] = wa[j]
-            o_wr[v, idx, WR_REL, j] = rel[j]
+            o_force[v, idx, j] += w * (wheel_scr[v, WS_P, j])
+            o_wr[v, idx, WR_DISP, j] += w * (wd[j])
+            o_wr[v, idx, WR_ACC, j] += w * (wa[j])
+            o_wr[v, idx, WR_REL, j] += w * (rel[j])
         for l in ti.static(range(n_layers)):
             norm = scal[v, SC_NORM0]
             if ti.static(l == 1):
@@ -181,18 +181,19 @@ def build_kernels(settings: KernelSettings):
                 for k in range(obs_sin.shape[1]):
                     d += obs_sin[o, k] * rail[v, STATE_X, 2 * l, k]
                     a += obs_sin[o, k] * rail[v, STATE_A, 2 * l, k]
-                o_obs[v, idx, 0, l, o] = norm * d
-                o_obs[v, idx, 1, l, o] = norm * a
+                o_obs[v, idx, 0, l, o] += w * (norm * d)
+                o_obs[v, idx, 1, l, o] += w * (norm * a)
         for m in range(obs_sl.shape[0]):
-            o_pad[v, idx, m] = scratch[v, SCR_PAD_F, obs_sl[m]]
+            o_pad[v, idx, m] += w * (scratch[v, SCR_PAD_F, obs_sl[m]])
 
     @ti.kernel
     def start(veh: F64_3, vpar: F64_3, rail: F64_4, rpar: F64_4, supp: F64_4, scal: F64_2, wheel_x0: F64_2,
               sl_sin: F64_2, sl_sin_t: F64_2, fold_idx: I32_1, fold_sign: F64_1, obs_sin: F64_2, obs_sl: I32_1,
               eta_r: F64_2, eta_w: F64_3, scratch: F64_3, wheel_scr: F64_3, diag: I32_2,
               o_force: F64_3, o_veh: F64_4, o_wr: F64_4, o_obs: F64_5, o_pad: F64_3,
-              L: ti.f64, dx: ti.f64):
-        """Accelerations at t = 0, Zhai start step A_{-1} = A_0, and output sample 0."""
+              L: ti.f64, dx: ti.f64, w0: ti.f64):
+        """Accelerations at t = 0, Zhai start step A_{-1} = A_0, and output sample 0 (weight w0:
+        1 for instantaneous samples, 1/decim for the box average)."""
         for v in range(veh.shape[0]):
             accelerations(v, 0.0, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_sin, sl_sin_t, fold_idx,
                           fold_sign, eta_r, eta_w, scratch, wheel_scr, L, dx)
@@ -205,16 +206,17 @@ def build_kernels(settings: KernelSettings):
                 for i in range(supp.shape[3]):
                     supp[v, STATE_AP, b, i] = supp[v, STATE_A, b, i]
             check_vehicle_state(v, 0, veh, wheel_scr, diag)
-            record(v, 0, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr, o_force, o_veh, o_wr, o_obs, o_pad, L)
+            record(v, 0, w0, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr, o_force, o_veh, o_wr, o_obs, o_pad, L)
 
     @ti.kernel
-    def advance(n0: ti.i32, count: ti.i32, decim: ti.i32, dt: ti.f64, psi: ti.f64, phi: ti.f64,
+    def advance(n0: ti.i32, count: ti.i32, decim: ti.i32, out_mean: ti.i32, dt: ti.f64, psi: ti.f64, phi: ti.f64,
                 veh: F64_3, vpar: F64_3, rail: F64_4, rpar: F64_4, supp: F64_4, scal: F64_2, wheel_x0: F64_2,
                 sl_sin: F64_2, sl_sin_t: F64_2, fold_idx: I32_1, fold_sign: F64_1, obs_sin: F64_2, obs_sl: I32_1,
                 eta_r: F64_2, eta_w: F64_3, scratch: F64_3, wheel_scr: F64_3, diag: I32_2,
                 o_force: F64_3, o_veh: F64_4, o_wr: F64_4, o_obs: F64_5, o_pad: F64_3,
                 L: ti.f64, dx: ti.f64):
-        """Steps n0+1 .. n0+count for every variant still running."""
+        """Steps n0+1 .. n0+count for every variant still running; outputs accumulate (zeroed
+        arrays): instantaneous every decim steps, or the centred box average (out_mean = 1)."""
         for v in range(veh.shape[0]):
             for n in range(n0 + 1, n0 + count + 1):
                 if diag[v, DG_STATUS] < 0:
@@ -222,8 +224,15 @@ def build_kernels(settings: KernelSettings):
                     accelerations(v, n * dt, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_sin, sl_sin_t,
                                   fold_idx, fold_sign, eta_r, eta_w, scratch, wheel_scr, L, dx)
                     check_vehicle_state(v, n, veh, wheel_scr, diag)
-                    if n % decim == 0:
-                        record(v, n // decim, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
+                    if out_mean != 0:
+                        ka, wa, kb, wb = output_weights(n, decim)
+                        record(v, ka, wa, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
+                               o_force, o_veh, o_wr, o_obs, o_pad, L)
+                        if wb > 0.0:
+                            record(v, kb, wb, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
+                               o_force, o_veh, o_wr, o_obs, o_pad, L)
+                    elif n % decim == 0:
+                        record(v, n // decim, 1.0, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
                                o_force, o_veh, o_wr, o_obs, o_pad, L)
 
     return start, advance

@@ -9,6 +9,7 @@ BASE = """
 speed_km_per_h = {speed_kmh}
 duration_s = {duration}
 output_rate_Hz = {rate}
+output_filter = "{filt}"
 time_step_s = {dt}
 
 [vehicle]
@@ -42,9 +43,11 @@ RAIL_FILES = {
 
 def config_text(rail: str = "single", speed_kmh: float = 300.0, duration: float = 0.01, rate: float = 20000.0,
                 dt: float = 0.0, margin: float = 3.0, cutoff: float = 1500.0, kind: str = "harmonic",
-                start: float = 0.3, periods: int = 2, extra: str = "") -> str:
+                start: float = 0.3, periods: int = 2, extra: str = "", filt: str = "sample") -> str:
+    """Tests default to instantaneous output samples (``filt``), which the NumPy twins reproduce."""
     return BASE.format(rail_file=RAIL_FILES.get(rail, rail), speed_kmh=speed_kmh, duration=duration, rate=rate,
-                       dt=dt, margin=margin, cutoff=cutoff, kind=kind, start=start, periods=periods) + extra
+                       dt=dt, margin=margin, cutoff=cutoff, kind=kind, start=start, periods=periods,
+                       filt=filt) + extra
 
 
 def configs(**kw):

@@ -301,6 +301,9 @@ class RunParams:
     duration_s: float = f("s", "simulated time", gt=0.0, le=100.0)
     time_step_s: float = f("s", "integration step (0 = automatic: 80 % of the stability limit)", 0.0, ge=0.0, le=1e-2)
     output_rate_Hz: float = f("Hz", "output sample rate (rounded so that it divides 1/time step)", 10000.0, gt=0.0)
+    output_filter: str = f("-", "output samples: 'mean' = centred box average over each output interval (anti-alias: "
+                           "zeros at every multiple of the output rate), 'sample' = instantaneous values", "mean",
+                           choices=("mean", "sample"))
     alpha: float = f("-", "Zhai integration parameter psi (alpha)", 0.5, gt=0.0, le=1.0)
     beta: float = f("-", "Zhai integration parameter phi (beta)", 0.5, gt=0.0, le=1.0)
     stability_safety: float = f("-", "largest allowed share of the stability limit", 0.95, gt=0.0, le=1.0)

@@ -123,6 +123,7 @@ def prepare(variants: list[RunConfig]) -> PreparedBatch:
     ls = _same(variants, lambda c: c.track.sleeper_spacing_m, "track.sleeper_spacing_m")
     duration = _same(variants, lambda c: c.run.duration_s, "run.duration_s")
     rate = _same(variants, lambda c: c.run.output_rate_Hz, "run.output_rate_Hz")
+    _same(variants, lambda c: c.run.output_filter, "run.output_filter")
     psi = _same(variants, lambda c: c.run.alpha, "run.alpha")
     phi = _same(variants, lambda c: c.run.beta, "run.beta")
     dt_req = _same(variants, lambda c: c.run.time_step_s, "run.time_step_s")
@@ -305,22 +306,29 @@ FE_PER_VARIANT = ("st", "inv_m", "grav", "kval", "cval", "fsc", "wheel_x0", "eta
 
 def run_arrays_fe(arrays: dict, n_layers: int, n_nodes: int, n_steps: int, decim: int, dt: float, psi: float,
                   phi: float, dx: float, chunk: int, progress: Callable[[int], None] | None = None,
-                  on_chunk: Callable[[dict, int], None] | None = None) -> dict:
+                  on_chunk: Callable[[dict, int], None] | None = None, output_mean: bool = False) -> dict:
     from kernels.assembled_vtcd import build_kernels as build_fe
     start, advance = build_fe(n_layers)
     return _time_loop(start, advance, arrays, FE_ORDER, (n_nodes, dx), n_steps, decim, dt, psi, phi, chunk,
-                      progress, on_chunk)
+                      progress, on_chunk, output_mean)
+
+
+OUTPUT_KEYS = ("o_force", "o_veh", "o_wr", "o_obs", "o_pad")
 
 
 def _time_loop(start, advance, arrays: dict, order: tuple, tail: tuple, n_steps: int, decim: int, dt: float,
-               psi: float, phi: float, chunk: int, progress, on_chunk) -> dict:
-    """Start step, then kernel launches of ``chunk`` steps each (never one launch per step)."""
+               psi: float, phi: float, chunk: int, progress, on_chunk, output_mean: bool = False) -> dict:
+    """Start step, then kernel launches of ``chunk`` steps each (never one launch per step).
+    ``output_mean``: outputs are centred box averages over each output interval (first and last
+    samples over the half interval inside the run), else instantaneous samples."""
+    for k in OUTPUT_KEYS:
+        arrays[k][...] = 0.0                      # the kernels accumulate into the outputs
     args = [arrays[k] for k in order]
-    start(*args, *tail)
+    start(*args, *tail, (1.0 / decim) if output_mean else 1.0)
     n = 0
     while n < n_steps:
         count = min(chunk, n_steps - n)
-        advance(n, count, decim, dt, psi, phi, *args, *tail)
+        advance(n, count, decim, int(output_mean), dt, psi, phi, *args, *tail)
         n += count
         if progress is not None:
             progress(count)
@@ -328,6 +336,11 @@ def _time_loop(start, advance, arrays: dict, order: tuple, tail: tuple, n_steps:
             on_chunk(arrays, n)
         if np.all(arrays["diag"][:, LY.DG_STATUS] >= 0):
             break
+    if output_mean and decim > 1:
+        end_weight = (decim + 1) / (2.0 * decim)
+        for k in OUTPUT_KEYS:
+            arrays[k][:, 0] /= end_weight
+            arrays[k][:, -1] /= end_weight
     return arrays
 
 
@@ -408,11 +421,12 @@ ORDER = ("veh", "vpar", "rail", "rpar", "supp", "scal", "wheel_x0", "sl_sin", "s
 def run_arrays(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, dt: float, psi: float,
                phi: float, L: float, dx: float, chunk: int,
                progress: Callable[[int], None] | None = None,
-               on_chunk: Callable[[dict, int], None] | None = None) -> dict:
+               on_chunk: Callable[[dict, int], None] | None = None, output_mean: bool = False) -> dict:
     """Run the kernels on prepared arrays (in place); Taichi must be initialised."""
     from kernels.modal_vtcd import KernelSettings, build_kernels
     start, advance = build_kernels(KernelSettings(n_layers=n_layers, web=web))
-    return _time_loop(start, advance, arrays, ORDER, (L, dx), n_steps, decim, dt, psi, phi, chunk, progress, on_chunk)
+    return _time_loop(start, advance, arrays, ORDER, (L, dx), n_steps, decim, dt, psi, phi, chunk, progress, on_chunk,
+                      output_mean)
 
 
 def _slice(arrays: dict, sl: slice, keys: tuple) -> dict:
@@ -448,12 +462,12 @@ def run_batch(batch: PreparedBatch, arch: str = "cpu", workers: int = 1,
     if fe:
         kw = dict(n_layers=batch.models[0].n_layers, n_nodes=batch.models[0].n_nodes, n_steps=batch.n_steps,
                   decim=batch.decim, dt=batch.dt_s, psi=cfg0.alpha, phi=cfg0.beta, dx=batch.tables.dx_m,
-                  chunk=cfg0.chunk_steps)
+                  chunk=cfg0.chunk_steps, output_mean=cfg0.output_filter == "mean")
         runner, keys = run_arrays_fe, FE_PER_VARIANT
     else:
         kw = dict(n_layers=batch.models[0].n_layers, web=batch.web, n_steps=batch.n_steps, decim=batch.decim,
                   dt=batch.dt_s, psi=cfg0.alpha, phi=cfg0.beta, L=batch.geom.length_m, dx=batch.tables.dx_m,
-                  chunk=cfg0.chunk_steps)
+                  chunk=cfg0.chunk_steps, output_mean=cfg0.output_filter == "mean")
         runner, keys = run_arrays, PER_VARIANT_KEYS
     workers = max(1, min(int(workers), batch.V)) if arch == "cpu" else 1
     t0 = time.perf_counter()
