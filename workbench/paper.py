@@ -12,13 +12,15 @@ A study lists the paper's statements under ``[[paper.claims]]``::
     kind    = "change" | "value"           # percent change against the baseline, or an absolute value
     paper   = 9.0                          # the paper's number (% for change), or omit and give
     expect  = "increase" | "decrease" | "close"   # a qualitative statement
+    paper_text = "Figure 10 only"          # or neither: the paper shows it without a number (ours listed)
     tolerance = 3.0                        # agreement band: percentage points (change) or relative
                                            # fraction (value); default 3 pp / 25 %
     frequency_Hz = 92.7                    # for force_amplitude_N
     unit    = "g"                          # display unit of a value claim
 
 ``[paper] note`` says why ours may differ (the seed does not give its track or web data).
-The verdict is computed, never written into the study: agrees / disagrees / not comparable.
+The verdict is computed, never written into the study: agrees / disagrees / figure only /
+not comparable. ``reason`` (per claim) or the note is added to every disagreement.
 """
 
 from __future__ import annotations
@@ -106,14 +108,14 @@ def evaluate_claims(rf) -> list[dict]:
         elif expect == "close":
             verdict = "agrees" if abs(ours) <= float(c.get("tolerance", CLOSE_PP)) else "disagrees"
         else:
-            verdict = "not comparable"
-        paper_txt = _fmt(float(paper), unit) if paper is not None else (expect or "-")
+            verdict = "figure only" if c.get("paper_text") else "not comparable"
+        paper_txt = _fmt(float(paper), unit) if paper is not None else (expect or c.get("paper_text", "-"))
         if kind == "change" and paper is None and expect == "close":
             paper_txt = f"close (within {float(c.get('tolerance', CLOSE_PP)):g} %)"
         ours_txt = _fmt(ours, unit) + spread
         what = f"{c.get('model')} vs {c.get('baseline')}" if kind == "change" else str(c.get("model"))
         sentence = f"{c['claim']} ({what}): the paper reports {paper_txt}, we obtain {ours_txt}; {verdict}"
-        if paper is not None and verdict != "not comparable" and kind == "change":
+        if paper is not None and verdict in ("agrees", "disagrees") and kind == "change":
             sentence += f" (tolerance {tol:g} percentage points)"
         sentence += "."
         if verdict == "disagrees":

@@ -281,6 +281,8 @@ def _set_path(doc: dict, dotted: str, value: Any) -> None:
         cur = nxt
     if parts[-1] == "file":          # a new parameter file replaces the old one's content
         cur.pop("file", None)
+    if dotted in ("run.speed_km_per_h", "run.speed_m_per_s"):      # one speed, in either unit
+        cur.pop("speed_m_per_s" if dotted.endswith("km_per_h") else "speed_km_per_h", None)
     cur[parts[-1]] = copy.deepcopy(value)
 
 
@@ -347,7 +349,9 @@ def variant_columns(study: Study) -> dict[str, tuple[list, str]]:
     for a in study.axes:
         for p in a.paths:
             vals = [v.values.get(p) for v in study.variants]
-            if p.endswith(".file"):
+            if p == "run.speed_km_per_h":
+                unit = "km/h"
+            elif p.endswith(".file"):
                 vals = [Path(x).relative_to(REPO_ROOT).as_posix() if x and Path(x).is_relative_to(REPO_ROOT)
                         else x for x in vals]
                 unit = "-"
