@@ -303,5 +303,5 @@ def test_paper_claims_are_computed_not_written(reference):
     c1, c2, c3, c4 = evaluate_claims(rf)
     assert c1["verdict"] == "agrees" and f"{np.mean(changes):+.1f} %" in c1["ours"] and "over 2 cases" in c1["ours"]
     assert c2["verdict"] == "disagrees" and c2["ours"] == f"{changes[1]:+.1f} %" and "NOTE" in c2["sentence"]
-    assert c3["verdict"] == "disagrees" and c3["ours"] == f"{peak['single, depth=0.0001'] / 1e3:.2f} kN"
+    assert c3["verdict"] == "disagrees" and c3["ours"] == f"{peak['single, depth=0.0001'] / 1e3:.3g} kN"
     assert c4["verdict"] == "agrees"

@@ -258,8 +258,12 @@ def study_show(
         typer.echo(f"  {row['batch']}: {row['variants']} x {row['rail_model']}, {row['dof']} DOFs, "
                    f"~{row['steps_guess']} steps, ~{row['core_s']:.0f} core-s  "
                    f"[{', '.join(v.label for v in bl[row['batch']].variants)}]")
-    typer.echo(f"estimated cost: ~{total:.0f} core-seconds (~{total / max(1, os.cpu_count() or 1):.0f} s on "
-               f"{os.cpu_count()} cores)")
+    cores = max(1, os.cpu_count() or 1)
+    loads = [0.0] * cores                       # batches run one per worker: longest first
+    for c in sorted((r["core_s"] for r in estimate(s)), reverse=True):
+        loads[loads.index(min(loads))] += c
+    typer.echo(f"estimated cost: ~{total:.0f} core-seconds, ~{max(loads):.0f} s on {cores} worker(s) "
+               "(rough: from rates measured on a 2-core machine)")
 
 
 def _short(x) -> str:

@@ -55,7 +55,7 @@ def _fmt(x: float, unit: str) -> str:
     if unit == "%":
         return f"{x:+.1f} %"
     if unit == "N":
-        return f"{x / 1e3:.2f} kN"
+        return f"{x / 1e3:.3g} kN"
     if unit == "m":
         return f"{x * 1e3:.3f} mm"
     if unit == "s":
