@@ -305,3 +305,17 @@ def test_paper_claims_are_computed_not_written(reference):
     assert c2["verdict"] == "disagrees" and c2["ours"] == f"{changes[1]:+.1f} %" and "NOTE" in c2["sentence"]
     assert c3["verdict"] == "disagrees" and c3["ours"] == f"{peak['single, depth=0.0001'] / 1e3:.3g} kN"
     assert c4["verdict"] == "agrees"
+
+
+def test_single_batch_is_split_over_spare_workers_with_identical_results(tmp_path, reference):
+    """One batch and two workers: its variants are spread over two spawned processes; the
+    results equal the reference run's, where the batch ran in one process."""
+    text = _smoke_text(**{'single = { "rail.file" = "data/rail/seed_table2_single.toml" }\n': "",
+                          'baseline = "single"': 'baseline = "double"'})
+    res = run_study(load_study(_write_study(tmp_path, "one", text)), tmp_path / "out", workers=2)
+    with h5py.File(res.path) as a, h5py.File(reference) as b:
+        (ga,) = list(a["batches"].values())
+        gb = b["batches"][sorted(b["batches"])[1]]
+        assert ga.attrs["workers"] == 2 and gb.attrs["workers"] == 1
+        for name in ("wheel_rail_force", "vehicle_acceleration", "rail_displacement_at_observation"):
+            np.testing.assert_array_equal(ga[f"results/{name}"][()], gb[f"results/{name}"][()])

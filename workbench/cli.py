@@ -344,9 +344,9 @@ class _BarReporter:
             self.prog.__exit__(*exc)
 
     def start(self, batches_, todo) -> None:
-        if self.prog is None:
+        if self.prog is None or not todo:
             return
-        self.overall = self.prog.add_task("[bold]all batches", total=len(todo) or 1)
+        self.overall = self.prog.add_task("[bold]all batches", total=len(todo))
         for b in todo:
             desc = f"{b.name} ({len(b.variants)} x {b.variants[0].config.rail.model})"
             self.tasks[b.index] = self.prog.add_task(desc, total=1.0)

@@ -31,19 +31,22 @@ OUTPUT_KEYS = ("o_force", "o_veh", "o_wr", "o_obs", "o_pad", "diag")
 # ------------------------------------------------------------------------------------------
 # One batch (runs in a worker process or on a dask worker; returns picklable data)
 # ------------------------------------------------------------------------------------------
-def execute_batch(index: int, variants: list, arch: str = "cpu", queue=None):
+def execute_batch(index: int, variants: list, arch: str = "cpu", queue=None, split: int = 1):
     """prepare + run one batch with one Taichi thread; the returned RunResult holds only the
-    outputs (divergence is checked by the parent, which names the variant and step)."""
+    outputs (divergence is checked by the parent, which names the variant and step). ``split`` > 1
+    spreads the batch's variants over that many further spawned processes (same results: the
+    variants of a batch are independent in the kernel)."""
     from .runner import prepare, run_batch
     from .runtime import init_taichi
-    init_taichi(arch, threads=1)
+    if split <= 1:
+        init_taichi(arch, threads=1)
     t0 = time.perf_counter()
     b = prepare(variants)
     t_setup = time.perf_counter() - t0
     if queue is not None:
         queue.put((index, 0, b.n_steps))
     prog = (lambda c: queue.put((index, c, b.n_steps))) if queue is not None else None
-    r = run_batch(b, arch, workers=1, progress=prog, raise_on_divergence=False)
+    r = run_batch(b, arch, workers=max(1, split), progress=prog, raise_on_divergence=False)
     r.arrays = {k: r.arrays[k] for k in OUTPUT_KEYS}
     b.arrays = {}
     r.setup_s = t_setup
@@ -287,6 +290,9 @@ def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", 
         for i, (label, cfg, m) in enumerate(receptance_jobs(study)[0]):
             tasks.append(_Task(f"receptance {label}", execute_receptance, (cfg, m, freqs, bays),
                                (lambda r, i=i: rec_out.__setitem__(i, r))))
+    n_rec = len(tasks) - len(todo)
+    if n_rec:
+        rep.message(f"receptance of {n_rec} rail model(s) (in the same workers)")
     if tasks:
         if scheduler is not None:
             _run_dask(tasks, workers, scheduler, rep)
@@ -347,9 +353,9 @@ def _single_thread_blas():
 
 
 def _pool_call(payload):
-    fn, args, queue = payload
+    fn, args, queue, split = payload
     if queue is not None:
-        return fn(*args, queue=queue)
+        return fn(*args, queue=queue, split=split)
     return fn(*args)
 
 
@@ -363,8 +369,16 @@ def _run_local(tasks: list[_Task], arch: str, workers: int, rep: Reporter) -> No
         pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx)
         try:
             # batches first (longest), receptance jobs fill the gaps
-            futs = {pool.submit(_pool_call, (t.fn, t.args, queue if t.batch is not None else None)): t
-                    for t in tasks}
+            # fewer batches than workers: the spare workers split the largest batches' variants
+            n_batch = sum(t.batch is not None for t in tasks)
+            spare = max(0, (workers or (os.cpu_count() or 1)) - n_batch) if arch == "cpu" else 0
+            split = {}
+            for t in sorted((t for t in tasks if t.batch is not None), key=lambda t: -len(t.batch.variants)):
+                extra = min(spare, len(t.batch.variants) - 1)
+                split[t.name] = 1 + extra
+                spare -= extra
+            futs = {pool.submit(_pool_call, (t.fn, t.args, queue if t.batch is not None else None,
+                                             split.get(t.name, 1))): t for t in tasks}
             by_index = {t.batch.index: t.batch for t in tasks if t.batch is not None}
             done_steps = {i: 0.0 for i in by_index}
             pending = set(futs)
