@@ -39,6 +39,19 @@ def test_attenuation_time_of_a_decaying_transient():
     assert abs(T - tau * math.log(10)) < 1 / f
 
 
+def test_attenuation_time_ignores_the_next_wheel():
+    """Oracle: two identical decaying transients 0.2 s apart (the next wheelset over the same
+    dip, felt through the rail) with a 0.2 s window: the first transient's tau ln 10 again;
+    without the window the second transient keeps the force from settling until it decays."""
+    fs, F0, A, tau, f = 20000.0, 54e3, 30e3, 0.02, 300.0
+    t = np.arange(0, 0.5, 1 / fs)
+    F = np.full_like(t, F0)
+    for t0, a in ((0.05, A), (0.25, 0.5 * A)):
+        F += np.where(t >= t0, a * np.exp(-(t - t0) / tau) * np.cos(2 * math.pi * f * (t - t0)), 0.0)
+    assert abs(attenuation_time_s(t, F, F0, window_s=0.2) - tau * math.log(10)) < 1 / f
+    assert attenuation_time_s(t, F, F0) > 0.2
+
+
 def test_compare_command_prints_and_stores(taichi_cpu, tmp_path):
     runner = CliRunner()
     cfg = tmp_path / "c.toml"

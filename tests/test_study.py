@@ -319,3 +319,60 @@ def test_single_batch_is_split_over_spare_workers_with_identical_results(tmp_pat
         assert ga.attrs["workers"] == 2 and gb.attrs["workers"] == 1
         for name in ("wheel_rail_force", "vehicle_acceleration", "rail_displacement_at_observation"):
             np.testing.assert_array_equal(ga[f"results/{name}"][()], gb[f"results/{name}"][()])
+
+
+def test_extended_and_reduced_studies_reuse_every_stored_variant(tmp_path, reference):
+    """Resumability is per variant: adding a level value computes only the new variants (one new
+    batch per rail model); removing one computes nothing and the study file holds exactly the
+    remaining variants (rows pruned from the stored batch), each equal to the reference's."""
+    import shutil
+    out = tmp_path / "out"
+    shutil.copytree(reference.parent, out)
+    ref_force = {}
+    with h5py.File(reference) as h:
+        for lb, g, r in zip(h["study_variant"].asstr()[()], h["variant_table/batch"].asstr()[()],
+                            h["variant_table/batch_row"][()]):
+            ref_force[lb] = h[f"batches/{g}/results/wheel_rail_force"][int(r)]
+    more = _write_study(tmp_path, "smoke", _smoke_text(**{"values = [0.1e-3, 0.2e-3]": "values = [0.1e-3, 0.15e-3, 0.2e-3]"}))
+    res = run_study(load_study(more), out, overwrite=True)
+    assert len(res.reused) == 2 and len([c for c in res.computed if c != "receptance"]) == 2
+    with h5py.File(res.path) as h:
+        labels = list(h["study_variant"].asstr()[()])
+        assert len(labels) == 6
+        for lb, g, r in zip(labels, h["variant_table/batch"].asstr()[()], h["variant_table/batch_row"][()]):
+            if lb in ref_force:
+                np.testing.assert_array_equal(h[f"batches/{g}/results/wheel_rail_force"][int(r)], ref_force[lb])
+    fewer = _write_study(tmp_path, "smoke", _smoke_text(**{"values = [0.1e-3, 0.2e-3]": "values = [0.2e-3]"}))
+    res = run_study(load_study(fewer), out, overwrite=True)
+    assert [c for c in res.computed if c != "receptance"] == []
+    assert runner_ok(res.path)
+    with h5py.File(res.path) as h:
+        assert list(h["study_variant"].asstr()[()]) == ["single, depth=0.0002", "double, depth=0.0002"]
+        for lb, g, r in zip(h["study_variant"].asstr()[()], h["variant_table/batch"].asstr()[()],
+                            h["variant_table/batch_row"][()]):
+            grp = h[f"batches/{g}"]
+            assert grp["variant"].shape == (1,) and grp["results/wheel_rail_force"].shape[0] == 1
+            assert grp["results/wheel_rail_force"].dims[0][0].name.endswith("/variant")
+            np.testing.assert_array_equal(grp["results/wheel_rail_force"][int(r)], ref_force[lb])
+
+
+def runner_ok(path: Path) -> bool:
+    from workbench.store import check_file
+    return check_file(path) == []
+
+
+def test_changed_settings_without_changed_inputs_are_not_silently_kept(tmp_path, reference):
+    """A changed [compare] (or [paper], [receptance]) section makes the stored study file stale:
+    refused without --overwrite; with it, nothing is recomputed and the file carries the new
+    settings."""
+    import json
+    import shutil
+    out = tmp_path / "out"
+    shutil.copytree(reference.parent, out)
+    p = _write_study(tmp_path, "smoke", _smoke_text(**{'baseline = "single"': 'baseline = "double"'}))
+    with pytest.raises(RailbenchInputError, match="--overwrite"):
+        run_study(load_study(p), out)
+    res = run_study(load_study(p), out, overwrite=True)
+    assert res.computed == []
+    with h5py.File(res.path) as h:
+        assert json.loads(h.attrs["compare_json"])["baseline"] == "double"

@@ -13,9 +13,10 @@ Definitions (all inputs SI, signals sampled uniformly at fs [Hz]):
   for its rail model where the file holds receptances, else the closed-form estimate): the
   pinned-pinned difference compares each model's response around its own resonance;
 * difference to a baseline: level difference [dB] and relative RMS difference [%];
-* attenuation time of the force after a local excitation: time from the first peak of
-  |F - F_ref| after the excitation is first felt until |F - F_ref| stays below 10 % of that peak,
-  F_ref the static wheel load.
+* attenuation time of the force after a local excitation: from the largest peak of |F - F_ref|
+  (F_ref the static wheel load) until |F - F_ref| stays below 10 % of that peak, both searched
+  between the moment the excitation is first felt and the moment the next wheel reaches the same
+  rail position (its passage comes back through the rail and bogie); NaN if it does not settle.
 """
 
 from __future__ import annotations
@@ -63,32 +64,53 @@ def named_bands(pinned_pinned_Hz: float | None = None, fmax: float = 1000.0) -> 
 
 
 def attenuation_time_s(t: np.ndarray, F: np.ndarray, F_ref: float, threshold: float = 0.1,
-                       onset_fraction: float = 0.02) -> float:
-    """See module docstring; NaN when the force never deviates or never settles."""
+                       onset_fraction: float = 0.02, window_s: float | None = None) -> float:
+    """See module docstring: onset = first sample where |F - F_ref| exceeds ``onset_fraction`` of
+    its maximum; the reference peak is the largest |F - F_ref| within ``window_s`` after the onset
+    (default: to the end of the record); the attenuation time runs from that peak until
+    |F - F_ref| stays below ``threshold`` x peak up to the end of the window. ``window_s`` keeps
+    the next wheel's passage over the same excitation out (its force reaches this wheel through
+    the rail and bogie). NaN when the force never deviates or does not settle within the window."""
     dev = np.abs(np.asarray(F) - F_ref)
     peak_all = dev.max()
     if peak_all <= 0:
         return float("nan")
     onset = int(np.argmax(dev > onset_fraction * peak_all))
-    i_peak = onset + int(np.argmax(dev[onset:]))
+    end = len(dev)
+    if window_s is not None and window_s > 0:
+        end = min(end, int(np.searchsorted(t, t[onset] + window_s)))
+    seg = dev[onset:end]
+    i_peak = onset + int(np.argmax(seg))
     peak = dev[i_peak]
-    above = np.nonzero(dev[i_peak:] >= threshold * peak)[0]
+    above = np.nonzero(dev[i_peak:end] >= threshold * peak)[0]
     last = i_peak + int(above[-1])
-    if last >= len(dev) - 1:
+    if last >= end - 1:
         return float("nan")
     return float(t[last + 1] - t[i_peak])
 
 
 def time_metrics(t: np.ndarray, force_N: np.ndarray, wheelset_m: np.ndarray, frame_acc_m_per_s2: np.ndarray,
-                 static_force_N: float) -> dict[str, float]:
+                 static_force_N: float, window_s: float | None = None) -> dict[str, float]:
     """Peak wheel-rail force [N], peak wheelset displacement from its initial (static) value [m],
-    peak bogie-frame acceleration [g], force attenuation time [s]."""
+    peak bogie-frame acceleration [g], force attenuation time [s] (within ``window_s``)."""
     return {
         "peak_wheel_rail_force_N": float(np.max(force_N)),
         "peak_wheelset_displacement_m": float(np.max(np.abs(wheelset_m - wheelset_m[0]))),
         "peak_frame_acceleration_g": float(np.max(np.abs(frame_acc_m_per_s2)) / G_M_PER_S2),
-        "force_attenuation_time_s": attenuation_time_s(t, force_N, static_force_N),
+        "force_attenuation_time_s": attenuation_time_s(t, force_N, static_force_N, window_s=window_s),
     }
+
+
+def next_wheel_delay_s(v, wheel: int) -> float | None:
+    """Time until the wheel behind ``wheel`` reaches the same rail position (None for the last
+    wheel or a standing vehicle): the attenuation window of a local rail excitation."""
+    if wheel >= 3:
+        return None
+    x = np.asarray(v.model["wheel_initial_position"], dtype=float)
+    speed = float(v.model["speed"])
+    if speed <= 0:
+        return None
+    return float(abs(x[wheel] - x[wheel + 1]) / speed)
 
 
 # Outputs that can be compared: name -> (description, how to pick the signal of one variant)
@@ -184,7 +206,8 @@ def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = No
         row = {"variant": v.label, "model": v.group_label(ma)}
         F = v.results["wheel_rail_force"][:, wheel]
         row.update(time_metrics(t, F, v.results["vehicle_displacement"][:, 6 + wheel],
-                                v.results["vehicle_acceleration"][:, 2], float(v.model["static_wheel_load"][wheel])))
+                                v.results["vehicle_acceleration"][:, 2], float(v.model["static_wheel_load"][wheel]),
+                                window_s=next_wheel_delay_s(v, wheel)))
         row["pinned_pinned_Hz"] = v.pinned_pinned_Hz
         for name, (f1, f2) in {**named_bands(v.pinned_pinned_Hz), **bands}.items():
             row[f"rms {name}"] = band_rms(f, p, f1, min(f2, fs / 2)) if f1 < fs / 2 else float("nan")

@@ -81,6 +81,8 @@ class Batch:
     index: int
     key: str
     variants: list[StudyVariant]
+    rows: list[int] | None = None      # rows of a reused part file holding these variants (None: fresh)
+    part: Path | None = None           # its part file (set by workbench.study_run.plan)
 
     @property
     def name(self) -> str:
@@ -265,9 +267,13 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
 
 
 def _fmt(v: Any) -> str:
+    """Level label of a value: short (%g) where that reads back as the same number, else repr."""
     if isinstance(v, list):
         return _fmt(v[0]) if len(v) == 1 else "+".join(_fmt(x) for x in v)
-    return f"{v:g}" if isinstance(v, float) else str(v)
+    if isinstance(v, float):
+        short = f"{v:g}"
+        return short if float(short) == v else repr(v)
+    return str(v)
 
 
 def _set_path(doc: dict, dotted: str, value: Any) -> None:
@@ -286,10 +292,23 @@ def _set_path(doc: dict, dotted: str, value: Any) -> None:
     cur[parts[-1]] = copy.deepcopy(value)
 
 
+def _data_files(cfg: RunConfig) -> list[str]:
+    e = cfg.excitation
+    return [p for p in (e.profile_file, e.psd_file, e.wheel.profile_file) if p]
+
+
 def variant_hash(cfg: RunConfig) -> str:
-    """sha256 of the variant's full resolved input (all sections) and the software version."""
+    """sha256 of the variant's full resolved input (all sections), the contents of the data files
+    it reads (measured profiles, PSD tables) and the software version."""
     payload = {s: to_dict(getattr(cfg, s)) for s in SECTIONS}
     payload["software_version"] = __version__
+    files = {}
+    for p in _data_files(cfg):
+        try:
+            files[p] = hashlib.sha256(Path(p).read_bytes()).hexdigest()
+        except OSError:
+            files[p] = "missing"
+    payload["data_files_sha256"] = files
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()
 
 
@@ -316,6 +335,12 @@ def expand(study: Study) -> list[StudyVariant]:
             raise RailbenchInputError(f"variant {label!r}: {exc.field}", exc.value, exc.allowed) from None
         out.append(StudyVariant(label=label, levels=levels, values=values, config=cfg, doc=resolved,
                                 hash=variant_hash(cfg)))
+    seen: dict[str, int] = {}
+    for v in out:
+        if v.label in seen:
+            raise RailbenchInputError("axes", v.label, "every variant needs its own label: two combinations of "
+                                      "the axes give this one (repeated level values?)")
+        seen[v.label] = 1
     return out
 
 
@@ -342,13 +367,28 @@ def batches(study: Study) -> list[Batch]:
     return out
 
 
+def _value_of(v: StudyVariant, dotted: str) -> Any:
+    """The value a variant actually runs with (from its resolved configuration; None where the
+    field does not exist for it, e.g. the web of a single rail); file paths as set."""
+    if dotted.endswith(".file"):
+        return v.values.get(dotted)
+    if dotted == "run.speed_km_per_h":
+        return v.config.run.speed_m_per_s * 3.6
+    cur: Any = v.config
+    for part in dotted.split("."):
+        cur = getattr(cur, part, None)
+        if cur is None:
+            return None
+    return list(cur) if isinstance(cur, tuple) else cur
+
+
 def variant_columns(study: Study) -> dict[str, tuple[list, str]]:
     """Variant-table columns: every dotted path an axis sets, with units ('-' for file names),
     and the level label of every axis under ``levels/<axis>``."""
     cols: dict[str, tuple[list, str]] = {}
     for a in study.axes:
         for p in a.paths:
-            vals = [v.values.get(p) for v in study.variants]
+            vals = [_value_of(v, p) for v in study.variants]
             if p == "run.speed_km_per_h":
                 unit = "km/h"
             elif p.endswith(".file"):

@@ -65,6 +65,14 @@ def part_path(study: Study, out_dir: Path, b: Batch) -> Path:
 
 
 def study_hash(study: Study) -> str:
+    """Hash of the variants' inputs and of the study file's text (compare, receptance and paper
+    settings live there), and of the size."""
+    text = hashlib.sha256(study.text.encode()).hexdigest()
+    return hashlib.sha256((",".join(v.hash for v in study.variants) + text + study.size).encode()).hexdigest()
+
+
+def inputs_hash(study: Study) -> str:
+    """Hash of the variants' inputs only."""
     return hashlib.sha256(",".join(v.hash for v in study.variants).encode()).hexdigest()
 
 
@@ -79,18 +87,61 @@ def _write_part(study: Study, b: Batch, result, path: Path) -> None:
         h.attrs["setup_time_s"] = float(getattr(result, "setup_s", 0.0))
 
 
-def _part_ok(path: Path, b: Batch) -> bool:
-    if not path.is_file():
-        return False
-    try:
-        with h5py.File(path, "r") as h:
-            if h.attrs.get("batch_key") != b.key:
-                return False
-            cfgs = [json.loads(x) for x in h["variant_table/_config_json"][()]]
-    except (OSError, KeyError, ValueError):
-        return False
+def _scan_parts(study: Study, out_dir: Path) -> list[tuple[Path, str, list[str]]]:
+    """Finished part files: (path, batch key, variant hash per row), each row's hash recomputed
+    from the input stored in the part (so a changed data file or software version never matches)."""
     from .study import variant_hash
-    return [variant_hash(_cfg_from_json(c, v.label)) for c, v in zip(cfgs, b.variants)] == [v.hash for v in b.variants]
+    found = []
+    folder = parts_dir(study, out_dir)
+    for path in sorted(folder.glob("*.h5")) if folder.is_dir() else []:
+        if path.name.startswith("receptance-"):
+            continue
+        try:
+            with h5py.File(path, "r") as h:
+                key = h.attrs.get("batch_key")
+                labels = [x.decode() if isinstance(x, bytes) else x for x in h["variant"][()]]
+                cfgs = [json.loads(x) for x in h["variant_table/_config_json"][()]]
+        except (OSError, KeyError, ValueError):
+            continue
+        if not key:
+            continue
+        try:
+            hashes = [variant_hash(_cfg_from_json(c, lb)) for c, lb in zip(cfgs, labels)]
+        except RailbenchInputError:
+            continue
+        found.append((path, str(key), hashes))
+    return found
+
+
+def plan(study: Study, out_dir: Path) -> list[Batch]:
+    """The study's batches: finished part files are reused row by row for every variant whose
+    input hash they hold (whatever batch it was computed in: that batch's time step, rail length
+    and mode count are recorded with it); the remaining variants form new batches per rail
+    model (workbench.study.batches). Ordered by the first study variant each batch holds."""
+    if study.kind != "simulation":
+        return []
+    needed = {v.hash: v for v in study.variants}
+    taken: set[str] = set()
+    out: list[Batch] = []
+    for path, key, hashes in _scan_parts(study, out_dir):
+        rows = [i for i, h in enumerate(hashes) if h in needed and h not in taken]
+        if not rows:
+            continue
+        taken.update(hashes[i] for i in rows)
+        b = Batch(index=0, key=key, variants=[needed[hashes[i]] for i in rows], rows=rows)
+        b.part = path
+        out.append(b)
+    missing = [v for v in study.variants if v.hash not in taken]
+    if missing:
+        import dataclasses
+        for b in batches(dataclasses.replace(study, variants=missing)):
+            b.part = part_path(study, out_dir, b)
+            out.append(b)
+    order = {v.hash: i for i, v in enumerate(study.variants)}
+    out.sort(key=lambda b: min(order[v.hash] for v in b.variants))
+    for i, b in enumerate(out):
+        b.index = i
+    return out
 
 
 def _cfg_from_json(d: dict, label: str):
@@ -200,7 +251,7 @@ def write_receptance_part(study: Study, outputs: list, path: Path) -> Path:
 
 def receptance_part(study: Study, out_dir: Path) -> Path:
     freqs, bays = _receptance_settings(study)
-    key = hashlib.sha256((study_hash(study) + json.dumps(
+    key = hashlib.sha256((inputs_hash(study) + json.dumps(
         [[j[0], repr(j[1].rail), repr(j[1].track), j[2]] for j in receptance_jobs(study)[0]])
         + f"{freqs[0]}-{freqs[-1]}-{len(freqs)}-{bays}").encode()).hexdigest()
     return parts_dir(study, out_dir) / f"receptance-{key[:32]}.h5"
@@ -254,13 +305,13 @@ def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", 
     if out.exists() and not overwrite:
         if _up_to_date(out, study):
             rep.message(f"{out} is up to date (same inputs); nothing to run")
-            return StudyRun(out, [], [b.name for b in batches(study)], {}, 0.0)
+            return StudyRun(out, [], [b.name for b in plan(study, out_dir)], {}, 0.0)
         raise RailbenchInputError("--out", str(out), "a result of a different version of this study exists; "
                                   "pass --overwrite to replace it")
     out_dir.mkdir(parents=True, exist_ok=True)
     _remove_stale_temps(parts_dir(study, out_dir))
-    bl = batches(study) if study.kind == "simulation" else []
-    todo = [b for b in bl if not _part_ok(part_path(study, out_dir, b), b)]
+    bl = plan(study, out_dir)
+    todo = [b for b in bl if b.rows is None and not b.part.is_file()]
     reused = [b.name for b in bl if b not in todo]
     if max_batches is not None:
         todo = todo[:max_batches]
@@ -277,7 +328,7 @@ def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", 
             failed[b.name] = str(exc)
             rep.batch_done(b, False, str(exc))
             return
-        _write_part(study, b, result, part_path(study, out_dir, b))
+        _write_part(study, b, result, b.part)
         computed.append(b.name)
         rep.batch_done(b, True)
 
@@ -301,14 +352,14 @@ def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", 
     if rec_out:
         write_receptance_part(study, [rec_out[i] for i in sorted(rec_out)], rec_path)
         computed.append("receptance")
-    missing = [b.name for b in bl if not _part_ok(part_path(study, out_dir, b), b)]
+    missing = [b.name for b in bl if not b.part.is_file()]
     if failed:
         raise StudyDivergedError("study incomplete, diverged: " + "; ".join(f"{k}: {v}" for k, v in failed.items())
                                  + f" (finished batches kept in {parts_dir(study, out_dir)})")
     if missing or (rec_path is not None and not rec_path.is_file()):
         rep.message(f"stopped with {len(missing)} batch(es) missing; run again to continue")
         return StudyRun(out, computed, reused, failed, time.perf_counter() - t0)
-    _assemble(study, bl, {b.name: part_path(study, out_dir, b) for b in bl}, out, rec_path, overwrite=True)
+    _assemble(study, bl, out, rec_path, overwrite=True)
     return StudyRun(out, computed, reused, failed, time.perf_counter() - t0)
 
 
@@ -431,8 +482,31 @@ def _run_dask(tasks: list[_Task], workers: int, scheduler: str, rep: Reporter) -
             cluster.close()
 
 
-def _assemble(study: Study, bl: list[Batch], parts: dict[str, Path], out: Path, rec_path: Path | None,
-              overwrite: bool) -> None:
+def _prune_rows(g: h5py.Group, rows: list[int]) -> None:
+    """Keep only ``rows`` along the variant axis of every dataset of a copied batch group."""
+    def visit(name, obj):
+        if isinstance(obj, h5py.Dataset) and "dims" in obj.attrs and json.loads(obj.attrs["dims"])[:1] == ["variant"]:
+            todo.append(name)
+    todo: list[str] = []
+    g.visititems(visit)
+    for name in todo:
+        ds = g[name]
+        data = ds[()][rows]
+        attrs = {k: v for k, v in ds.attrs.items() if k not in ("DIMENSION_LIST", "REFERENCE_LIST", "CLASS", "NAME")}
+        kw = {}
+        if ds.compression and data.ndim >= 2 and data.size > 1024:
+            kw = dict(compression=ds.compression, compression_opts=ds.compression_opts, shuffle=ds.shuffle,
+                      chunks=(1,) + data.shape[1:])
+        del g[name]
+        new = g.create_dataset(name, data=data, **kw)
+        for k, v in attrs.items():
+            new.attrs[k] = v
+    if "variant" in g:
+        g["variant"].make_scale("variant")
+    _fix_scales(g)
+
+
+def _assemble(study: Study, bl: list[Batch], out: Path, rec_path: Path | None, overwrite: bool) -> None:
     """The study file: provenance, the variant table, one group per batch, receptance."""
     from .store import _atomic_h5, _create, _provenance
     with _atomic_h5(out, overwrite) as h:
@@ -446,6 +520,7 @@ def _assemble(study: Study, bl: list[Batch], parts: dict[str, Path], out: Path, 
         h.attrs["study_kind"] = study.kind
         h.attrs["study_size"] = study.size
         h.attrs["study_hash"] = study_hash(study)
+        h.attrs["study_inputs_hash"] = inputs_hash(study)
         h.attrs["study_file"] = (study.path.relative_to(REPO_ROOT).as_posix()
                                  if study.path.is_relative_to(REPO_ROOT) else str(study.path))
         h.attrs["compare_json"] = json.dumps(study.compare)
@@ -461,7 +536,7 @@ def _assemble(study: Study, bl: list[Batch], parts: dict[str, Path], out: Path, 
                                    "and where its results are (batch group, row)")
         where = {}
         for b in bl:
-            for row, v in enumerate(b.variants):
+            for row, v in enumerate(b.variants):       # row in the (pruned) batch group
                 where[v.label] = (b.name, row)
         cols = {
             "variant_hash": ([v.hash for v in study.variants], "-"),
@@ -474,8 +549,12 @@ def _assemble(study: Study, bl: list[Batch], parts: dict[str, Path], out: Path, 
             rix = receptance_jobs(study)[1]
             cols["receptance_index"] = ([rix.get(v.label, -1) for v in study.variants], "1")
         for name, (vals, unit) in cols.items():
-            if all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in vals):
-                arr = np.array(vals, dtype=np.int64 if all(isinstance(x, int) for x in vals) else float)
+            nums = [x for x in vals if x is not None]
+            if nums and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in nums):
+                if len(nums) == len(vals) and all(isinstance(x, int) for x in vals):
+                    arr = np.array(vals, dtype=np.int64)
+                else:                                        # NaN where the field does not apply
+                    arr = np.array([np.nan if x is None else float(x) for x in vals])
             else:
                 arr = np.array([x if isinstance(x, str) else json.dumps(x) for x in vals], dtype=h5py.string_dtype())
             ds = _create(vt, name, arr, ("study_variant",), unit, f"study column {name}", compress=False)
@@ -483,7 +562,13 @@ def _assemble(study: Study, bl: list[Batch], parts: dict[str, Path], out: Path, 
         g = h.create_group("batches")
         g.attrs["description"] = "one group per batch, each laid out like a railbench simulate file"
         for b in bl:
-            bg = copy_tree(parts[b.name], g, b.name)
+            bg = copy_tree(b.part, g, b.name)
             bg.attrs["batch_key"] = b.key
+            if b.rows is not None:
+                with h5py.File(b.part, "r") as src:
+                    n_rows = src["variant"].shape[0]
+                if b.rows != list(range(n_rows)):
+                    _prune_rows(bg, b.rows)
+                bg.attrs["reused_from_rows_json"] = json.dumps(b.rows)
         if rec_path is not None:
             copy_tree(rec_path, h, "receptance_study")
