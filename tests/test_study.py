@@ -131,6 +131,15 @@ def test_hash_follows_the_full_input_only(tmp_path):
     ('outputs = ["wheel_rail_force"', 'outputs = ["wheel_force"', "compare.outputs"),
     ("values = [0.1e-3, 0.2e-3]", "values = [0.1e-3, 0.2]", "excitation.depth_m"),
     ("batch_size = 8", "batch_size = 0", "study.batch_size"),
+    ("third_octave_Hz = [20.0, 2000.0]", "third_octave_Hz = [2000.0, 20.0]", "compare.third_octave_Hz"),
+    ("bays = 40", 'bays = "x"', "receptance.bays"),
+    ("[receptance]", '[[paper.claims]]\nclaim = "c"\nmetric = "peak_force"\nmodel = "double"\nbaseline = "single"\n\n'
+     "[receptance]", "paper.claims[0].metric"),
+    ("[receptance]", '[[paper.claims]]\nclaim = "c"\nmetric = "peak_wheel_rail_force_N"\nmodel = "dbl"\n'
+     'baseline = "single"\n\n[receptance]', "paper.claims[0].model"),
+    ("[receptance]", '[[paper.claims]]\nclaim = "c"\nmetric = "peak_wheel_rail_force_N"\nmodel = "double"\n'
+     'baseline = "single"\ncase = { depth = "0.3" }\n\n[receptance]', "paper.claims[0].case.depth"),
+    ('[compare]', '[compare]\nbands = 5', "compare.bands"),
 ])
 def test_bad_study_input_names_the_field(tmp_path, old, new, field):
     """Bad input: a RailbenchInputError that names the field (and the allowed range)."""

@@ -388,11 +388,14 @@ def paper(
     index = out / "report" / ("index.html" if full else "index-quick.html")
     typer.echo(f"report: {index}")
     reports = []
+    if index.exists() and not overwrite:
+        _fail(f"--out = {str(out)!r}: the report {index} exists; pass --overwrite to replace the reports "
+              "(finished study results are reused either way)")
     for name in PAPER_STUDIES:
         typer.echo(f"== {name} ({size})", err=True)
         path = _run_study_cli(name, out, "cpu", workers, None, None, not full, overwrite, quiet)
         try:
-            reports.append((name, path, write_report(path, out / "report", overwrite=True)))
+            reports.append((name, path, write_report(path, out / "report", overwrite=overwrite)))
         except RailbenchInputError as exc:
             _fail(str(exc))
     write_index(index, reports)

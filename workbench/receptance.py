@@ -318,6 +318,10 @@ def single_rail_of(rail: RailParams) -> RailParams:
     return dataclasses.replace(rail, model="modal-timoshenko", section=_combined(rail), head=None, foot=None, web=None)
 
 
+RECEPTANCE_MODELS = ("modal-timoshenko", "modal-double-timoshenko", "fe-timoshenko", "fe-double-timoshenko",
+                     "fe-euler", "reference")
+
+
 def models_for(rail: RailParams) -> list[str]:
     """Every rail model that can be built from a rail definition (double rails also give the
     single rail of their combined section)."""

@@ -201,8 +201,15 @@ def prepare(variants: list[RunConfig]) -> PreparedBatch:
         stabs[i_crit] = verified(i_crit, dt)                  # the controlling variant, exactly
         if stabs[i_crit].dt_limit_s < dt:
             dt = nice_step_below(0.95 * stabs[i_crit].dt_limit_s)
+    if dt_req > 0:
+        decim = max(1, int(round(1.0 / (rate * dt))))
+        if abs(decim * dt * rate - 1.0) > 0.01:
+            warnings.warn(f"run.output_rate_Hz = {rate:g} Hz is not a whole fraction of 1/time_step_s = {1 / dt:g} Hz: "
+                          f"the output rate is {1.0 / (decim * dt):g} Hz", stacklevel=2)
+    else:                       # automatic step: shorten it so that decim steps make one output interval
+        decim = max(1, int(math.ceil(1.0 / (rate * dt) - 1e-9)))
+        dt = 1.0 / (rate * decim) if decim * dt * rate > 1.0 + 1e-12 else dt
     n_raw = int(math.floor(duration / dt + 1e-9))
-    decim = max(1, int(round(1.0 / (rate * dt))))
     if decim > n_raw:
         raise RailbenchInputError("run.output_rate_Hz", rate, f"allowed: >= {1.0 / (n_raw * dt):.4g} Hz "
                                   f"(at least one output sample after t = 0 within duration_s = {duration:g} s)")

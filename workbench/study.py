@@ -211,8 +211,9 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
     for sname, ov in doc.get("size", {}).items():
         if sname not in SIZES or sname == "full":
             raise RailbenchInputError(f"size.{sname}", ov, "allowed size tables: [size.quick]")
-        ov = dict(ov)
-        keep = {a: [_fmt(x) for x in lv] if isinstance(lv, list) else lv for a, lv in ov.pop("levels", {}).items()}
+        ov = dict(_table(ov, f"size.{sname}"))
+        keep = {a: [_fmt(x) for x in lv] if isinstance(lv, list) else lv
+                for a, lv in _table(ov.pop("levels", {}), f"size.{sname}.levels").items()}
         for aname, lv in keep.items():
             ax = next((a for a in axes if a.name == aname), None)
             if ax is None or not isinstance(lv, list) or not lv or any(x not in [n for n, _ in ax.levels] for x in lv):
@@ -221,19 +222,26 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
         size_levels[sname] = keep
         size_rec[sname] = {k.split(".", 1)[1]: ov.pop(k) for k in list(ov) if k.startswith("receptance.")}
         sizes[sname] = _checked_overrides(ov, f"size.{sname}", base)
-    comp = doc.get("compare", {})
+    comp = _table(doc.get("compare", {}), "compare")
     bad = sorted(set(comp) - {"baseline", "model_axis", "outputs", "bands", "third_octave_Hz", "wheel"})
     if bad:
         raise RailbenchInputError(f"compare.{bad[0]}", comp[bad[0]], "unknown key; allowed: baseline, model_axis, "
                                   "outputs, bands, third_octave_Hz, wheel")
     from .compare import SIGNALS
-    for o in comp.get("outputs", []):
+    outs = comp.get("outputs", [])
+    if not isinstance(outs, list):
+        raise RailbenchInputError("compare.outputs", outs, "must be a list of output names: " + ", ".join(SIGNALS))
+    for o in outs:
         if o not in SIGNALS:
             raise RailbenchInputError("compare.outputs", o, "allowed: " + ", ".join(SIGNALS))
     w = comp.get("wheel", 1)
     if isinstance(w, bool) or not isinstance(w, int) or not 1 <= w <= 4:
         raise RailbenchInputError("compare.wheel", w, "allowed: an integer 1 <= wheel <= 4")
-    for bname, edges in comp.get("bands", {}).items():
+    tob = comp.get("third_octave_Hz", [20.0, 2000.0])
+    if (not isinstance(tob, list) or len(tob) != 2 or not all(isinstance(x, (int, float)) for x in tob)
+            or not 0 < tob[0] < tob[1]):
+        raise RailbenchInputError("compare.third_octave_Hz", tob, "must be [f_lo_Hz, f_hi_Hz] with 0 < f_lo < f_hi")
+    for bname, edges in _table(comp.get("bands", {}), "compare.bands").items():
         if (not isinstance(edges, list) or len(edges) != 2 or not all(isinstance(x, (int, float)) for x in edges)
                 or not 0 <= edges[0] < edges[1]):
             raise RailbenchInputError(f"compare.bands.{bname}", edges, "must be [f1_Hz, f2_Hz] with 0 <= f1 < f2")
@@ -241,6 +249,7 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
     if kind == "receptance" and rec is None:
         rec = {}
     if rec is not None:
+        rec = _table(rec, "receptance")
         bad = sorted(set(rec) - {"fmin_Hz", "fmax_Hz", "df_Hz", "bays", "models"})
         if bad:
             raise RailbenchInputError(f"receptance.{bad[0]}", rec[bad[0]], "unknown key; allowed: fmin_Hz, "
@@ -263,7 +272,93 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
         levels = [lv for lv, _ in next(a for a in axes if a.name == ma).levels]
         if mb not in levels:
             raise RailbenchInputError("compare.baseline", mb, f"allowed: a level of axis {ma!r}: " + ", ".join(levels))
+    elif mb is not None and mb not in [v.label for v in study.variants]:
+        raise RailbenchInputError("compare.baseline", mb, "allowed: a variant label (the study has no model axis "
+                                  f"{study.compare.get('model_axis', 'rail')!r}): "
+                                  + ", ".join(v.label for v in study.variants))
+    if study.receptance is not None:
+        receptance_settings(study)
+    _check_claims(study)
     return study
+
+
+def _table(x: Any, where: str) -> dict:
+    if not isinstance(x, dict):
+        raise RailbenchInputError(where, x, "must be a table")
+    return x
+
+
+def receptance_settings(study: Study) -> tuple[float, float, float, int]:
+    """(fmin_Hz, fmax_Hz, df_Hz, bays) of the study's receptance, checked."""
+    rec = study.receptance or {}
+    vals = {k: rec.get(k, d) for k, d in (("fmin_Hz", 20.0), ("fmax_Hz", 2000.0), ("df_Hz", 5.0))}
+    for k, x in vals.items():
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise RailbenchInputError(f"receptance.{k}", x, "must be a number [Hz]")
+    fmin, fmax, df = (float(vals[k]) for k in ("fmin_Hz", "fmax_Hz", "df_Hz"))
+    if not 0 < fmin < fmax:
+        raise RailbenchInputError("receptance.fmin_Hz", fmin, f"allowed: 0 < fmin_Hz < fmax_Hz = {fmax:g} [Hz]")
+    if not 0 < df <= (fmax - fmin) / 4:
+        raise RailbenchInputError("receptance.df_Hz", df, f"allowed: 0 < df_Hz <= {(fmax - fmin) / 4:g} [Hz]")
+    bays = rec.get("bays", 60)
+    if isinstance(bays, bool) or not isinstance(bays, int) or bays < 20:
+        raise RailbenchInputError("receptance.bays", bays, "allowed: an integer >= 20")
+    models = rec.get("models", [])
+    from .receptance import RECEPTANCE_MODELS
+    if not isinstance(models, list) or any(m not in RECEPTANCE_MODELS for m in models):
+        raise RailbenchInputError("receptance.models", models, "allowed: a list of " + ", ".join(RECEPTANCE_MODELS))
+    return fmin, fmax, df, bays
+
+
+CLAIM_KEYS = {"claim", "metric", "model", "baseline", "case", "kind", "paper", "expect", "tolerance", "frequency_Hz",
+              "unit", "reason", "paper_text"}
+TIME_METRICS = ("peak_wheel_rail_force_N", "peak_wheelset_displacement_m", "peak_frame_acceleration_g",
+                "force_attenuation_time_s")
+
+
+def _check_claims(study: Study) -> None:
+    """[[paper.claims]]: every key, metric, model, baseline and case level must exist."""
+    paper = _table(study.paper, "paper")
+    claims = paper.get("claims", [])
+    if not isinstance(claims, list):
+        raise RailbenchInputError("paper.claims", claims, "must be an array of tables [[paper.claims]]")
+    ma = study.model_axis
+    models = [lv for lv, _ in next(a for a in study.axes if a.name == ma).levels] if ma else []
+    bands = ["0-200 Hz", "200-1000 Hz", "pinned-pinned"] + list(study.compare.get("bands", {}))
+    metrics = list(TIME_METRICS) + [f"rms {b}" for b in bands] + ["force_amplitude_N"]
+    for i, c in enumerate(claims):
+        where = f"paper.claims[{i}]"
+        c = _table(c, where)
+        bad = sorted(set(c) - CLAIM_KEYS)
+        if bad:
+            raise RailbenchInputError(f"{where}.{bad[0]}", c[bad[0]], "unknown key; allowed: " + ", ".join(sorted(CLAIM_KEYS)))
+        if not isinstance(c.get("claim"), str):
+            raise RailbenchInputError(f"{where}.claim", c.get("claim"), "must be the paper's statement (text)")
+        if c.get("metric") not in metrics:
+            raise RailbenchInputError(f"{where}.metric", c.get("metric"), "allowed: " + ", ".join(metrics))
+        if c["metric"] == "force_amplitude_N" and not isinstance(c.get("frequency_Hz"), (int, float)):
+            raise RailbenchInputError(f"{where}.frequency_Hz", c.get("frequency_Hz"), "must be a frequency [Hz] "
+                                      "for metric = force_amplitude_N")
+        kind = c.get("kind", "change")
+        if kind not in ("change", "value"):
+            raise RailbenchInputError(f"{where}.kind", kind, "allowed: one of 'change', 'value'")
+        if not models:
+            raise RailbenchInputError(f"{where}.model", c.get("model"), "claims need a model axis "
+                                      f"({study.compare.get('model_axis', 'rail')!r}) in the study")
+        keys = ("model", "baseline") if kind == "change" else ("model",)
+        for k in keys:
+            if c.get(k) not in models:
+                raise RailbenchInputError(f"{where}.{k}", c.get(k), f"allowed: a level of axis {ma!r}: " + ", ".join(models))
+        for ax, lv in _table(c.get("case", {}), f"{where}.case").items():
+            axis = next((a for a in study.axes if a.name == ax and a.name != ma), None)
+            if axis is None or str(lv) not in [n for n, _ in axis.levels]:
+                raise RailbenchInputError(f"{where}.case.{ax}", lv, "must be a level of another axis of the study"
+                                          + (": " + ", ".join(n for n, _ in axis.levels) if axis else ""))
+        if c.get("expect") not in (None, "increase", "decrease", "close"):
+            raise RailbenchInputError(f"{where}.expect", c.get("expect"), "allowed: increase, decrease, close")
+        for k in ("paper", "tolerance"):
+            if k in c and (isinstance(c[k], bool) or not isinstance(c[k], (int, float))):
+                raise RailbenchInputError(f"{where}.{k}", c[k], "must be a number")
 
 
 def _fmt(v: Any) -> str:

@@ -213,14 +213,8 @@ def receptance_jobs(study: Study) -> tuple[list[tuple[str, object, str]], dict[s
 
 
 def _receptance_settings(study: Study) -> tuple[np.ndarray, int]:
-    rec = study.receptance or {}
-    fmin, fmax, df = float(rec.get("fmin_Hz", 20.0)), float(rec.get("fmax_Hz", 2000.0)), float(rec.get("df_Hz", 5.0))
-    bays = rec.get("bays", 60)
-    if not 0 < fmin < fmax or not 0 < df <= (fmax - fmin) / 4:
-        raise RailbenchInputError("receptance.fmin_Hz/fmax_Hz/df_Hz", [fmin, fmax, df],
-                                  "allowed: 0 < fmin < fmax and 0 < df <= (fmax - fmin)/4 [Hz]")
-    if isinstance(bays, bool) or not isinstance(bays, int) or bays < 20:
-        raise RailbenchInputError("receptance.bays", bays, "allowed: an integer >= 20")
+    from .study import receptance_settings
+    fmin, fmax, df, bays = receptance_settings(study)
     for label, cfg, m in receptance_jobs(study)[0]:
         if m in ("modal-double-timoshenko", "fe-double-timoshenko") and cfg.rail.n_layers != 2:
             raise RailbenchInputError("receptance.models", m, f"needs a double rail definition ({label!r})")
@@ -298,6 +292,10 @@ def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", 
     the same workers as the batches."""
     rep = reporter or Reporter()
     out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise RailbenchInputError("--out", str(out_dir), "must be a folder (the study file is written into it)")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+        raise RailbenchInputError("--workers", workers, "allowed: an integer >= 0 (0 = one per core)")
     out = out_dir / f"{study.result_name()}.h5"
     t0 = time.perf_counter()
     if out.is_dir():
