@@ -69,3 +69,21 @@ def test_compare_command_prints_and_stores(taichi_cpu, tmp_path):
     assert runner.invoke(app, ["inspect", str(out)]).exit_code == 0
     bad = runner.invoke(app, ["compare", str(out), "--baseline", "nope"])
     assert bad.exit_code == 2 and "--baseline" in bad.output
+
+
+def test_boxcar_band_energy_does_not_depend_on_where_the_transient_falls():
+    """Oracle: Parseval. With the rectangular window the band energy of a short transient is the
+    same wherever it lies in the record (and its total equals the mean square); Hann weights an
+    event near the record's end far less."""
+    fs, n = 10000.0, 4000
+    t = np.arange(n) / fs
+    rms = {}
+    for window in ("boxcar", "hann"):
+        for t0 in (0.02, 0.2):
+            x = np.where(t >= t0, np.exp(-(t - t0) / 0.005) * np.sin(2 * math.pi * 400 * (t - t0)), 0.0)
+            f, p = psd(x, fs, window=window)
+            rms[window, t0] = band_rms(f, p, 200.0, 1000.0)
+            if window == "boxcar":
+                assert abs(band_rms(f, p, 0.0, fs / 2) ** 2 / np.var(x) - 1) < 1e-6   # trapezoid vs sum
+    assert abs(rms["boxcar", 0.02] / rms["boxcar", 0.2] - 1) < 0.01
+    assert rms["hann", 0.02] / rms["hann", 0.2] < 0.5

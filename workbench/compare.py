@@ -4,7 +4,8 @@ Definitions (all inputs SI, signals sampled uniformly at fs [Hz]):
 
 * amplitude spectrum: single-sided FFT magnitude of the Hann-windowed, mean-removed signal,
   scaled so that a sinusoid of amplitude A shows a peak of A (divide by sum(window) / 2);
-* PSD: Welch, Hann window, 50 % overlap, one-sided, density scaling [unit^2/Hz];
+* PSD: Welch, Hann window (or rectangular, ``[compare] window = "boxcar"``, for transient studies),
+  50 % overlap, one-sided, density scaling [unit^2/Hz]; one segment = the whole record;
 * band RMS over [f1, f2): sqrt of the PSD integrated over the band (trapezoid on the Welch grid);
   band level: 20 log10(band RMS / reference) dB;
 * named bands: 0-200 Hz and 200-1000 Hz (the seed's), third octaves (NaN where a band is narrower
@@ -36,10 +37,12 @@ def amplitude_spectrum(x: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray
     return np.fft.rfftfreq(len(x), 1.0 / fs), np.abs(X) / (w.sum() / 2.0)
 
 
-def psd(x: np.ndarray, fs: float, segment_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+def psd(x: np.ndarray, fs: float, segment_s: float | None = None, window: str = "hann") -> tuple[np.ndarray, np.ndarray]:
+    """Welch PSD [unit^2/Hz]; ``window`` 'hann' (stationary signals) or 'boxcar' (transients: every
+    instant of the record weighs the same, so an event's energy does not depend on where it falls)."""
     x = np.asarray(x, dtype=float)
     n = len(x) if segment_s is None else min(len(x), max(16, int(segment_s * fs)))
-    return welch(x - x.mean(), fs=fs, window="hann", nperseg=n, noverlap=n // 2, scaling="density")
+    return welch(x - x.mean(), fs=fs, window=window, nperseg=n, noverlap=n // 2, scaling="density")
 
 
 def band_rms(f: np.ndarray, p: np.ndarray, f1: float, f2: float) -> float:
@@ -190,6 +193,7 @@ def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = No
     bands = dict(bands if bands is not None else cs.get("bands", {}))
     lo, hi = third_octave_Hz or tuple(cs.get("third_octave_Hz", (20.0, 2000.0)))
     desc, partners = resolve_baseline(rf, baseline)
+    window = cs.get("window", "hann")
     ma = rf.model_axis
     rows, levels3, spectra = [], [], []
     fs_min = min(v.fs_Hz for v in rf.variants)
@@ -200,7 +204,7 @@ def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = No
         t = v.time_s
         x, _ = signal(v, output, wheel)
         fs = v.fs_Hz
-        f, p = psd(x, fs)
+        f, p = psd(x, fs, window=window)
         fa, amp = amplitude_spectrum(x, fs)
         spectra.append((fa, amp))
         row = {"variant": v.label, "model": v.group_label(ma)}
@@ -232,6 +236,7 @@ def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = No
         if j is not None:
             diff3[i] = levels3[i] - levels3[j]
     return {"output": output, "units": unit, "baseline": desc, "wheel": wheel + 1, "model_axis": ma or "",
+            "psd_window": window,
             "rows": rows, "third_octave": {"lower_Hz": tob[:, 0], "centre_Hz": tob[:, 1], "upper_Hz": tob[:, 2],
                                            "level_dB": levels3, "difference_dB": diff3, "reference": ref,
                                            "reference_unit": unit},

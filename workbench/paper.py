@@ -14,13 +14,17 @@ A study lists the paper's statements under ``[[paper.claims]]``::
     expect  = "increase" | "decrease" | "close"   # a qualitative statement
     paper_text = "Figure 10 only"          # or neither: the paper shows it without a number (ours listed)
     tolerance = 3.0                        # agreement band: percentage points (change) or relative
-                                           # fraction (value); default 3 pp / 25 %
+                                           # fraction (value); default 3 pp / 25 %; "close": every case
+                                           # within it (default 5 %)
+    min_effect = 1.0                       # "increase"/"decrease": every case must change by at least
+                                           # this many percent in that direction to agree; all the
+                                           # other way: disagrees; mixed: inconclusive
     frequency_Hz = 92.7                    # for force_amplitude_N
     unit    = "g"                          # display unit of a value claim
 
 ``[paper] note`` says why ours may differ (the seed does not give its track or web data).
-The verdict is computed, never written into the study: agrees / disagrees / figure only /
-not comparable. ``reason`` (per claim) or the note is added to every disagreement.
+The verdict is computed, never written into the study: agrees / disagrees / inconclusive /
+figure only / not comparable. ``reason`` (per claim) or the note is added to every disagreement.
 """
 
 from __future__ import annotations
@@ -101,12 +105,18 @@ def evaluate_claims(rf) -> list[dict]:
             err = ours - float(paper)
             ok = abs(err) <= tol if kind == "change" else abs(err) <= tol * abs(float(paper))
             verdict = "agrees" if ok else "disagrees"
-        elif expect == "increase":
-            verdict = "agrees" if ours > 0 else "disagrees"
-        elif expect == "decrease":
-            verdict = "agrees" if ours < 0 else "disagrees"
+        elif expect in ("increase", "decrease"):
+            sign = 1.0 if expect == "increase" else -1.0
+            effect = float(c.get("min_effect", 1.0))
+            if all(sign * x >= effect for x in ours_vals):
+                verdict = "agrees"
+            elif all(sign * x <= 0 for x in ours_vals):
+                verdict = "disagrees"
+            else:
+                verdict = "inconclusive"
         elif expect == "close":
-            verdict = "agrees" if abs(ours) <= float(c.get("tolerance", CLOSE_PP)) else "disagrees"
+            tol_c = float(c.get("tolerance", CLOSE_PP))
+            verdict = "agrees" if all(abs(x) <= tol_c for x in ours_vals) else "disagrees"
         else:
             verdict = "figure only" if c.get("paper_text") else "not comparable"
         paper_txt = _fmt(float(paper), unit) if paper is not None else (expect or c.get("paper_text", "-"))
@@ -118,7 +128,10 @@ def evaluate_claims(rf) -> list[dict]:
         if paper is not None and verdict in ("agrees", "disagrees") and kind == "change":
             sentence += f" (tolerance {tol:g} percentage points)"
         sentence += "."
-        if verdict == "disagrees":
+        if verdict == "inconclusive":
+            sentence += (f" Not every case changes by at least {float(c.get('min_effect', 1.0)):g} % in the paper's "
+                         "direction, and not every case goes the other way.")
+        if verdict in ("disagrees", "inconclusive"):
             sentence += " " + (c.get("reason") or note)
         out.append({"claim": c["claim"], "paper": paper_txt, "ours": ours_txt, "verdict": verdict,
                     "sentence": sentence.strip()})

@@ -555,6 +555,7 @@ def store_comparison(path: str | Path, table: dict) -> None:
             grp.attrs["wheel"] = table["wheel"]
             grp.attrs["units"] = table["units"]
             grp.attrs["level_reference"] = table["level_reference"]
+            grp.attrs["psd_window"] = table.get("psd_window", "hann")
             grp.attrs["created_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
             for key in table["rows"][0]:
                 if key == "variant":

@@ -223,10 +223,12 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
         size_rec[sname] = {k.split(".", 1)[1]: ov.pop(k) for k in list(ov) if k.startswith("receptance.")}
         sizes[sname] = _checked_overrides(ov, f"size.{sname}", base)
     comp = _table(doc.get("compare", {}), "compare")
-    bad = sorted(set(comp) - {"baseline", "model_axis", "outputs", "bands", "third_octave_Hz", "wheel"})
+    bad = sorted(set(comp) - {"baseline", "model_axis", "outputs", "bands", "third_octave_Hz", "wheel", "window"})
     if bad:
         raise RailbenchInputError(f"compare.{bad[0]}", comp[bad[0]], "unknown key; allowed: baseline, model_axis, "
-                                  "outputs, bands, third_octave_Hz, wheel")
+                                  "outputs, bands, third_octave_Hz, wheel, window")
+    if comp.get("window", "hann") not in ("hann", "boxcar"):
+        raise RailbenchInputError("compare.window", comp.get("window"), "allowed: one of 'hann', 'boxcar'")
     from .compare import SIGNALS
     outs = comp.get("outputs", [])
     if not isinstance(outs, list):
@@ -311,7 +313,7 @@ def receptance_settings(study: Study) -> tuple[float, float, float, int]:
 
 
 CLAIM_KEYS = {"claim", "metric", "model", "baseline", "case", "kind", "paper", "expect", "tolerance", "frequency_Hz",
-              "unit", "reason", "paper_text"}
+              "unit", "reason", "paper_text", "min_effect"}
 TIME_METRICS = ("peak_wheel_rail_force_N", "peak_wheelset_displacement_m", "peak_frame_acceleration_g",
                 "force_attenuation_time_s")
 
@@ -356,7 +358,7 @@ def _check_claims(study: Study) -> None:
                                           + (": " + ", ".join(n for n, _ in axis.levels) if axis else ""))
         if c.get("expect") not in (None, "increase", "decrease", "close"):
             raise RailbenchInputError(f"{where}.expect", c.get("expect"), "allowed: increase, decrease, close")
-        for k in ("paper", "tolerance"):
+        for k in ("paper", "tolerance", "min_effect"):
             if k in c and (isinstance(c[k], bool) or not isinstance(c[k], (int, float))):
                 raise RailbenchInputError(f"{where}.{k}", c[k], "must be a number")
 
