@@ -154,8 +154,9 @@ def test_bad_study_input_names_the_field(tmp_path, old, new, field):
 # Resumable, schedulers, changed studies
 # ------------------------------------------------------------------------------------------
 def test_killed_run_resumes_with_only_the_missing_batches(tmp_path, reference):
-    """Kill a running study (SIGKILL to its process group) once its first batch is stored; the
-    restart computes only the missing batches, and every variant's results equal the
+    """Kill a running study (SIGKILL to the parent alone) once its first batch is stored: its
+    worker processes exit on their own (none keeps computing unstored work); the restart computes
+    only the missing batches, and every variant's results equal the
     uninterrupted run's (per-variant inputs, dt and rail length are the same in both)."""
     p = _write_study(tmp_path, "smoke", _smoke_text(**{"batch_size = 8": "batch_size = 1"}))
     s = load_study(p)
@@ -167,8 +168,15 @@ def test_killed_run_resumes_with_only_the_missing_batches(tmp_path, reference):
     first = part_path(s, out, batches(s)[0])
     while not first.is_file() and time.time() - t0 < 240 and proc.poll() is None:
         time.sleep(0.1)
-    os.killpg(proc.pid, signal.SIGKILL)
+    psutil = pytest.importorskip("psutil")
+    children = psutil.Process(proc.pid).children(recursive=True)
+    assert children, "the study runs its batches in worker processes"
+    os.kill(proc.pid, signal.SIGKILL)                # the parent only: its workers must follow
     proc.wait()
+    gone, alive = psutil.wait_procs(children, timeout=15)
+    for p_ in alive:
+        p_.kill()
+    assert not alive, f"workers outlived the killed parent: {alive}"
     assert first.is_file(), "the first batch never finished"
     assert not (out / "smoke.h5").exists()
     n_done = sum(part_path(s, out, b).is_file() for b in batches(s))

@@ -440,10 +440,22 @@ def _slice(arrays: dict, sl: slice, keys: tuple) -> dict:
     return {k: (np.ascontiguousarray(a[sl]) if k in keys else a) for k, a in arrays.items()}
 
 
+_PROGRESS: dict = {"queue": None}
+
+
+def _init_worker(queue) -> None:
+    """Spawned worker start-up: the progress queue (passed at creation, no manager process) and
+    a watchdog that ends the worker when its parent is gone."""
+    from .runtime import exit_with_parent
+    _PROGRESS["queue"] = queue
+    exit_with_parent()
+
+
 def _worker(payload: tuple) -> dict:
-    arrays, kw, arch, queue, fe = payload
+    arrays, kw, arch, fe = payload
     from .runtime import init_taichi
     init_taichi(arch, threads=1)
+    queue = _PROGRESS["queue"]
     prog = (lambda c: queue.put(c)) if queue is not None else None
     return (run_arrays_fe if fe else run_arrays)(arrays, progress=prog, **kw)
 
@@ -485,24 +497,20 @@ def run_batch(batch: PreparedBatch, arch: str = "cpu", workers: int = 1,
     else:
         bounds = np.linspace(0, batch.V, workers + 1).round().astype(int)
         ctx = mp.get_context("spawn")
-        with ctx.Manager() as mgr:
-            queue = mgr.Queue() if progress is not None else None
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                futs = [pool.submit(_worker, (_slice(batch.arrays, slice(a, b_), keys), kw, arch, queue, fe))
-                        for a, b_ in zip(bounds[:-1], bounds[1:])]
-                done_steps = 0
-                while not all(f.done() for f in futs):
-                    if queue is not None:
-                        try:
-                            c = queue.get(timeout=0.2)
-                            done_steps += c
-                            progress(c / workers)
-                        except Exception:  # noqa: BLE001 - queue.Empty
-                            pass
-                    else:
-                        import time as _t
-                        _t.sleep(0.05)
-                parts = [f.result() for f in futs]
+        queue = ctx.Queue() if progress is not None else None
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                                 initargs=(queue,)) as pool:
+            futs = [pool.submit(_worker, (_slice(batch.arrays, slice(a, b_), keys), kw, arch, fe))
+                    for a, b_ in zip(bounds[:-1], bounds[1:])]
+            while not all(f.done() for f in futs):
+                if queue is not None:
+                    try:
+                        progress(queue.get(timeout=0.2) / workers)
+                    except Exception:  # noqa: BLE001 - queue.Empty
+                        pass
+                else:
+                    time.sleep(0.05)
+            parts = [f.result() for f in futs]
         arrays = dict(batch.arrays)
         for k in keys:
             arrays[k] = np.concatenate([p[k] for p in parts], axis=0)

@@ -51,3 +51,24 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool | Non
         ti.init(**kwargs)
     _STATE["arch"] = arch
     return arch
+
+
+_WATCHDOG: dict = {"on": False}
+
+
+def exit_with_parent(poll_s: float = 1.0) -> None:
+    """In a worker process: exit as soon as the parent process is gone (a killed study must not
+    leave workers computing batches nobody will store). Idempotent."""
+    import threading
+    import time
+    if _WATCHDOG["on"]:
+        return
+    _WATCHDOG["on"] = True
+    parent = os.getppid()
+
+    def watch():
+        while True:
+            time.sleep(poll_s)
+            if os.getppid() != parent:
+                os._exit(1)
+    threading.Thread(target=watch, name="railbench-parent-watchdog", daemon=True).start()

@@ -507,12 +507,14 @@ def variant_columns(study: Study) -> dict[str, tuple[list, str]]:
 # ------------------------------------------------------------------------------------------
 # Cost estimate (for ``study show``)
 # ------------------------------------------------------------------------------------------
-# Rough rates measured on the 2-core development machine (one worker per batch, quick paper
-# studies): modal rails ~5e7 (sleeper x mode x layer) updates per second, FE rails ~3e7 DOF
-# updates per second; set-up (static solve + stability eigen-analysis) ~3 s per modal variant,
-# ~6 s for an FE single rail and ~35 s for an FE double rail at 16 elements per bay.
-RATE_MODAL = 5.0e7
-RATE_FE = 3.0e7
+# Rough rates measured on the 2-core development machine (one worker per batch, full paper
+# studies): modal rails ~1.2e9 (sleeper x mode x layer) updates per second, FE rails ~4e7 DOF
+# updates per second, ~1.5 s kernel compilation per batch; set-up (dense static solve and
+# stability eigen-analysis) ~2.5 s per modal variant, ~6 s for an FE single rail and ~30 s for
+# an FE double rail at 16 elements per bay.
+RATE_MODAL = 1.2e9
+RATE_FE = 4.0e7
+COMPILE_S = 1.5
 
 
 def estimate(study: Study) -> list[dict]:
@@ -534,13 +536,13 @@ def estimate(study: Study) -> list[dict]:
             dt = c.run.time_step_s or 8e-5 / r.elements_per_bay / nl
             steps = int(c.run.duration_s / dt)
             setup = 6.0 * (nl * r.elements_per_bay / 16.0) ** 2.5
-            core = V * (steps * dof / RATE_FE + setup)
+            core = V * (steps * dof / RATE_FE + setup) + COMPILE_S
         else:
             nm = choose_n_modes(r, L, ls)
             dof = 10 + 2 * nm * nl + 2 * n_sl
             dt = c.run.time_step_s or 2e-5 / nl
             steps = int(c.run.duration_s / dt)
-            core = V * (steps * n_sl * nm * nl / RATE_MODAL + 3.0)
+            core = V * (steps * n_sl * nm * nl / RATE_MODAL + 2.5) + COMPILE_S
         rows.append({"batch": b.name, "rail_model": r.model, "variants": V, "dof": dof,
                      "steps_guess": steps, "core_s": core})
     return rows

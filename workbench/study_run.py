@@ -402,9 +402,10 @@ def _single_thread_blas():
 
 
 def _pool_call(payload):
-    fn, args, queue, split = payload
-    if queue is not None:
-        return fn(*args, queue=queue, split=split)
+    from .runner import _PROGRESS
+    fn, args, with_queue, split = payload
+    if with_queue:
+        return fn(*args, queue=_PROGRESS["queue"], split=split)
     return fn(*args)
 
 
@@ -413,11 +414,11 @@ def _run_local(tasks: list[_Task], arch: str, workers: int, rep: Reporter) -> No
     if arch != "cpu":
         n = 1                                        # one GPU: one process
     ctx = mp.get_context("spawn")
-    with _single_thread_blas(), ctx.Manager() as mgr:
-        queue = mgr.Queue()
-        pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+    from .runner import _init_worker
+    with _single_thread_blas():
+        queue = ctx.Queue()
+        pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker, initargs=(queue,))
         try:
-            # batches first (longest), receptance jobs fill the gaps
             # fewer batches than workers: the spare workers split the largest batches' variants
             n_batch = sum(t.batch is not None for t in tasks)
             spare = max(0, (workers or (os.cpu_count() or 1)) - n_batch) if arch == "cpu" else 0
@@ -426,15 +427,18 @@ def _run_local(tasks: list[_Task], arch: str, workers: int, rep: Reporter) -> No
                 extra = min(spare, len(t.batch.variants) - 1)
                 split[t.name] = 1 + extra
                 spare -= extra
-            futs = {pool.submit(_pool_call, (t.fn, t.args, queue if t.batch is not None else None,
-                                             split.get(t.name, 1))): t for t in tasks}
+            futs = {pool.submit(_pool_call, (t.fn, t.args, t.batch is not None, split.get(t.name, 1))): t
+                    for t in tasks}
             by_index = {t.batch.index: t.batch for t in tasks if t.batch is not None}
             done_steps = {i: 0.0 for i in by_index}
             pending = set(futs)
             while pending:
                 done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-                while not queue.empty():
-                    idx, c, tot = queue.get_nowait()
+                while True:
+                    try:
+                        idx, c, tot = queue.get_nowait()
+                    except Exception:  # noqa: BLE001 - queue.Empty
+                        break
                     done_steps[idx] += c
                     rep.batch_progress(by_index[idx], done_steps[idx], tot)
                 for f in done:
