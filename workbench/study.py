@@ -20,11 +20,11 @@ Overrides act on the run-configuration *document* before it is resolved, so a le
 whole parameter file (``"rail.file" = "data/rail/seed_table2_single.toml"``). ``file`` values
 are resolved relative to the study file, then to the repository root.
 
-Resumability: each variant's full resolved input (every section, with the software version) is
-hashed; a batch's key is the hash of its variants' hashes in order. Finished batches are kept as
-complete result files in ``<out>/.<study>.parts/<key>.h5`` (written atomically by the parent);
-a restart recomputes only batches whose key has no part file, so a changed study never mixes old
-and new inputs: a changed variant changes its batch key.
+Resumability: each variant's full resolved input (every section, the contents of its data files,
+the software version) is hashed. Finished batches are kept as complete result files in
+``<out>/.<study>.parts/<key>.h5`` (written atomically by the parent); a restart reuses every
+stored variant whose hash matches (workbench.study_run.plan) and batches only the rest, so a
+changed study never mixes old and new inputs.
 """
 
 from __future__ import annotations
