@@ -1,6 +1,5 @@
 """FE rail elements and FE tracks: element properties, convergence, agreement with the modal rail."""
 
-import dataclasses
 import math
 
 import numpy as np

@@ -1,7 +1,6 @@
 """FE rails in the time-domain engine: kernel against an independent assembled-matrix
 integration, FE against the modal rail on the seed harmonic, static start."""
 
-import dataclasses
 
 import numpy as np
 import pytest

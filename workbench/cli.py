@@ -316,7 +316,7 @@ def _run_study_cli(name, out, arch, workers, scheduler, dask, quick, overwrite, 
     except StudyDivergedError as exc:
         _fail(str(exc), code=3)
     except KeyboardInterrupt:
-        _fail(f"interrupted; finished batches are kept; run the same command again to continue", code=130)
+        _fail("interrupted; finished batches are kept; run the same command again to continue", code=130)
     nb = len([c for c in res.computed if c != "receptance"])
     rec = " and the receptance" if "receptance" in res.computed else ""
     typer.echo(f"{s.name}: {nb} batch(es){rec} computed, {len(res.reused)} reused, {res.wall_s:.1f} s", err=True)
