@@ -173,6 +173,15 @@ def main() -> None:
     run_arrays_fe(warm, **{**kw_fe, "n_steps": bf.decim, "chunk": bf.decim})
     r_fe = 8 * bf.n_steps / best_time(lambda arrays: run_arrays_fe(arrays, **kw_fe), bf.arrays, ti)
     r_mod8 = rows[1][1]
+    # output anti-alias filter (box average: outputs accumulated every step) vs instantaneous
+    # samples every decim steps, modal double rail, V = 8
+    b8 = batch_for(8, max(20, int(2000 * scale)))
+    kw8 = dict(n_layers=b8.models[0].n_layers, web=b8.web, n_steps=b8.n_steps, decim=b8.decim, dt=b8.dt_s,
+               psi=0.5, phi=0.5, L=b8.geom.length_m, dx=b8.tables.dx_m, chunk=b8.n_steps)
+    t_sample = best_time(lambda arrays: run_arrays(arrays, **kw8, output_mean=False), b8.arrays, ti)
+    warm = {k: np.array(v, copy=True) for k, v in b8.arrays.items()}
+    run_arrays(warm, **{**kw8, "n_steps": b8.decim, "chunk": b8.decim}, output_mean=True)
+    t_mean = best_time(lambda arrays: run_arrays(arrays, **kw8, output_mean=True), b8.arrays, ti)
     geom = bt.geom
     print(f"reference problem: double Timoshenko modal rail, L = {geom.length_m:.0f} m, {geom.n_sleepers} sleepers, "
           f"{geom.n_modes} modes per layer, dt = {bt.dt_s:g} s, 4 wheels")
@@ -192,6 +201,10 @@ def main() -> None:
           f"dt = {bf.dt_s:g} s) vs modal double rail (dt = {bt.dt_s:g} s), V = 8, Taichi:")
     print(f"  FE {r_fe:10.0f} vs/s   modal {r_mod8:10.0f} vs/s   step-rate ratio modal/FE {r_mod8 / r_fe:5.2f}   "
           f"simulated-time ratio {r_mod8 * bt.dt_s / (r_fe * bf.dt_s):5.2f}")
+    print()
+    print(f"output filter, modal double rail, V = 8, decimation {b8.decim}: instantaneous samples "
+          f"{8 * b8.n_steps / t_sample:10.0f} vs/s, box average {8 * b8.n_steps / t_mean:10.0f} vs/s, "
+          f"cost of the filter {100 * (t_mean / t_sample - 1):+.0f} %")
 
 
 if __name__ == "__main__":

@@ -393,3 +393,21 @@ def test_changed_settings_without_changed_inputs_are_not_silently_kept(tmp_path,
     assert res.computed == []
     with h5py.File(res.path) as h:
         assert json.loads(h.attrs["compare_json"])["baseline"] == "double"
+
+
+def test_a_batch_never_mixes_mode_counts(tmp_path):
+    """Variants whose cutoffs give different mode counts are separate batches in a study, and a
+    hand-made batch that mixes them is refused (it would silently give one variant the other's
+    modes)."""
+    from helpers import config_text
+    from workbench.config import load_config_text
+    from workbench.runner import prepare
+    p = _write_study(tmp_path, "cut", _smoke_text(**{
+        'double = { "rail.file" = "data/rail/seed_table2_double.toml" }':
+        'single-8kHz = { "rail.file" = "data/rail/seed_table2_single.toml", "rail.cutoff_frequency_Hz" = 8000.0 }'}))
+    bl = batches(load_study(p))
+    assert [sorted({v.config.rail.cutoff_frequency_Hz for v in b.variants}) for b in bl] == [[3000.0], [8000.0]]
+    variants, _ = load_config_text(config_text(duration=0.01) + '\n[[variants]]\nlabel = "a"\n\n[[variants]]\n'
+                                   'label = "b"\nset = { "rail.cutoff_frequency_Hz" = 6000.0 }\n')
+    with pytest.raises(RailbenchInputError, match="rail.cutoff_frequency_Hz"):
+        prepare(variants)

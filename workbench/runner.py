@@ -146,7 +146,14 @@ def prepare(variants: list[RunConfig]) -> PreparedBatch:
         nm = 0
     else:
         geom0 = make_geometry(variants[0].rail, ls, min_len)
-        nm = max(choose_n_modes(c.rail, geom0.length_m, ls) for c in variants)
+        nms = [choose_n_modes(c.rail, geom0.length_m, ls) for c in variants]
+        for c, n_c in zip(variants, nms):
+            if n_c != nms[0]:
+                raise RailbenchInputError("rail.cutoff_frequency_Hz", c.rail.cutoff_frequency_Hz,
+                                          f"must give the same number of modes for every variant of a batch "
+                                          f"(variant {c.label!r}: {n_c} modes, {variants[0].label!r}: {nms[0]}); "
+                                          "run different cutoffs or rail sections as separate batches (a study does)")
+        nm = nms[0]
         geom = geometry(geom0.length_m, ls, nm)
     L = geom.length_m
 
