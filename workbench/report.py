@@ -146,6 +146,17 @@ def _colors() -> list[str]:
     return list(matplotlib.colormaps["tab10"].colors)
 
 
+def _log_freq_axis(ax) -> None:
+    """Log frequency axis with plain labels at 1-2-5 steps and unlabelled minor ticks (the
+    default minor labels of a short decade overlap)."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
+    lo, hi = ax.get_xlim()
+    ticks = [m * 10 ** e for e in range(0, 6) for m in (1, 2, 5) if lo <= m * 10 ** e <= hi]
+    ax.xaxis.set_major_locator(FixedLocator(ticks))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
 def _new_figure(w: float, h: float):
     from matplotlib.figure import Figure
     return Figure(figsize=(w, h), layout="constrained")
@@ -280,6 +291,7 @@ def _receptance_figures(rec) -> list[Fig]:
                 ax.plot([fr[i]], [np.interp(fr[i], rec.freqs_Hz, mag)], mk, color=col, ms=6, mfc="none", mew=1.3)
         name = rec.drive_names[d].replace("_", " ")
         ax.set_title(f"Point receptance, driven {'at ' if 'mid' in name else ''}{name}", fontsize=10)
+        _log_freq_axis(ax)
         ax.set_xlabel("frequency [Hz]")
         ax.grid(True, which="both", alpha=0.25)
     axes[0].set_ylabel("|receptance| [m/N]")
@@ -295,6 +307,7 @@ def _receptance_figures(rec) -> list[Fig]:
         for i, lb in enumerate(rec.labels):
             ax.semilogx(rec.band_centres_Hz, rec.decay_dB_per_m[i], "o-", color=cols[i % len(cols)], ms=3.5, lw=1.0,
                         label=lb)
+        _log_freq_axis(ax)
         ax.set_xlabel("third-octave band centre [Hz]")
         ax.set_ylabel("decay rate [dB/m]")
         ax.set_ylim(bottom=0)
@@ -325,6 +338,7 @@ def _difference_figure(tables: dict[str, dict]) -> Fig | None:
                         label=f"{r['variant']} vs {r['baseline']}")
             k += 1
         ax.axhline(0, color="k", lw=0.7)
+        _log_freq_axis(ax)
         ax.set_xlabel("third-octave band centre [Hz]")
         ax.set_ylabel("level difference [dB]")
         ax.set_title(f"{out.replace('_', ' ')} (levels re {t['level_reference']:g} "
