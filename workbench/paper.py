@@ -81,6 +81,8 @@ def evaluate_claims(rf) -> list[dict]:
         case = {k: str(val) for k, val in c.get("case", {}).items()}
         sel = [v for v in rf.variants if v.group_label(ma) == c.get("model")
                and all(v.levels.get(k) == val for k, val in case.items())]
+        if not sel:                    # a model this size of the study does not run
+            continue
         ours_vals = []
         for v in sel:
             val = _metric(rf, rows, v, c)

@@ -107,6 +107,7 @@ class Study:
     batch_size: int = 8
     variants: list[StudyVariant] = field(default_factory=list)
     size: str = "full"
+    all_levels: dict[str, list[str]] = field(default_factory=dict)   # every level, whatever the size
 
     @property
     def model_axis(self) -> str | None:
@@ -263,6 +264,7 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
         raise RailbenchInputError("--quick", size, f"study {name!r} defines no [size.{size}] table")
     if study.receptance is not None:
         study.receptance.update(size_rec.get(size, {}))
+    study.all_levels = {a.name: [n for n, _ in a.levels] for a in axes}     # before the size's subset
     for aname, keep in size_levels.get(size, {}).items():       # the reduced size may drop levels
         ax = next(a for a in axes if a.name == aname)
         ax.levels = [(n, o) for n, o in ax.levels if n in keep]
@@ -324,7 +326,7 @@ def _check_claims(study: Study) -> None:
     if not isinstance(claims, list):
         raise RailbenchInputError("paper.claims", claims, "must be an array of tables [[paper.claims]]")
     ma = study.model_axis
-    models = [lv for lv, _ in next(a for a in study.axes if a.name == ma).levels] if ma else []
+    models = study.all_levels.get(ma, []) if ma else []        # claims may name levels a size drops
     bands = ["0-200 Hz", "200-1000 Hz", "pinned-pinned"] + list(study.compare.get("bands", {}))
     metrics = list(TIME_METRICS) + [f"rms {b}" for b in bands] + ["force_amplitude_N"]
     for i, c in enumerate(claims):
@@ -351,10 +353,10 @@ def _check_claims(study: Study) -> None:
             if c.get(k) not in models:
                 raise RailbenchInputError(f"{where}.{k}", c.get(k), f"allowed: a level of axis {ma!r}: " + ", ".join(models))
         for ax, lv in _table(c.get("case", {}), f"{where}.case").items():
-            axis = next((a for a in study.axes if a.name == ax and a.name != ma), None)
-            if axis is None or str(lv) not in [n for n, _ in axis.levels]:
+            names = study.all_levels.get(ax) if ax != ma else None
+            if names is None or str(lv) not in names:
                 raise RailbenchInputError(f"{where}.case.{ax}", lv, "must be a level of another axis of the study"
-                                          + (": " + ", ".join(n for n, _ in axis.levels) if axis else ""))
+                                          + (": " + ", ".join(names) if names else ""))
         if c.get("expect") not in (None, "increase", "decrease", "close"):
             raise RailbenchInputError(f"{where}.expect", c.get("expect"), "allowed: increase, decrease, close")
         for k in ("paper", "tolerance", "min_effect"):
