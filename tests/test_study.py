@@ -411,3 +411,20 @@ def test_a_batch_never_mixes_mode_counts(tmp_path):
                                    'label = "b"\nset = { "rail.cutoff_frequency_Hz" = 6000.0 }\n')
     with pytest.raises(RailbenchInputError, match="rail.cutoff_frequency_Hz"):
         prepare(variants)
+
+
+def test_claims_may_name_levels_the_quick_size_drops(tmp_path):
+    """A claim about a model that only the full size runs is valid at both sizes (the check uses
+    every level of the axis); a misspelt one is refused at both."""
+    claim = ('[[paper.claims]]\nclaim = "c"\nmetric = "peak_wheel_rail_force_N"\nmodel = "{m}"\nbaseline = "single"\n\n'
+             "[receptance]")
+    quick = '[size.quick]\nlevels = { rail = ["single"] }\n"run.duration_s" = 0.025'
+    for size in ("quick", "full"):
+        ok = _write_study(tmp_path, "ok", _smoke_text(**{"[receptance]": claim.format(m="double"),
+                                                          '[size.quick]\n"run.duration_s" = 0.025': quick}))
+        s = load_study(ok, size)
+        assert [v.levels["rail"] for v in s.variants][-1] == ("single" if size == "quick" else "double")
+        bad = _write_study(tmp_path, "bad", _smoke_text(**{"[receptance]": claim.format(m="duble"),
+                                                            '[size.quick]\n"run.duration_s" = 0.025': quick}))
+        with pytest.raises(RailbenchInputError, match="paper.claims"):
+            load_study(bad, size)
