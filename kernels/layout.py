@@ -69,11 +69,12 @@ SCR_PROJ_H = 11    # same for SCR_LOAD_H
 SCR_PAD_F = 12     # pad force (compression positive), N
 N_SCR = 13
 
-# wheel_scr [V, 3, 4]
+# wheel_scr [V, 4, 4]
 WS_P = 0           # contact force, N
 WS_DELTA = 1       # Hertz compression, m
 WS_X = 2           # wheel rail coordinate, m
-N_WS = 3
+WS_RAIL_Z = 3      # rail (head) displacement under the wheel at the current state, m (modal kernel)
+N_WS = 4
 
 # diag [V, 10] int32
 DG_STATUS = 0      # -1 running, else the step at which divergence was detected

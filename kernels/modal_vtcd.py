@@ -37,7 +37,7 @@ from .integrator import zhai_predict
 from .layout import (DG_STATUS, SC_CRES, SC_ETA_X0, SC_G, SC_NORM0, SC_NORM1, SC_SPEED, SC_WHEEL_DS,
                      SCR_FOLD_D_H, SCR_FOLD_D_P, SCR_FOLD_V_H, SCR_FOLD_V_P, SCR_LOAD_H, SCR_LOAD_P,
                      SCR_PAD_F, SCR_PROJ_H, SCR_PROJ_P, SCR_W_H, SCR_W_P, SCR_WV_H, SCR_WV_P, STATE_A,
-                     STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA, WS_P, WS_X)
+                     STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA, WS_P, WS_RAIL_Z, WS_X)
 from .modal_rail import fold_modes, modal_accelerations, project_loads, rail_at_wheels, sleeper_values
 from .supports import support_forces
 from .vehicle import vehicle_accelerations
@@ -121,6 +121,7 @@ def build_kernels(settings: KernelSettings):
             eta = table_1d(eta_r, v, wheel_scr[v, WS_X, j], scal[v, SC_ETA_X0], dx) \
                 + table_wheel(eta_w, v, j, s, scal[v, SC_WHEEL_DS])
             delta = veh[v, STATE_X, 6 + j] - wr[j] - eta
+            wheel_scr[v, WS_RAIL_Z, j] = wr[j]          # kept for the outputs (no second mode sum)
             wheel_scr[v, WS_DELTA, j] = delta
             wheel_scr[v, WS_P, j] = contact_force(delta, scal[v, SC_G], scal[v, SC_CRES])
         modal_accelerations(v, rail, rpar, scal, scratch, fold_idx, fold_sign, wheel_scr, L, n_layers,
@@ -161,7 +162,7 @@ def build_kernels(settings: KernelSettings):
             o_veh[v, idx, 0, i] += w * (veh[v, STATE_X, i])
             o_veh[v, idx, 1, i] += w * (veh[v, STATE_V, i])
             o_veh[v, idx, 2, i] += w * (veh[v, STATE_A, i])
-        wd = rail_at_wheels(v, rail, 0, STATE_X, norm0, L, wheel_scr)
+        wd = ti.Vector([wheel_scr[v, WS_RAIL_Z, j] for j in ti.static(range(4))])
         wa = rail_at_wheels(v, rail, 0, STATE_A, norm0, L, wheel_scr)
         rel = ti.Vector([0.0, 0.0, 0.0, 0.0])
         if ti.static(n_layers == 2):

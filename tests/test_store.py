@@ -22,12 +22,15 @@ def test_round_trip(result, tmp_path):
     are attached, and the input TOML round-trips through the writer's TOML text."""
     import tomllib
     p = store.write_result(result, tmp_path / "r.h5", {"run": {"duration_s": 0.003}}, dumps_toml({"run": {"duration_s": 0.003}}))
-    back = store.read_result(p)
-    np.testing.assert_array_equal(back["results"]["wheel_rail_force"], result.arrays["o_force"])
-    np.testing.assert_array_equal(back["results"]["rail_acceleration_under_wheel"], result.arrays["o_wr"][:, :, LY.WR_ACC])
-    np.testing.assert_allclose(np.diff(back["time"]), result.batch.decim * result.batch.dt_s)
-    assert back["units"]["wheel_rail_force"] == "N"
-    assert tomllib.loads(back["attrs"]["input_toml"]) == {"run": {"duration_s": 0.003}}
+    from workbench.results import load
+    back = load(p)
+    assert len(back.variants) == result.batch.V
+    for i, v in enumerate(back.variants):
+        np.testing.assert_array_equal(v.results["wheel_rail_force"], result.arrays["o_force"][i])
+        np.testing.assert_array_equal(v.results["rail_acceleration_under_wheel"], result.arrays["o_wr"][i, :, LY.WR_ACC])
+        np.testing.assert_allclose(np.diff(v.time_s), result.batch.decim * result.batch.dt_s)
+        assert v.units["wheel_rail_force"] == "N"
+    assert tomllib.loads(back.attrs["input_toml"]) == {"run": {"duration_s": 0.003}}
     assert store.check_file(p) == []
     with h5py.File(p) as h:
         ds = h["results/wheel_rail_force"]

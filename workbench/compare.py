@@ -27,7 +27,7 @@ import math
 import numpy as np
 from scipy.signal import welch
 
-G_M_PER_S2 = 9.81
+G_M_PER_S2 = 9.80665   # standard acceleration of gravity (ISO 80000-3), the "g" of accelerations in g
 
 
 def amplitude_spectrum(x: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
@@ -130,7 +130,6 @@ SIGNALS = {
 }
 # Level references (ISO 1683 where it has one): dB re 1 N, 1e-12 m, 1e-6 m/s^2
 LEVEL_REFERENCE = {"N": 1.0, "m": 1e-12, "m/s^2": 1e-6}
-WHEEL_OUTPUTS = tuple(k for k in SIGNALS if k.endswith("_under_wheel")) + ("wheel_rail_force",)
 
 
 def signal(v, output: str, wheel: int = 0) -> tuple[np.ndarray, str]:

@@ -46,7 +46,7 @@ def force_amplitude_N(v, f_Hz: float, wheel: int = 0, window: float = 0.05) -> f
     return float(a[sel].max()) if sel.any() else float("nan")
 
 
-def _metric(rf, rows: dict, v, claim: dict) -> float:
+def _metric(rows: dict, v, claim: dict) -> float:
     m = claim["metric"]
     if m == "force_amplitude_N":
         return force_amplitude_N(v, float(claim["frequency_Hz"]))
@@ -85,17 +85,16 @@ def evaluate_claims(rf) -> list[dict]:
             continue
         ours_vals = []
         for v in sel:
-            val = _metric(rf, rows, v, c)
+            val = _metric(rows, v, c)
             if kind == "change":
                 base = [w for w in rf.variants if w.group_label(ma) == c.get("baseline") and w.case(ma) == v.case(ma)]
                 if not base:
                     continue
-                b = _metric(rf, rows, base[0], c)
+                b = _metric(rows, base[0], c)
                 val = 100.0 * (val / b - 1.0) if b else float("nan")
             ours_vals.append(val)
         unit = "%" if kind == "change" else c.get("unit", _unit_of(c["metric"]))
-        scale = 1 / 9.81 if unit == "g" and c["metric"].endswith("_m_per_s2") else 1.0
-        ours = float(np.mean(ours_vals)) * scale if ours_vals else float("nan")
+        ours = float(np.mean(ours_vals)) if ours_vals else float("nan")
         spread = (f" (range {_fmt(min(ours_vals), unit)} .. {_fmt(max(ours_vals), unit)} over {len(ours_vals)} cases)"
                   if len(ours_vals) > 1 else "")
         paper = c.get("paper")

@@ -424,7 +424,6 @@ def kernel_arrays(b: PreparedBatch) -> dict:
 
 
 STATE_KEYS = ("veh", "vpar", "rail", "rpar", "supp", "scal", "wheel_x0")
-SHARED_KEYS = ("sl_sin", "sl_sin_t", "fold_idx", "fold_sign", "obs_sin", "obs_sl")
 PER_VARIANT_KEYS = STATE_KEYS + ("eta_r", "eta_w", "scratch", "wheel_scr", "diag",
                                  "o_force", "o_veh", "o_wr", "o_obs", "o_pad")
 ORDER = ("veh", "vpar", "rail", "rpar", "supp", "scal", "wheel_x0", "sl_sin", "sl_sin_t", "fold_idx",

@@ -275,22 +275,6 @@ def write_result(result, path: str | Path, input_doc: dict, input_toml: str, ove
     return path
 
 
-def read_result(path: str | Path) -> dict:
-    """Read a result file into plain arrays: {'attrs', 'time', 'variant', 'results', 'model', ...}."""
-    with h5py.File(path, "r") as h:
-        out = {"attrs": {k: (v.decode() if isinstance(v, bytes) else v) for k, v in h.attrs.items()}}
-        for s in SCALES:
-            if s in h:
-                d = h[s][()]
-                out[s] = np.array([x.decode() if isinstance(x, bytes) else x for x in d]) if d.dtype.kind in "OS" else d
-        out["results"] = {k: h["results"][k][()] for k in h["results"]}
-        out["units"] = {k: h["results"][k].attrs["units"] for k in h["results"]}
-        out["model"] = {k: h["model"][k][()] for k in h["model"]}
-        out["model_attrs"] = dict(h["model"].attrs)
-        out["variant_table"] = {k: h["variant_table"][k][()] for k in h["variant_table"]}
-    return out
-
-
 def check_file(path: str | Path) -> list[str]:
     """Schema check: returns a list of problems (empty when the file conforms)."""
     problems = []
