@@ -194,7 +194,7 @@ def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = No
     desc, partners = resolve_baseline(rf, baseline)
     window = cs.get("window", "hann")
     ma = rf.model_axis
-    rows, levels3, spectra = [], [], []
+    rows, levels3 = [], []
     fs_min = min(v.fs_Hz for v in rf.variants)
     tob = third_octave_bands(lo, min(hi, 0.5 * fs_min))
     unit = signal(rf.variants[0], output, wheel)[1]
@@ -204,8 +204,6 @@ def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = No
         x, _ = signal(v, output, wheel)
         fs = v.fs_Hz
         f, p = psd(x, fs, window=window)
-        fa, amp = amplitude_spectrum(x, fs)
-        spectra.append((fa, amp))
         row = {"variant": v.label, "model": v.group_label(ma)}
         F = v.results["wheel_rail_force"][:, wheel]
         row.update(time_metrics(t, F, v.results["vehicle_displacement"][:, 6 + wheel],

@@ -89,6 +89,29 @@ class PreparedBatch:
         return len(self.variants)
 
 
+# Inputs every variant of one batch (one kernel launch) must share, (dotted name, getter); a study
+# groups its variants by them (workbench.study.group_key). The mode count of modal rails must be
+# equal too; prepare checks it once the rail length is known.
+BATCH_SHARED: tuple[tuple[str, Callable[[RunConfig], object]], ...] = (
+    ("rail.model", lambda c: c.rail.model),
+    ("rail.web.kind", lambda c: c.rail.web.kind if c.rail.model == "modal-double-timoshenko" else "none"),
+    ("rail.elements_per_bay", lambda c: c.rail.elements_per_bay if c.rail.is_fe else 0),
+    ("track.sleeper_spacing_m", lambda c: c.track.sleeper_spacing_m),
+    ("run.duration_s", lambda c: c.run.duration_s),
+    ("run.output_rate_Hz", lambda c: c.run.output_rate_Hz),
+    ("run.output_filter", lambda c: c.run.output_filter),
+    ("run.alpha", lambda c: c.run.alpha),
+    ("run.beta", lambda c: c.run.beta),
+    ("run.time_step_s", lambda c: c.run.time_step_s),
+    ("run.observation_position_m", lambda c: c.run.observation_position_m),
+    ("run.chunk_steps", lambda c: c.run.chunk_steps),
+)
+
+
+def batch_key(cfg: RunConfig) -> tuple:
+    return tuple(get(cfg) for _, get in BATCH_SHARED)
+
+
 def _same(variants: list[RunConfig], getter: Callable, name: str) -> object:
     vals = [getter(v) for v in variants]
     for v, val in zip(variants, vals):
@@ -116,18 +139,13 @@ def prepare(variants: list[RunConfig]) -> PreparedBatch:
     """Everything the kernel needs, computed in Python (no Taichi)."""
     if not variants:
         raise RailbenchInputError("variants", [], "at least one variant is required")
-    model_name = _same(variants, lambda c: c.rail.model, "rail.model")
-    web = "none"
-    if model_name == "modal-double-timoshenko":
-        web = _same(variants, lambda c: c.rail.web.kind, "rail.web.kind")
-    ls = _same(variants, lambda c: c.track.sleeper_spacing_m, "track.sleeper_spacing_m")
-    duration = _same(variants, lambda c: c.run.duration_s, "run.duration_s")
-    rate = _same(variants, lambda c: c.run.output_rate_Hz, "run.output_rate_Hz")
-    _same(variants, lambda c: c.run.output_filter, "run.output_filter")
-    psi = _same(variants, lambda c: c.run.alpha, "run.alpha")
-    phi = _same(variants, lambda c: c.run.beta, "run.beta")
-    dt_req = _same(variants, lambda c: c.run.time_step_s, "run.time_step_s")
-    _same(variants, lambda c: c.run.observation_position_m, "run.observation_position_m")
+    shared = {name: _same(variants, get, name) for name, get in BATCH_SHARED}
+    web = shared["rail.web.kind"]
+    ls = shared["track.sleeper_spacing_m"]
+    duration = shared["run.duration_s"]
+    rate = shared["run.output_rate_Hz"]
+    psi, phi = shared["run.alpha"], shared["run.beta"]
+    dt_req = shared["run.time_step_s"]
     for c in variants:
         if c.vehicle.wheelset_semi_spacing_m >= c.vehicle.bogie_semi_spacing_m:
             raise RailbenchInputError("vehicle.wheelset_semi_spacing_m", c.vehicle.wheelset_semi_spacing_m,
@@ -140,7 +158,6 @@ def prepare(variants: list[RunConfig]) -> PreparedBatch:
     min_len = 2 * margin + veh_len + run_dist
     is_fe = variants[0].rail.is_fe
     if is_fe:
-        _same(variants, lambda c: c.rail.elements_per_bay, "rail.elements_per_bay")
         n_s = int(math.ceil((variants[0].rail.length_m or min_len) / ls - 1e-9))
         geom = geometry(n_s * ls, ls, 0)
         nm = 0

@@ -443,12 +443,12 @@ def expand(study: Study) -> list[StudyVariant]:
 
 
 def group_key(cfg: RunConfig) -> tuple:
-    """Inputs that must be equal within one batch (one kernel launch; see runner.prepare)."""
-    r, t, run = cfg.rail, cfg.track, cfg.run
-    modal = () if r.is_fe else (r.cutoff_frequency_Hz, r.n_modes, repr(r.layers))   # same mode count
-    return (r.model, r.web.kind if r.n_layers == 2 else "none", r.elements_per_bay if r.is_fe else 0, modal,
-            t.sleeper_spacing_m, run.duration_s, run.output_rate_Hz, run.output_filter, run.alpha, run.beta, run.time_step_s,
-            run.observation_position_m, run.chunk_steps)
+    """Inputs that must be equal within one batch (workbench.runner.BATCH_SHARED), and for modal
+    rails what sets the mode count (cutoff, fixed count, sections)."""
+    from .runner import batch_key
+    r = cfg.rail
+    modal = () if r.is_fe else (r.cutoff_frequency_Hz, r.n_modes, repr(r.layers))
+    return batch_key(cfg) + (modal,)
 
 
 def batches(study: Study) -> list[Batch]:
