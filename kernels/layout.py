@@ -18,12 +18,22 @@ VP_INV_M = 20
 VP_GRAV = 21
 N_VP = 22
 
-# rail_par [V, 4, n_layers, NM]: modal coefficients
+# rail_par [V, 5, n_layers, NM]: modal coefficients
 RP_KQQ = 0   # 1/s^2
 RP_KQR = 1   # 1/s^2
 RP_KRR = 2   # 1/s^2
 RP_CQ = 3    # 1/s
-N_RP = 4
+RP_MINV = 4  # 1 / generalised mass of q_k (Guyan-condensed modes carry their rotary inertia), -
+N_RP = 5
+
+# aug_state [V, 4, n_sets, Ns]: rows of STATE_*, static-correction set, sleeper column
+# (workbench.rail_residual; mass-normalised, m kg^1/2). aug_par [V, N_AP, n_sets, Ns]:
+AP_W2 = 0    # omega_c^2, 1/s^2
+AP_C = 1     # 2 zeta omega_c, 1/s
+AP_SL = 2    # a_c: displacement a_c T[i, c] u_c at sleeper i on the set's layer, 1/sqrt(kg)
+N_AP = 3
+# aug_tab [V, n_sets * n_layers * 2, Ns, TABLE_POINTS + 1]: row (set * n_layers + layer) * 2 + (0: A, 1: B),
+# shapes sin(c' pi x/L) A(xi) + cos(c' pi x/L) B(xi) over one bay, 1/sqrt(kg)
 
 # scal [V, N_SC]: per-variant scalars
 SC_KP = 0        # pad stiffness, N/m
@@ -49,7 +59,7 @@ SC_NORM1 = 19    # same, layer 1
 SC_G = 20        # Hertz constant G, m/N^(2/3)
 SC_SPEED = 21    # vehicle speed, m/s
 SC_ETA_X0 = 22   # rail coordinate of the first rail-irregularity sample, m
-SC_CRES = 23     # residual compliance of the truncated rail modes at the contact, m/N
+SC_LS = 23       # sleeper spacing, m (bay of the static-correction tables)
 SC_WHEEL_DS = 24 # rolled distance per wheel-table step (the table spans one revolution), m
 N_SC = 25
 

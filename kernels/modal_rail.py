@@ -6,7 +6,7 @@ sl_sin[i, k'] = sin((k'+1) pi (i + 1/2) / Ns)."""
 
 import taichi as ti
 
-from .layout import (RP_CQ, RP_KQQ, RP_KQR, RP_KRR, SC_NORM0, SC_NORM1, SC_W_CFF, SC_W_CHF, SC_W_CHH,
+from .layout import (RP_CQ, RP_KQQ, RP_KQR, RP_KRR, RP_MINV, SC_NORM0, SC_NORM1, SC_W_CFF, SC_W_CHF, SC_W_CHH,
                      SC_W_KFF, SC_W_KHF, SC_W_KHH, STATE_A, STATE_V, STATE_X, WS_P, WS_X)
 
 
@@ -78,7 +78,8 @@ def modal_accelerations(v: ti.i32, rail: ti.template(), rpar: ti.template(), sca
                         scratch: ti.template(), fold_idx: ti.template(), fold_sign: ti.template(),
                         wheel_scr: ti.template(), L: ti.f64, n_layers: ti.template(), continuous_web: ti.template(),
                         discrete_web: ti.template(), row_proj_p: ti.i32, row_proj_h: ti.i32):
-    """q_k'' = Q_k - K_qq q_k - K_qr r_k - c_q q_k' (+ web), r_k'' = -K_qr q_k - K_rr r_k, with
+    """q_k'' = (Q_k - K_qq q_k - K_qr r_k - c_q q_k' (+ web)) / m_k, r_k'' = -K_qr q_k - K_rr r_k, with
+    m_k = 1 (or 1 + (K_qr/K_rr)^2 for Guyan-condensed modes, RP_MINV = 1/m_k) and
     Q_k = sum_j P_j Z_k(x_wj) (layer 0) + norm_l sign_k h[fold_idx_k] (sleeper loads)."""
     nm = rail.shape[3]
     # wheel sine recurrences for the contact load on layer 0
@@ -123,5 +124,5 @@ def modal_accelerations(v: ti.i32, rail: ti.template(), rpar: ti.template(), sca
                     f += -scal[v, SC_W_KHH] * qh + scal[v, SC_W_KHF] * qf - scal[v, SC_W_CHH] * vh + scal[v, SC_W_CHF] * vf
                 else:
                     f += scal[v, SC_W_KHF] * qh - scal[v, SC_W_KFF] * qf + scal[v, SC_W_CHF] * vh - scal[v, SC_W_CFF] * vf
-            rail[v, STATE_A, 2 * l, k] = f
+            rail[v, STATE_A, 2 * l, k] = f * rpar[v, RP_MINV, l, k]
             rail[v, STATE_A, 2 * l + 1, k] = -rpar[v, RP_KQR, l, k] * q - rpar[v, RP_KRR, l, k] * r

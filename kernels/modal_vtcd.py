@@ -9,7 +9,13 @@ Array layouts (f64 unless noted; V variants, NM modes, Ns sleepers, see kernels.
     veh       [V, 4, 10]            vehicle x (m | rad), v, a, a_prev
     vpar      [V, 22, 10]           K (N/m..), C (N s/m..), 1/M (1/kg | 1/(kg m^2)), F_g (N)
     rail      [V, 4, 2*nL, NM]      modal q (m kg^1/2), r (rad (kg m)^1/2) and their rates
-    rpar      [V, 4, nL, NM]        K_qq, K_qr, K_rr (1/s^2), c_q (1/s)
+    rpar      [V, 5, nL, NM]        K_qq, K_qr, K_rr (1/s^2), c_q (1/s), 1/generalised mass (-)
+    aug       [V, 4, nS, Ns]        static-correction coordinates (kernels.modal_augmentation), m kg^1/2
+    apar      [V, 3, nS, Ns]        their omega^2 (1/s^2), damping (1/s), sleeper coefficient (1/sqrt(kg))
+    atab      [V, nS*nL*2, Ns, nT+1]  their shapes over one bay (A, B rows per set and layer), 1/sqrt(kg)
+    cres      [V, n_c]              residual compliance left at a wheel at x = i l_s / nT, m/N
+    wpsi      [V, 4, Ns]            set-0 shapes on the head at the wheels (work array), 1/sqrt(kg)
+    obs_psi   [V, nS*nL, n_obs, Ns] set shapes per layer at the observation points, 1/sqrt(kg)
     supp      [V, 4, 2, Ns]         sleeper / ballast displacement (m) and rates
     scal      [V, N_SC]             per-variant scalars (layout.SC_*)
     wheel_x0  [V, 4]                rail coordinate of each wheel at t = 0, m
@@ -34,10 +40,12 @@ import taichi as ti
 from .contact import contact_force
 from .diagnostics import check_vehicle_state, output_weights
 from .integrator import zhai_predict
-from .layout import (DG_STATUS, SC_CRES, SC_ETA_X0, SC_G, SC_NORM0, SC_NORM1, SC_SPEED, SC_WHEEL_DS,
+from .layout import (DG_STATUS, SC_LS, SC_ETA_X0, SC_G, SC_NORM0, SC_NORM1, SC_SPEED, SC_WHEEL_DS,
                      SCR_FOLD_D_H, SCR_FOLD_D_P, SCR_FOLD_V_H, SCR_FOLD_V_P, SCR_LOAD_H, SCR_LOAD_P,
                      SCR_PAD_F, SCR_PROJ_H, SCR_PROJ_P, SCR_W_H, SCR_W_P, SCR_WV_H, SCR_WV_P, STATE_A,
                      STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA, WS_P, WS_RAIL_Z, WS_X)
+from .modal_augmentation import (augmentation_accelerations, augmentation_at, fold_augmentation,
+                                 shapes_at_wheels)
 from .modal_rail import fold_modes, modal_accelerations, project_loads, rail_at_wheels, sleeper_values
 from .supports import support_forces
 from .vehicle import vehicle_accelerations
@@ -47,6 +55,7 @@ F64_2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 F64_3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
 F64_4 = ti.types.ndarray(dtype=ti.f64, ndim=4)
 F64_5 = ti.types.ndarray(dtype=ti.f64, ndim=5)
+# static-correction work rows (not in scratch: they are per wheel x column)
 I32_1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
 I32_2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
 
@@ -90,25 +99,31 @@ def build_kernels(settings: KernelSettings):
     continuous_web = settings.web == "continuous"
     discrete_web = settings.web == "discrete"
     p = n_layers - 1
+    n_sets = 2 if discrete_web else 1     # static-correction sets; the last one is the pad layer's
+    sp = n_sets - 1
 
     @ti.func
     def accelerations(v: ti.i32, t: ti.f64, veh: ti.template(), vpar: ti.template(), rail: ti.template(),
                       rpar: ti.template(), supp: ti.template(), scal: ti.template(), wheel_x0: ti.template(),
                       sl_sin: ti.template(), sl_sin_t: ti.template(), fold_idx: ti.template(),
                       fold_sign: ti.template(), eta_r: ti.template(), eta_w: ti.template(),
-                      scratch: ti.template(), wheel_scr: ti.template(), L: ti.f64, dx: ti.f64):
+                      scratch: ti.template(), wheel_scr: ti.template(), aug: ti.template(), apar: ti.template(),
+                      atab: ti.template(), cres: ti.template(), wpsi: ti.template(), L: ti.f64, dx: ti.f64):
         speed = scal[v, SC_SPEED]
         for j in ti.static(range(4)):
             wheel_scr[v, WS_X, j] = wheel_x0[v, j] + speed * t
+        shapes_at_wheels(v, atab, scal, wheel_scr, wpsi, L)
         norm0 = scal[v, SC_NORM0]
         norm_p = norm0
         if ti.static(n_layers == 2):
             norm_p = scal[v, SC_NORM1]
-        # rail at the sleepers -> support forces -> loads projected back on the modes
+        # rail at the sleepers (modes + static corrections) -> support forces -> loads projected back
         fold_modes(v, rail, p, fold_idx, fold_sign, scratch, SCR_FOLD_D_P, SCR_FOLD_V_P)
+        fold_augmentation(v, aug, apar, sp, 1.0 / norm_p, scratch, SCR_FOLD_D_P, SCR_FOLD_V_P)
         sleeper_values(v, sl_sin, scratch, norm_p, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P)
         if ti.static(discrete_web):
             fold_modes(v, rail, 0, fold_idx, fold_sign, scratch, SCR_FOLD_D_H, SCR_FOLD_V_H)
+            fold_augmentation(v, aug, apar, 0, 1.0 / norm0, scratch, SCR_FOLD_D_H, SCR_FOLD_V_H)
             sleeper_values(v, sl_sin, scratch, norm0, SCR_FOLD_D_H, SCR_FOLD_V_H, SCR_W_H, SCR_WV_H)
         support_forces(v, supp, scal, scratch, discrete_web)
         project_loads(v, sl_sin_t, scratch, SCR_LOAD_P, SCR_PROJ_P)
@@ -117,19 +132,26 @@ def build_kernels(settings: KernelSettings):
         # wheel-rail contact
         wr = rail_at_wheels(v, rail, 0, STATE_X, norm0, L, wheel_scr)
         s = speed * t
+        n_tab = atab.shape[3] - 1
         for j in ti.static(range(4)):
-            eta = table_1d(eta_r, v, wheel_scr[v, WS_X, j], scal[v, SC_ETA_X0], dx) \
-                + table_wheel(eta_w, v, j, s, scal[v, SC_WHEEL_DS])
+            xw = wheel_scr[v, WS_X, j]
+            for c in range(aug.shape[3]):
+                wr[j] += wpsi[v, j, c] * aug[v, STATE_X, 0, c]
+            eta = table_1d(eta_r, v, xw, scal[v, SC_ETA_X0], dx) + table_wheel(eta_w, v, j, s, scal[v, SC_WHEEL_DS])
             delta = veh[v, STATE_X, 6 + j] - wr[j] - eta
+            c_rem = table_1d(cres, v, xw, 0.0, scal[v, SC_LS] / n_tab)
             wheel_scr[v, WS_RAIL_Z, j] = wr[j]          # kept for the outputs (no second mode sum)
             wheel_scr[v, WS_DELTA, j] = delta
-            wheel_scr[v, WS_P, j] = contact_force(delta, scal[v, SC_G], scal[v, SC_CRES])
+            wheel_scr[v, WS_P, j] = contact_force(delta, scal[v, SC_G], c_rem)
         modal_accelerations(v, rail, rpar, scal, scratch, fold_idx, fold_sign, wheel_scr, L, n_layers,
                             continuous_web, discrete_web, SCR_PROJ_P, SCR_PROJ_H)
+        augmentation_accelerations(v, aug, apar, sp, scratch, SCR_PROJ_P, wpsi, wheel_scr, sp == 0, STATE_A)
+        if ti.static(discrete_web):
+            augmentation_accelerations(v, aug, apar, 0, scratch, SCR_PROJ_H, wpsi, wheel_scr, True, STATE_A)
         vehicle_accelerations(v, veh, vpar, wheel_scr)
 
     @ti.func
-    def predict(v: ti.i32, veh: ti.template(), rail: ti.template(), supp: ti.template(),
+    def predict(v: ti.i32, veh: ti.template(), rail: ti.template(), supp: ti.template(), aug: ti.template(),
                 dt: ti.f64, psi: ti.f64, phi: ti.f64):
         for i in range(10):
             x, vv = zhai_predict(veh[v, STATE_X, i], veh[v, STATE_V, i], veh[v, STATE_A, i],
@@ -151,12 +173,20 @@ def build_kernels(settings: KernelSettings):
                 supp[v, STATE_X, b, i] = x
                 supp[v, STATE_V, b, i] = vv
                 supp[v, STATE_AP, b, i] = supp[v, STATE_A, b, i]
+        for b in range(aug.shape[2]):
+            for c in range(aug.shape[3]):
+                x, vv = zhai_predict(aug[v, STATE_X, b, c], aug[v, STATE_V, b, c], aug[v, STATE_A, b, c],
+                                     aug[v, STATE_AP, b, c], dt, psi, phi)
+                aug[v, STATE_X, b, c] = x
+                aug[v, STATE_V, b, c] = vv
+                aug[v, STATE_AP, b, c] = aug[v, STATE_A, b, c]
 
     @ti.func
     def record(v: ti.i32, idx: ti.i32, w: ti.f64, veh: ti.template(), rail: ti.template(), scal: ti.template(),
                obs_sin: ti.template(), obs_sl: ti.template(), scratch: ti.template(), wheel_scr: ti.template(),
                o_force: ti.template(), o_veh: ti.template(), o_wr: ti.template(), o_obs: ti.template(),
-               o_pad: ti.template(), L: ti.f64):
+               o_pad: ti.template(), aug: ti.template(), atab: ti.template(), wpsi: ti.template(),
+               obs_psi: ti.template(), L: ti.f64):
         norm0 = scal[v, SC_NORM0]
         for i in range(10):
             o_veh[v, idx, 0, i] += w * (veh[v, STATE_X, i])
@@ -164,9 +194,16 @@ def build_kernels(settings: KernelSettings):
             o_veh[v, idx, 2, i] += w * (veh[v, STATE_A, i])
         wd = ti.Vector([wheel_scr[v, WS_RAIL_Z, j] for j in ti.static(range(4))])
         wa = rail_at_wheels(v, rail, 0, STATE_A, norm0, L, wheel_scr)
+        for j in ti.static(range(4)):
+            for c in range(aug.shape[3]):
+                wa[j] += wpsi[v, j, c] * aug[v, STATE_A, 0, c]
         rel = ti.Vector([0.0, 0.0, 0.0, 0.0])
         if ti.static(n_layers == 2):
             rel = wd - rail_at_wheels(v, rail, 1, STATE_X, scal[v, SC_NORM1], L, wheel_scr)
+            for j in ti.static(range(4)):
+                for b in ti.static(range(n_sets)):
+                    rel[j] -= augmentation_at(v, atab, aug, STATE_X, b, (b * n_layers + 1) * 2,
+                                              wheel_scr[v, WS_X, j], scal[v, SC_LS], L)
         for j in ti.static(range(4)):
             o_force[v, idx, j] += w * (wheel_scr[v, WS_P, j])
             o_wr[v, idx, WR_DISP, j] += w * (wd[j])
@@ -182,8 +219,14 @@ def build_kernels(settings: KernelSettings):
                 for k in range(obs_sin.shape[1]):
                     d += obs_sin[o, k] * rail[v, STATE_X, 2 * l, k]
                     a += obs_sin[o, k] * rail[v, STATE_A, 2 * l, k]
-                o_obs[v, idx, 0, l, o] += w * (norm * d)
-                o_obs[v, idx, 1, l, o] += w * (norm * a)
+                d *= norm
+                a *= norm
+                for b in ti.static(range(n_sets)):
+                    for c in range(aug.shape[3]):
+                        d += obs_psi[v, b * n_layers + l, o, c] * aug[v, STATE_X, b, c]
+                        a += obs_psi[v, b * n_layers + l, o, c] * aug[v, STATE_A, b, c]
+                o_obs[v, idx, 0, l, o] += w * d
+                o_obs[v, idx, 1, l, o] += w * a
         for m in range(obs_sl.shape[0]):
             o_pad[v, idx, m] += w * (scratch[v, SCR_PAD_F, obs_sl[m]])
 
@@ -192,12 +235,13 @@ def build_kernels(settings: KernelSettings):
               sl_sin: F64_2, sl_sin_t: F64_2, fold_idx: I32_1, fold_sign: F64_1, obs_sin: F64_2, obs_sl: I32_1,
               eta_r: F64_2, eta_w: F64_3, scratch: F64_3, wheel_scr: F64_3, diag: I32_2,
               o_force: F64_3, o_veh: F64_4, o_wr: F64_4, o_obs: F64_5, o_pad: F64_3,
+              aug: F64_4, apar: F64_4, atab: F64_4, cres: F64_2, wpsi: F64_3, obs_psi: F64_4,
               L: ti.f64, dx: ti.f64, w0: ti.f64):
         """Accelerations at t = 0, Zhai start step A_{-1} = A_0, and output sample 0 (weight w0:
         1 for instantaneous samples, 1/decim for the box average)."""
         for v in range(veh.shape[0]):
             accelerations(v, 0.0, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_sin, sl_sin_t, fold_idx,
-                          fold_sign, eta_r, eta_w, scratch, wheel_scr, L, dx)
+                          fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, apar, atab, cres, wpsi, L, dx)
             for i in range(10):
                 veh[v, STATE_AP, i] = veh[v, STATE_A, i]
             for c in range(rail.shape[2]):
@@ -206,8 +250,11 @@ def build_kernels(settings: KernelSettings):
             for b in range(2):
                 for i in range(supp.shape[3]):
                     supp[v, STATE_AP, b, i] = supp[v, STATE_A, b, i]
+            for b in range(aug.shape[2]):
+                for c in range(aug.shape[3]):
+                    aug[v, STATE_AP, b, c] = aug[v, STATE_A, b, c]
             check_vehicle_state(v, 0, veh, wheel_scr, diag)
-            record(v, 0, w0, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr, o_force, o_veh, o_wr, o_obs, o_pad, L)
+            record(v, 0, w0, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr, o_force, o_veh, o_wr, o_obs, o_pad, aug, atab, wpsi, obs_psi, L)
 
     @ti.kernel
     def advance(n0: ti.i32, count: ti.i32, decim: ti.i32, out_mean: ti.i32, dt: ti.f64, psi: ti.f64, phi: ti.f64,
@@ -215,25 +262,26 @@ def build_kernels(settings: KernelSettings):
                 sl_sin: F64_2, sl_sin_t: F64_2, fold_idx: I32_1, fold_sign: F64_1, obs_sin: F64_2, obs_sl: I32_1,
                 eta_r: F64_2, eta_w: F64_3, scratch: F64_3, wheel_scr: F64_3, diag: I32_2,
                 o_force: F64_3, o_veh: F64_4, o_wr: F64_4, o_obs: F64_5, o_pad: F64_3,
+                aug: F64_4, apar: F64_4, atab: F64_4, cres: F64_2, wpsi: F64_3, obs_psi: F64_4,
                 L: ti.f64, dx: ti.f64):
         """Steps n0+1 .. n0+count for every variant still running; outputs accumulate (zeroed
         arrays): instantaneous every decim steps, or the centred box average (out_mean = 1)."""
         for v in range(veh.shape[0]):
             for n in range(n0 + 1, n0 + count + 1):
                 if diag[v, DG_STATUS] < 0:
-                    predict(v, veh, rail, supp, dt, psi, phi)
+                    predict(v, veh, rail, supp, aug, dt, psi, phi)
                     accelerations(v, n * dt, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_sin, sl_sin_t,
-                                  fold_idx, fold_sign, eta_r, eta_w, scratch, wheel_scr, L, dx)
+                                  fold_idx, fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, apar, atab, cres, wpsi, L, dx)
                     check_vehicle_state(v, n, veh, wheel_scr, diag)
                     if out_mean != 0:
                         ka, wa, kb, wb = output_weights(n, decim)
                         record(v, ka, wa, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
-                               o_force, o_veh, o_wr, o_obs, o_pad, L)
+                               o_force, o_veh, o_wr, o_obs, o_pad, aug, atab, wpsi, obs_psi, L)
                         if wb > 0.0:
                             record(v, kb, wb, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
-                               o_force, o_veh, o_wr, o_obs, o_pad, L)
+                               o_force, o_veh, o_wr, o_obs, o_pad, aug, atab, wpsi, obs_psi, L)
                     elif n % decim == 0:
                         record(v, n // decim, 1.0, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
-                               o_force, o_veh, o_wr, o_obs, o_pad, L)
+                               o_force, o_veh, o_wr, o_obs, o_pad, aug, atab, wpsi, obs_psi, L)
 
     return start, advance

@@ -2,7 +2,8 @@
 
 ``run_twin``: the same per-element equations as the kernel, vectorised over variants, but with
 full (unfolded) sleeper-mode matrices from np.sin and direct np.sin at the wheels (no folding,
-no sine recurrence). ``run_assembled``: an independent formulation from the assembled dense
+no sine recurrence); the static-correction shapes at the wheels by workbench.rail_residual's table
+evaluation and their sleeper values from the unfolded sines. ``run_assembled``: an independent formulation from the assembled dense
 matrices, M x'' = F_g - K x - C x' - B(t)^T P, for small problems.
 """
 
@@ -12,6 +13,7 @@ import numpy as np
 
 from kernels import layout as LY
 from workbench.contact import contact_force
+from workbench.rail_residual import shapes_from_tables
 
 
 def _interp(tab: np.ndarray, x: np.ndarray, x0: np.ndarray, dx: float) -> np.ndarray:
@@ -51,8 +53,19 @@ def run_twin(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, dt
     norm = np.stack([scal[:, LY.SC_NORM0], scal[:, LY.SC_NORM1]], axis=1)[:, :n_layers]   # [V, nL]
     K, C = vpar[:, LY.VP_K:LY.VP_K + 10], vpar[:, LY.VP_C:LY.VP_C + 10]
     inv_m, grav = vpar[:, LY.VP_INV_M], vpar[:, LY.VP_GRAV]
-    G, c_res = scal[:, LY.SC_G], scal[:, LY.SC_CRES]
+    G = scal[:, LY.SC_G]
     kqq, kqr, krr, cq = rpar[:, LY.RP_KQQ], rpar[:, LY.RP_KQR], rpar[:, LY.RP_KRR], rpar[:, LY.RP_CQ]
+    minv = rpar[:, LY.RP_MINV]
+    aug, apar, atab, cres = a["aug"], a["apar"], a["atab"], a["cres"]
+    n_sets = aug.shape[2]
+    sp = n_sets - 1
+    T = S[:, :ns]                                                  # [Ns, Ns] sin(c' pi x_i / L)
+    ls = scal[0, LY.SC_LS]
+    x_c = np.arange(cres.shape[1]) * ls / (atab.shape[3] - 1)
+
+    def shapes(row: int, xw: np.ndarray) -> np.ndarray:
+        """[V, J, Ns] shapes of one table row pair at positions xw [V, J]."""
+        return np.stack([shapes_from_tables(atab[v, row:row + 2], L, ls, xw[v]) for v in range(V)])
     X, Vv, A, AP = LY.STATE_X, LY.STATE_V, LY.STATE_A, LY.STATE_AP
     q = rail[:, :, 0::2]   # views [V, 4, nL, NM]
     r = rail[:, :, 1::2]
@@ -64,8 +77,9 @@ def run_twin(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, dt
         nonlocal pad_f, P
         xw = a["wheel_x0"] + scal[:, LY.SC_SPEED][:, None] * t          # [V, 4]
         Sw = np.sin(np.pi * xw[:, :, None] * k[None, None, :] / L)       # [V, 4, NM]
-        w_p = norm[:, p, None] * (q[:, X, p] @ S.T)                      # [V, Ns]
-        wv_p = norm[:, p, None] * (q[:, Vv, p] @ S.T)
+        Pw = shapes(0, xw)                                               # [V, 4, Ns] set 0 on the head
+        w_p = norm[:, p, None] * (q[:, X, p] @ S.T) + (apar[:, LY.AP_SL, sp] * aug[:, X, sp]) @ T.T   # [V, Ns]
+        wv_p = norm[:, p, None] * (q[:, Vv, p] @ S.T) + (apar[:, LY.AP_SL, sp] * aug[:, Vv, sp]) @ T.T
         zs, vs, zb, vb = supp[:, X, 0], supp[:, Vv, 0], supp[:, X, 1], supp[:, Vv, 1]
         fp = scal[:, [LY.SC_KP]] * (w_p - zs) + scal[:, [LY.SC_CP]] * (wv_p - vs)
         fb = scal[:, [LY.SC_KB]] * (zs - zb) + scal[:, [LY.SC_CB]] * (vs - vb)
@@ -83,16 +97,17 @@ def run_twin(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, dt
         load_p = -fp
         load_h = np.zeros_like(fp)
         if web == "discrete":
-            w_h = norm[:, 0, None] * (q[:, X, 0] @ S.T)
-            wv_h = norm[:, 0, None] * (q[:, Vv, 0] @ S.T)
+            w_h = norm[:, 0, None] * (q[:, X, 0] @ S.T) + (apar[:, LY.AP_SL, 0] * aug[:, X, 0]) @ T.T
+            wv_h = norm[:, 0, None] * (q[:, Vv, 0] @ S.T) + (apar[:, LY.AP_SL, 0] * aug[:, Vv, 0]) @ T.T
             fw = scal[:, [LY.SC_W_KD]] * (w_h - w_p) + scal[:, [LY.SC_W_CD]] * (wv_h - wv_p)
             load_p = load_p + fw
             load_h = -fw
-        w_wheel = norm[:, 0, None] * np.einsum("vjk,vk->vj", Sw, q[:, X, 0])
+        w_wheel = norm[:, 0, None] * np.einsum("vjk,vk->vj", Sw, q[:, X, 0]) + np.einsum("vjc,vc->vj", Pw, aug[:, X, 0])
         eta = _interp(a["eta_r"], xw, scal[:, LY.SC_ETA_X0], dx) \
             + _interp_wheel(a["eta_w"], scal[:, LY.SC_SPEED] * t, scal[:, LY.SC_WHEEL_DS])
         delta = veh[:, X, 6:] - w_wheel - eta
-        P = contact_force(delta, G[:, None], c_res[:, None])
+        c_rem = np.stack([np.interp(xw[v], x_c, cres[v]) for v in range(V)])
+        P = contact_force(delta, G[:, None], c_rem)
         f = -kqq * q[:, X] - kqr * r[:, X] - cq * q[:, Vv]                 # [V, nL, NM]
         f[:, 0] += norm[:, 0, None] * np.einsum("vj,vjk->vk", P, Sw)
         f[:, p] += norm[:, p, None] * (load_p @ S)
@@ -103,24 +118,40 @@ def run_twin(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, dt
             sc = lambda i: scal[:, [i]]  # noqa: E731
             f[:, 0] += -sc(LY.SC_W_KHH) * qh + sc(LY.SC_W_KHF) * qf - sc(LY.SC_W_CHH) * vh + sc(LY.SC_W_CHF) * vf
             f[:, 1] += sc(LY.SC_W_KHF) * qh - sc(LY.SC_W_KFF) * qf + sc(LY.SC_W_CHF) * vh - sc(LY.SC_W_CFF) * vf
-        q[:, A] = f
+        q[:, A] = f * minv
         r[:, A] = -kqr * q[:, X] - krr * r[:, X]
+        fa = -apar[:, LY.AP_W2] * aug[:, X] - apar[:, LY.AP_C] * aug[:, Vv]          # [V, nS, Ns]
+        fa[:, sp] += apar[:, LY.AP_SL, sp] * (load_p @ T)
+        if web == "discrete":
+            fa[:, 0] += apar[:, LY.AP_SL, 0] * (load_h @ T)
+        fa[:, 0] += np.einsum("vj,vjc->vc", P, Pw)
+        aug[:, A] = fa
         fv = grav - np.einsum("vij,vj->vi", K, veh[:, X]) - np.einsum("vij,vj->vi", C, veh[:, Vv])
         fv[:, 6:] -= P
         veh[:, A] = fv * inv_m
-        return Sw
+        return Sw, Pw, xw
 
-    def record(idx: int, Sw: np.ndarray) -> None:
+    def record(idx: int, Sw: np.ndarray, Pw: np.ndarray, xw: np.ndarray) -> None:
         a["o_force"][:, idx] = P
         a["o_veh"][:, idx] = veh[:, :3]
-        wd = norm[:, 0, None] * np.einsum("vjk,vk->vj", Sw, q[:, X, 0])
+        wd = norm[:, 0, None] * np.einsum("vjk,vk->vj", Sw, q[:, X, 0]) + np.einsum("vjc,vc->vj", Pw, aug[:, X, 0])
         a["o_wr"][:, idx, LY.WR_DISP] = wd
-        a["o_wr"][:, idx, LY.WR_ACC] = norm[:, 0, None] * np.einsum("vjk,vk->vj", Sw, q[:, A, 0])
+        a["o_wr"][:, idx, LY.WR_ACC] = norm[:, 0, None] * np.einsum("vjk,vk->vj", Sw, q[:, A, 0]) \
+            + np.einsum("vjc,vc->vj", Pw, aug[:, A, 0])
         if n_layers == 2:
-            a["o_wr"][:, idx, LY.WR_REL] = wd - norm[:, 1, None] * np.einsum("vjk,vk->vj", Sw, q[:, X, 1])
+            foot = norm[:, 1, None] * np.einsum("vjk,vk->vj", Sw, q[:, X, 1])
+            for b in range(n_sets):
+                foot = foot + np.einsum("vjc,vc->vj", shapes((b * n_layers + 1) * 2, xw), aug[:, X, b])
+            a["o_wr"][:, idx, LY.WR_REL] = wd - foot
+        op = a["obs_psi"]
         for layer in range(n_layers):
-            a["o_obs"][:, idx, 0, layer] = norm[:, layer, None] * (q[:, X, layer] @ obs_sin.T)
-            a["o_obs"][:, idx, 1, layer] = norm[:, layer, None] * (q[:, A, layer] @ obs_sin.T)
+            d = norm[:, layer, None] * (q[:, X, layer] @ obs_sin.T)
+            ac = norm[:, layer, None] * (q[:, A, layer] @ obs_sin.T)
+            for b in range(n_sets):
+                d = d + np.einsum("voc,vc->vo", op[:, b * n_layers + layer], aug[:, X, b])
+                ac = ac + np.einsum("voc,vc->vo", op[:, b * n_layers + layer], aug[:, A, b])
+            a["o_obs"][:, idx, 0, layer] = d
+            a["o_obs"][:, idx, 1, layer] = ac
         a["o_pad"][:, idx] = pad_f[:, a["obs_sl"]]
 
     def zhai(st: np.ndarray) -> None:
@@ -137,18 +168,18 @@ def run_twin(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, dt
             diag[:, LY.DG_LOSS_EVENTS + j] += new
             diag[:, LY.DG_LOSS_FLAGS] = np.where(out, diag[:, LY.DG_LOSS_FLAGS] | bit, diag[:, LY.DG_LOSS_FLAGS] & ~bit)
 
-    Sw = forces(0.0)
-    for st in (veh, rail, supp):
+    out = forces(0.0)
+    for st in (veh, rail, supp, aug):
         st[:, AP] = st[:, A]
     losses(0)
-    record(0, Sw)
+    record(0, *out)
     for n in range(1, n_steps + 1):
-        for st in (veh, rail, supp):
+        for st in (veh, rail, supp, aug):
             zhai(st)
-        Sw = forces(n * dt)
+        out = forces(n * dt)
         losses(n)
         if n % decim == 0:
-            record(n // decim, Sw)
+            record(n // decim, *out)
     return a
 
 
@@ -166,13 +197,13 @@ def run_assembled(model, static, M: np.ndarray, K: np.ndarray, C: np.ndarray, ta
     x = static.x[free].copy()
     xd = np.zeros_like(x)
     speed = model.cfg.run.speed_m_per_s
-    G, c_res = model.G_m_per_N2_3, model.residual_compliance_m_per_N
+    G = model.G_m_per_N2_3
 
     def acc(t: float, x: np.ndarray, xd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         xw = model.wheel_x0_m + speed * t
         B = model.contact_vectors(xw)[:, free]
         eta = rail_irregularity_at(tables, v, xw) + wheel_irregularity_at(tables, v, speed * t)
-        P = contact_force(B @ x - eta, G, c_res)
+        P = contact_force(B @ x - eta, G, model.contact_compliance_m_per_N(xw))
         return (Ff - Kf @ x - Cf @ xd - B.T @ P) / Mf, P
 
     a, P = acc(0.0, x, xd)

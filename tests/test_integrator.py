@@ -138,11 +138,14 @@ def total_energy(model, M, K, arrays, v, G):
             vec[model.r_index(layer)] = arrays["rail"][v, row, 2 * layer + 1]
         vec[model.sleeper_index] = arrays["supp"][v, row, 0]
         vec[model.ballast_index] = arrays["supp"][v, row, 1]
+        for s in range(model.n_sets):
+            vec[model.aug_index(s)] = arrays["aug"][v, row, s]
     B = model.contact_vectors()
-    P = contact_force(B @ x, G, model.residual_compliance_m_per_N)
+    c_rem = model.contact_compliance_m_per_N()
+    P = contact_force(B @ x, G, c_rem)
     Fg = np.zeros(n)
     Fg[:10] = model.veh.gravity
-    return 0.5 * xd @ (M * xd) + 0.5 * x @ K @ x + np.sum(contact_potential(P, G, model.residual_compliance_m_per_N)) - Fg @ x
+    return 0.5 * xd @ (M * xd) + 0.5 * x @ K @ x + np.sum(contact_potential(P, G, c_rem)) - Fg @ x
 
 
 @pytest.mark.parametrize("rail", ["single", "double"])
@@ -171,7 +174,8 @@ def test_energy_balance_of_undamped_coupled_run(taichi_cpu, rail):
         b.arrays["rail"][0, LY.STATE_X, 0, 5] += 2e-5
         G = m.G_m_per_N2_3
         e_static = total_energy(m, M, K, dict(veh=b.arrays["veh"][:, :, :] * 0 + _static(b, "veh"),
-                                              rail=_static(b, "rail"), supp=_static(b, "supp")), 0, G)
+                                              rail=_static(b, "rail"), supp=_static(b, "supp"),
+                                              aug=_static(b, "aug")), 0, G)
         e0 = total_energy(m, M, K, b.arrays, 0, G)
         series = []
         b.variants[0] = dataclasses.replace(b.variants[0], run=dataclasses.replace(b.variants[0].run, chunk_steps=20))

@@ -13,7 +13,7 @@ from workbench.runner import prepare, run_batch
 from workbench.system import assemble_linear
 
 DISCRETE = '\n[rail.web]\nkind = "discrete"\nstiffness_N_per_m2 = 4.2857e9\ndamping_N_s_per_m2 = 5456.0\n'
-KEYS = ("o_force", "o_veh", "o_wr", "o_obs", "o_pad", "veh", "rail", "supp", "diag")
+KEYS = ("o_force", "o_veh", "o_wr", "o_obs", "o_pad", "veh", "rail", "supp", "aug", "diag")
 
 
 def random_batch(rail: str, extra: str, seed: int, n: int = 3, layers: int = 3):

@@ -71,8 +71,8 @@ def test_static_wheel_load_and_hertz_compression(residual):
     G = 3.86 * 0.43 ** -0.115 * 1e-8
     assert abs(G - 4.253e-8) < 1e-11          # reference section 3 table value
     delta = m.contact_vectors() @ st.x
-    c_res = m.residual_compliance_m_per_N
-    assert (c_res > 0) == residual
+    c_res = m.contact_compliance_m_per_N()
+    assert (c_res.max() > 0) == residual
     np.testing.assert_allclose(delta, G * P ** (2 / 3) + c_res * P, rtol=1e-9)
 
 

@@ -20,12 +20,14 @@ Projection gives, per mode, with kb = k pi / L (seed eq. 13, corrected)::
 whose eigenvalues are exactly the two-branch Timoshenko frequencies (Han, Benaroya & Wei 1999)
 :func:`timoshenko_frequencies_rad_per_s`; ``tests/test_rail_modal.py`` checks that.
 
-Rotation condensation: a mode whose second-spectrum (rotation) frequency exceeds
-``rotation_condensation_factor * cutoff`` has its rotary inertia dropped and r_k eliminated
-statically (r_k = -K_qr q_k / K_rr), leaving K_qq' = K_qq - K_qr^2 / K_rr (bending and shear
-flexibility in series). It keeps the static shear flexibility but removes frequencies (a thin
-rail foot's rotation branch reaches ~33 kHz) that lie far outside the model's band and would
-otherwise dictate the explicit time step.
+Rotation condensation (Guyan): a mode whose second-spectrum (rotation) frequency exceeds
+``rotation_condensation_factor * cutoff`` has r_k eliminated statically (r_k = -K_qr q_k / K_rr),
+leaving K_qq' = K_qq - K_qr^2 / K_rr (bending and shear flexibility in series) and the generalised
+mass 1 + (K_qr/K_rr)^2 (the rotary inertia moving with the static rotation). It removes the
+rotation branch (a thin rail foot's reaches ~33 kHz), which lies far outside the model's band and
+would otherwise dictate the explicit time step, but keeps both the static shear flexibility and
+the rotary inertia of the flexural branch: dropping that inertia made the foot's local bay modes
+of a discrete-web double rail 5 % too stiff at 700 Hz against the FE rail.
 
 Sleeper tables: sleepers sit at bay centres x_i = (i + 1/2) l_s, i = 0..N_s-1, L = N_s l_s, so
 sin(k pi x_i / L) = sin(k pi (i + 1/2) / N_s) repeats with period 2 N_s in k and
@@ -76,6 +78,7 @@ class LayerModal:
     k_qr: np.ndarray   # 1/s^2 (coupling; 0 where condensed)
     k_rr: np.ndarray   # 1/s^2 (0 where condensed)
     c_q: np.ndarray    # 1/s   modal damping of the bending coordinate
+    inv_mass: np.ndarray  # [NM] 1 / generalised mass of q_k (1, or 1/(1 + (K_qr/K_rr)^2) where condensed)
     norm: float        # sqrt(2 / (m L)), 1/sqrt(kg) : Z_k = norm * sin(k pi x / L)
     condensed: np.ndarray  # bool [NM]
 
@@ -90,11 +93,13 @@ def layer_modal(sec: BeamSection, L: float, n_modes: int, damping_ratio: float,
     k_rr = kGA / rI + E / rho * kb**2
     flex, shear = timoshenko_frequencies_rad_per_s(sec, kb)
     condensed = shear > condense_above_rad_per_s
+    # Guyan condensation: r_k = -(K_qr/K_rr) q_k keeps its rotary inertia as extra mass of q_k
+    inv_mass = np.where(condensed, 1.0 / (1.0 + (k_qr / k_rr) ** 2), 1.0)
     k_qq = np.where(condensed, k_qq - k_qr**2 / k_rr, k_qq)
     k_qr = np.where(condensed, 0.0, k_qr)
     k_rr = np.where(condensed, 0.0, k_rr)
     c_q = 2.0 * damping_ratio * flex
-    return LayerModal(k_qq=k_qq, k_qr=k_qr, k_rr=k_rr, c_q=c_q,
+    return LayerModal(k_qq=k_qq, k_qr=k_qr, k_rr=k_rr, c_q=c_q, inv_mass=inv_mass,
                       norm=math.sqrt(2.0 / (m * L)), condensed=condensed)
 
 

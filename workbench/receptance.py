@@ -126,14 +126,15 @@ class ReceptanceResult:
     end_ratio: float                     # max |transfer to the last sleeper| / |point receptance|
 
 
-def _modal_track(rail: RailParams, track: TrackParams, vehicle: VehicleParams, n_bays: int):
+def _modal_track(rail: RailParams, track: TrackParams, vehicle: VehicleParams, n_bays: int, residual: bool = True):
     from .params import ContactParams, ExcitationParams, RunConfig, RunParams
     from .rail_modal import choose_n_modes
     from .system import assemble_linear, build_variant_model
     ls = track.sleeper_spacing_m
     L = n_bays * ls
     g = geometry(L, ls, choose_n_modes(rail, L, ls))
-    cfg = RunConfig(label="receptance", vehicle=vehicle, track=track, rail=rail, contact=ContactParams(),
+    cfg = RunConfig(label="receptance", vehicle=vehicle, track=track, rail=rail,
+                    contact=ContactParams(residual_flexibility=residual),
                     excitation=ExcitationParams(), run=RunParams(speed_m_per_s=0.0, duration_s=1.0))
     m = build_variant_model(cfg, g, np.full(4, L / 2))
     M, K, C = assemble_linear(m)
@@ -143,13 +144,14 @@ def _modal_track(rail: RailParams, track: TrackParams, vehicle: VehicleParams, n
 
 
 def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: VehicleParams,
-                     freqs_Hz: np.ndarray, n_bays: int = 120, elements_per_bay: int = 8,
+                     freqs_Hz: np.ndarray, n_bays: int = 120, elements_per_bay: int | None = None,
                      transfer_bays: np.ndarray = EN15461_BAYS, residual: bool = True) -> ReceptanceResult:
     """Point receptance at mid-span and above a sleeper of the middle bay of a finite track, and
     the transfer receptance from the mid-span drive point to ``transfer_bays`` sleeper bays away
-    (default: the 29 EN 15461 positions). For modal rails with ``residual`` the truncated modes'
-    static compliance c_res (workbench.contact) is added to the point receptances, as in the
-    contact; the transfer receptances get none (its cross terms average out)."""
+    (default: the 29 EN 15461 positions). Modal rails with ``residual`` carry the static-correction
+    shapes of the omitted modes (workbench.rail_residual) as in the time-domain engine, and the
+    point receptances add the drive point's remaining residual compliance c_rem(x), as the contact
+    does. FE rails use ``rail.elements_per_bay`` unless ``elements_per_bay`` is given."""
     ls = track.sleeper_spacing_m
     x_mid = (n_bays // 2) * ls                     # a bay boundary = mid-span between two sleepers
     drives = np.array([x_mid, x_mid + 0.5 * ls])
@@ -162,7 +164,8 @@ def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: 
     foot = None
     ends = np.zeros(nf)
     if model in FE_MODELS:
-        fe = assemble_fe_track(model, rail, track, n_bays, elements_per_bay)
+        epb = rail.elements_per_bay if elements_per_bay is None else elements_per_bay
+        fe = assemble_fe_track(model, rail, track, n_bays, epb)
         F = np.column_stack([fe.load_vector(0, x) for x in drives]).astype(complex)
         if fe.n_layers == 2:
             foot = np.zeros_like(point)
@@ -178,28 +181,24 @@ def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: 
                 transfer[o + 1, i] = fe.displacement_at(u[:, 0], 0, x_mid + off)
             ends[i] = abs(fe.displacement_at(u[:, 0], 0, x_end)) / max(abs(point[0, i]), 1e-300)
     elif model.startswith("modal-"):
-        from .contact import residual_compliance_m_per_N
-        m, M, K, C, free = _modal_track(rail, track, vehicle, n_bays)
-        L = m.geom.length_m
+        m, M, K, C, free = _modal_track(rail, track, vehicle, n_bays, residual)
         f_idx = np.nonzero(free)[0]
         Kf, Cf, Mf = K[np.ix_(f_idx, f_idx)], C[np.ix_(f_idx, f_idx)], M[f_idx]
 
         def rows(layer, xx):
-            R = np.zeros((len(np.atleast_1d(xx)), m.n_dof))
-            R[:, m.q_index(layer)] = m.layers[layer].norm * mode_sines(L, m.n_modes, np.atleast_1d(xx))
-            return R[:, f_idx]
+            return m.displacement_rows(layer, xx)[:, f_idx]
         F = rows(0, drives).T.astype(complex)
         Oh = rows(0, np.r_[drives, x_mid + t_off, x_end])
         Of = rows(1, drives) if m.n_layers == 2 else None
         if Of is not None:
             foot = np.zeros_like(point)
-        c_res = residual_compliance_m_per_N(rail, track, L, m.n_modes) if residual else 0.0
+        c_res = m.contact_compliance_m_per_N(drives)    # what the static-correction shapes do not carry
         for i, f in enumerate(freqs_Hz):
             w = 2 * math.pi * f
             u = sla.solve(Kf + 1j * w * Cf - w * w * np.diag(Mf), F, assume_a="sym")
             r = Oh @ u
-            point[0, i] = r[0, 0] + c_res
-            point[1, i] = r[1, 1] + c_res
+            point[0, i] = r[0, 0] + c_res[0]
+            point[1, i] = r[1, 1] + c_res[1]
             transfer[0, i] = point[0, i]
             transfer[1:, i] = r[2:2 + len(t_off), 0]
             ends[i] = abs(r[-1, 0]) / max(abs(point[0, i]), 1e-300)

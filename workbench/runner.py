@@ -23,6 +23,7 @@ from .errors import DivergenceError, RailbenchInputError
 from .excitation import ExcitationTables, build_tables, rail_irregularity_at, wheel_irregularity_at
 from .params import RunConfig
 from .rail_modal import TrackGeometry, choose_n_modes, geometry, make_geometry, mode_sines
+from .rail_residual import TABLE_POINTS
 from .system import (StabilityInfo, StaticState, VariantModel, assemble_linear, build_variant_model,
                      check_time_step, nice_step_below, stability, static_equilibrium)
 from .vehicle import wheel_offsets_m
@@ -182,7 +183,8 @@ def prepare(variants: list[RunConfig]) -> PreparedBatch:
     if np.max(wheel_x0[:, 0]) + run_dist > L + 1e-9:
         raise RailbenchInputError("rail.length_m", L, "too short for the run distance")
 
-    n_dof = 10 + 2 * nm * variants[0].rail.n_layers + 2 * geom.n_sleepers
+    n_sets = (2 if web == "discrete" else 1) if variants[0].contact.residual_flexibility else 0
+    n_dof = 10 + 2 * nm * variants[0].rail.n_layers + (2 + n_sets) * geom.n_sleepers
     if is_fe:
         n_dof = 10 + 2 * (geom.n_sleepers * variants[0].rail.elements_per_bay + 1) * variants[0].rail.n_layers \
             + 2 * geom.n_sleepers
@@ -385,7 +387,24 @@ def kernel_arrays(b: PreparedBatch) -> dict:
     rpar = np.zeros((V, LY.N_RP, nl, nm))
     supp = np.zeros((V, 4, 2, ns))
     scal = np.zeros((V, LY.N_SC))
+    n_sets = 2 if b.web == "discrete" else 1          # the kernel's static-correction sets (kernels.modal_vtcd)
+    n_tab = TABLE_POINTS
+    aug = np.zeros((V, 4, n_sets, ns))
+    apar = np.zeros((V, LY.N_AP, n_sets, ns))
+    atab = np.zeros((V, n_sets * nl * 2, ns, n_tab + 1))
+    cres = np.zeros((V, n_tab * ns + 1))
+    obs_psi = np.zeros((V, n_sets * nl, len(b.obs_x_m), ns))
     for v, (m, st) in enumerate(zip(b.models, b.statics)):
+        if m.aug is not None:                        # else: inert zero coordinates (no correction)
+            for si, rs in enumerate(m.aug.sets):
+                aug[v, LY.STATE_X, si] = st.x[m.aug_index(si)]
+                apar[v, LY.AP_W2, si] = rs.omega2
+                apar[v, LY.AP_C, si] = rs.damping
+                apar[v, LY.AP_SL, si] = rs.sleeper_coef
+                atab[v, si * nl * 2:(si + 1) * nl * 2] = rs.tables.reshape(nl * 2, ns, n_tab + 1)
+                for layer in range(nl):
+                    obs_psi[v, si * nl + layer] = m.aug.shapes_at(si, layer, b.obs_x_m)
+            cres[v] = m.aug.cres_m_per_N
         tr = m.cfg.track
         veh[v, LY.STATE_X] = st.x[:10]
         vpar[v, LY.VP_K:LY.VP_K + 10] = m.veh.stiffness
@@ -399,6 +418,7 @@ def kernel_arrays(b: PreparedBatch) -> dict:
             rpar[v, LY.RP_KQR, layer] = lm.k_qr
             rpar[v, LY.RP_KRR, layer] = lm.k_rr
             rpar[v, LY.RP_CQ, layer] = lm.c_q
+            rpar[v, LY.RP_MINV, layer] = lm.inv_mass
         supp[v, LY.STATE_X, 0] = st.x[m.sleeper_index]
         supp[v, LY.STATE_X, 1] = st.x[m.ballast_index]
         w = m.web_coefficients()
@@ -419,7 +439,7 @@ def kernel_arrays(b: PreparedBatch) -> dict:
         scal[v, LY.SC_NORM0] = m.layers[0].norm
         scal[v, LY.SC_NORM1] = m.layers[-1].norm
         scal[v, LY.SC_G] = m.G_m_per_N2_3
-        scal[v, LY.SC_CRES] = m.residual_compliance_m_per_N
+        scal[v, LY.SC_LS] = b.geom.sleeper_spacing_m
         scal[v, LY.SC_SPEED] = m.cfg.run.speed_m_per_s
         scal[v, LY.SC_ETA_X0] = b.tables.rail_x0_m[v]
         scal[v, LY.SC_WHEEL_DS] = b.tables.wheel_ds_m[v]
@@ -437,15 +457,16 @@ def kernel_arrays(b: PreparedBatch) -> dict:
         scratch=np.zeros((V, LY.N_SCR, ns)), wheel_scr=np.zeros((V, LY.N_WS, 4)), diag=diag,
         o_force=np.zeros((V, n_out, 4)), o_veh=np.zeros((V, n_out, 3, 10)), o_wr=np.zeros((V, n_out, 3, 4)),
         o_obs=np.zeros((V, n_out, 2, nl, n_obs)), o_pad=np.zeros((V, n_out, len(b.obs_sleepers))),
+        aug=aug, apar=apar, atab=atab, cres=cres, wpsi=np.zeros((V, 4, ns)), obs_psi=obs_psi,
     )
 
 
-STATE_KEYS = ("veh", "vpar", "rail", "rpar", "supp", "scal", "wheel_x0")
+STATE_KEYS = ("veh", "vpar", "rail", "rpar", "supp", "scal", "wheel_x0", "aug", "apar", "atab", "cres", "obs_psi")
 PER_VARIANT_KEYS = STATE_KEYS + ("eta_r", "eta_w", "scratch", "wheel_scr", "diag",
-                                 "o_force", "o_veh", "o_wr", "o_obs", "o_pad")
+                                 "o_force", "o_veh", "o_wr", "o_obs", "o_pad", "wpsi")
 ORDER = ("veh", "vpar", "rail", "rpar", "supp", "scal", "wheel_x0", "sl_sin", "sl_sin_t", "fold_idx",
          "fold_sign", "obs_sin", "obs_sl", "eta_r", "eta_w", "scratch", "wheel_scr", "diag",
-         "o_force", "o_veh", "o_wr", "o_obs", "o_pad")
+         "o_force", "o_veh", "o_wr", "o_obs", "o_pad", "aug", "apar", "atab", "cres", "wpsi", "obs_psi")
 
 
 def run_arrays(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, dt: float, psi: float,

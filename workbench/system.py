@@ -6,15 +6,18 @@ Generalised coordinates x (all vertical quantities positive downward)::
     x[0:10]                     vehicle (see workbench.vehicle)
     x[10 + l*2NM + k]           bending modal coordinate q_k of layer l (0 = single/head, 1 = foot)
     x[10 + l*2NM + NM + k]      rotation modal coordinate r_k of layer l
-    x[n_r + i]                  sleeper i (n_r = 10 + 2 NM n_layers)
+    x[n_m + s*Ns + c]           static-correction coordinate of set s, column c (n_m = 10 + 2 NM n_layers;
+                                workbench.rail_residual; absent without contact.residual_flexibility)
+    x[n_r + i]                  sleeper i (n_r = n_m + n_sets Ns)
     x[n_r + Ns + i]             ballast block i
 
 Mass matrix: diagonal (vehicle masses/inertias, 1 for modal coordinates, sleeper/ballast
 masses). Linear elements (suspensions, rail modes, web, pads, ballast, shear, subgrade) are
 spring-dampers with kinematic vectors b: extension e = b . x, K += k b b^T, C += c b b^T.
-Contact of wheel j: delta_j = b_j . x - eta_j with b_j = e_{wheel j} - Z(x_wj) on q of layer 0,
-force P_j from G P^(2/3) + c_res P = delta_j (Hertz in series with the truncated modes' residual
-compliance, workbench.contact); equations M x'' + C x' + K x = F_g - sum_j P_j b_j.
+Contact of wheel j: delta_j = b_j . x - eta_j with b_j = e_{wheel j} - (head displacement at x_wj:
+modes Z(x_wj) on q of layer 0 and static-correction shapes), force P_j from
+G P^(2/3) + c_rem(x_wj) P = delta_j (Hertz in series with the residual compliance the shapes do not
+carry, workbench.rail_residual); equations M x'' + C x' + K x = F_g - sum_j P_j b_j.
 
 Gravity acts on the vehicle only: the track is linear, so its self-weight only shifts its
 equilibrium; track displacements are measured from the unloaded track.
@@ -28,11 +31,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .contact import contact_force, contact_stiffness, residual_compliance_m_per_N
+from .contact import contact_force, contact_stiffness
 from .errors import RailbenchInputError
 from .integrator import stability_limit_wdt
 from .params import RunConfig
 from .rail_modal import LayerModal, TrackGeometry, layer_modal, mode_sines
+from .rail_residual import Augmentation, build_augmentation
 from .vehicle import N_DOF, VehicleMatrices, vehicle_matrices
 
 
@@ -45,7 +49,7 @@ class VariantModel:
     masses_per_length_kg_per_m: tuple[float, ...]
     wheel_x0_m: np.ndarray       # [4] rail coordinate of the wheels at t = 0, m
     G_m_per_N2_3: float
-    residual_compliance_m_per_N: float   # truncated-mode compliance in series with Hertz (0 = off)
+    aug: Augmentation | None             # static-correction shapes + wheel residual (None = off)
 
     @property
     def n_layers(self) -> int:
@@ -56,8 +60,17 @@ class VariantModel:
         return self.geom.n_modes
 
     @property
+    def n_sets(self) -> int:
+        return 0 if self.aug is None else len(self.aug.sets)
+
+    @property
     def n_rail(self) -> int:
-        return 10 + 2 * self.n_modes * self.n_layers
+        """Vehicle, rail modes and static-correction coordinates."""
+        return 10 + 2 * self.n_modes * self.n_layers + self.n_sets * self.geom.n_sleepers
+
+    def aug_index(self, s: int) -> slice:
+        a = 10 + 2 * self.n_modes * self.n_layers + s * self.geom.n_sleepers
+        return slice(a, a + self.geom.n_sleepers)
 
     @property
     def n_dof(self) -> int:
@@ -112,22 +125,36 @@ class VariantModel:
     def mass_vector(self) -> np.ndarray:
         m = np.ones(self.n_dof)
         m[:N_DOF] = self.veh.mass
+        for layer, lm in enumerate(self.layers):
+            m[self.q_index(layer)] = 1.0 / lm.inv_mass
         m[self.sleeper_index] = self.cfg.track.sleeper_mass_kg
         m[self.ballast_index] = self.cfg.track.ballast_mass_kg
         return m
 
-    def sleeper_shapes(self, layer: int) -> np.ndarray:
-        """[Ns, NM] Z_k(x_i) of a layer (normalised)."""
-        return self.layers[layer].norm * mode_sines(self.geom.length_m, self.n_modes, self.geom.sleeper_x_m)
+    def displacement_rows(self, layer: int, x_m: np.ndarray) -> np.ndarray:
+        """[len(x), n_dof] displacement of a rail layer at x_m: modes Z_k(x) on q of the layer plus
+        the static-correction shapes of every set (workbench.rail_residual)."""
+        x = np.atleast_1d(np.asarray(x_m, dtype=float))
+        R = np.zeros((len(x), self.n_dof))
+        R[:, self.q_index(layer)] = self.layers[layer].norm * mode_sines(self.geom.length_m, self.n_modes, x)
+        for s in range(self.n_sets):
+            R[:, self.aug_index(s)] = self.aug.shapes_at(s, layer, x)
+        return R
 
     def contact_vectors(self, x_wheels_m: np.ndarray | None = None) -> np.ndarray:
-        """[4, n_dof] b_j = e_wheel_j - Z(x_wj) on q of layer 0."""
+        """[4, n_dof] b_j = e_wheel_j - (head displacement at x_wj)."""
         xw = self.wheel_x0_m if x_wheels_m is None else x_wheels_m
-        B = np.zeros((4, self.n_dof))
+        B = -self.displacement_rows(0, xw)
         for j in range(4):
             B[j, 6 + j] = 1.0
-        B[:, self.q_index(0)] = -self.layers[0].norm * mode_sines(self.geom.length_m, self.n_modes, xw)
         return B
+
+    def contact_compliance_m_per_N(self, x_wheels_m: np.ndarray | None = None) -> np.ndarray:
+        """[4] residual compliance c_rem(x_wj) in series with Hertz, m/N (0 without the correction)."""
+        xw = self.wheel_x0_m if x_wheels_m is None else np.asarray(x_wheels_m, dtype=float)
+        if self.aug is None:
+            return np.zeros(len(xw))
+        return self.aug.residual_at(xw)
 
 
 def build_variant_model(cfg: RunConfig, geom: TrackGeometry, wheel_x0_m: np.ndarray) -> VariantModel:
@@ -136,12 +163,25 @@ def build_variant_model(cfg: RunConfig, geom: TrackGeometry, wheel_x0_m: np.ndar
         layer_modal(sec, geom.length_m, geom.n_modes, rail.modal_damping_ratio,
                     rail.rotation_condensation_factor * 2 * math.pi * rail.cutoff_frequency_Hz)
         for sec in rail.layers)
-    c_res = (residual_compliance_m_per_N(rail, cfg.track, geom.length_m, geom.n_modes)
-             if cfg.contact.residual_flexibility else 0.0)
+    aug = (augmentation_of(rail, geom.length_m, geom.sleeper_spacing_m, geom.n_modes)
+           if cfg.contact.residual_flexibility else None)
     return VariantModel(cfg=cfg, geom=geom, veh=vehicle_matrices(cfg.vehicle), layers=layers,
                         masses_per_length_kg_per_m=tuple(s.mass_per_length_kg_per_m for s in rail.layers),
                         wheel_x0_m=np.asarray(wheel_x0_m, dtype=float), G_m_per_N2_3=cfg.contact.G_m_per_N2_3,
-                        residual_compliance_m_per_N=c_res)
+                        aug=aug)
+
+
+_AUG_CACHE: dict = {}
+
+
+def augmentation_of(rail, length_m: float, sleeper_spacing_m: float, n_modes: int) -> Augmentation:
+    """build_augmentation, cached on the rail sections, web and geometry (variants share it)."""
+    key = (repr((rail.layers, rail.web, rail.modal_damping_ratio)), length_m, sleeper_spacing_m, n_modes)
+    if key not in _AUG_CACHE:
+        if len(_AUG_CACHE) > 64:
+            _AUG_CACHE.clear()
+        _AUG_CACHE[key] = build_augmentation(rail, length_m, sleeper_spacing_m, n_modes)
+    return _AUG_CACHE[key]
 
 
 def assemble_linear(model: VariantModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -159,6 +199,10 @@ def assemble_linear(model: VariantModel) -> tuple[np.ndarray, np.ndarray, np.nda
         K[r, q] += np.diag(lm.k_qr)
         K[r, r] += np.diag(lm.k_rr)
         C[q, q] += np.diag(lm.c_q)
+    for si in range(model.n_sets):
+        a = model.aug_index(si)
+        K[a, a] += np.diag(model.aug.sets[si].omega2)
+        C[a, a] += np.diag(model.aug.sets[si].damping)
     w = model.web_coefficients()
     ns = model.geom.n_sleepers
     if model.n_layers == 2:
@@ -170,15 +214,13 @@ def assemble_linear(model: VariantModel) -> tuple[np.ndarray, np.ndarray, np.nda
             mat[qf, qh] -= b_ * I
             mat[qf, qf] += c_ * I
         if w["k_disc"] > 0 or w["c_disc"] > 0:
-            Bw = np.zeros((ns, n))
-            Bw[:, qh] = model.sleeper_shapes(0)
-            Bw[:, qf] = -model.sleeper_shapes(1)
+            xs = model.geom.sleeper_x_m
+            Bw = model.displacement_rows(0, xs) - model.displacement_rows(1, xs)
             K += w["k_disc"] * Bw.T @ Bw
             C += w["c_disc"] * Bw.T @ Bw
     tr = model.cfg.track
     p = model.n_layers - 1
-    Bp = np.zeros((ns, n))
-    Bp[:, model.q_index(p)] = model.sleeper_shapes(p)
+    Bp = model.displacement_rows(p, model.geom.sleeper_x_m)
     si, bi = model.sleeper_index, model.ballast_index
     Bp[:, si] = -np.eye(ns)          # sleeper DOFs (removed when fixed)
     K += tr.pad_stiffness_N_per_m * Bp.T @ Bp
@@ -221,10 +263,10 @@ def static_equilibrium(model: VariantModel, eta_at_wheels_m: np.ndarray, K: np.n
     F[:N_DOF] = model.veh.gravity
     Ff = F[free]
     B = model.contact_vectors()[:, free]
-    G, c_res = model.G_m_per_N2_3, model.residual_compliance_m_per_N
+    G, c_res = model.G_m_per_N2_3, model.contact_compliance_m_per_N()
     from .vehicle import static_wheel_load_N
     P0 = static_wheel_load_N(model.cfg.vehicle)
-    k0 = float(contact_stiffness(np.array([P0]), G, c_res)[0])
+    k0 = float(contact_stiffness(np.array([P0]), G, float(np.mean(c_res)))[0])
     cho = sla.cho_factor(Kf + k0 * B.T @ B)
     x = np.zeros(free.sum())
     eta = np.asarray(eta_at_wheels_m, dtype=float)

@@ -1,0 +1,98 @@
+"""Static-correction (modal truncation augmentation) coordinates of the modal rail.
+
+One oscillator per sleeper column c and set s (workbench.rail_residual): u'' = -w_c^2 u - c_c u'
++ a_c h_c + sum_j P_j psi_c(x_wj) (the wheel term for set 0 only), where h_c = sum_i T[i, c] F_i is
+the projection of the set's sleeper loads (already computed for the modes) and psi_c(x) =
+sin(c' pi x / L) A_c(xi) + cos(c' pi x / L) B_c(xi) (xi = x / l_s mod 1, linear in the table).
+At the sleepers the shapes add a_c u_c to the folded sine columns, so the sleeper products are
+shared with the modes.
+
+aug [V, 4, n_sets, Ns] (STATE_* rows, m kg^1/2); apar [V, N_AP, n_sets, Ns];
+atab [V, n_sets * n_layers * 2, Ns, n_tab + 1] (1/sqrt(kg)); wpsi [V, 4, Ns] shapes of set 0 on the
+head at the four wheels (1/sqrt(kg)), recomputed every step.
+"""
+
+import taichi as ti
+
+from .layout import AP_C, AP_SL, AP_W2, SC_LS, STATE_V, STATE_X, WS_P, WS_X
+
+
+@ti.func
+def shape_row(v: ti.i32, atab: ti.template(), row: ti.i32, c: ti.i32, i: ti.i32, fr: ti.f64,
+              sk: ti.f64, ck: ti.f64) -> ti.f64:
+    """sin A_c(xi) + cos B_c(xi) with the bay table rows (row: A, row + 1: B) at index i + fr."""
+    a = atab[v, row, c, i] * (1.0 - fr) + atab[v, row, c, i + 1] * fr
+    b = atab[v, row + 1, c, i] * (1.0 - fr) + atab[v, row + 1, c, i + 1] * fr
+    return sk * a + ck * b
+
+
+@ti.func
+def bay_position(x: ti.f64, ls: ti.f64, n_tab: ti.i32):
+    """Table index and fraction of xi = x / l_s mod 1 on n_tab intervals."""
+    u = x / ls
+    u = (u - ti.floor(u)) * n_tab
+    i = ti.min(ti.cast(ti.floor(u), ti.i32), n_tab - 1)
+    return i, u - i
+
+
+@ti.func
+def shapes_at_wheels(v: ti.i32, atab: ti.template(), scal: ti.template(), wheel_scr: ti.template(),
+                     wpsi: ti.template(), L: ti.f64):
+    """wpsi[v, j, c] = psi_c(x_wj) of set 0 on the head (row 0), sines by the rotation recurrence."""
+    ns = wpsi.shape[2]
+    n_tab = atab.shape[3] - 1
+    for j in ti.static(range(4)):
+        x = wheel_scr[v, WS_X, j]
+        i, fr = bay_position(x, scal[v, SC_LS], n_tab)
+        th = 3.141592653589793 * x / L
+        s1 = ti.sin(th)
+        c1 = ti.cos(th)
+        sk = s1
+        ck = c1
+        for c in range(ns):
+            wpsi[v, j, c] = shape_row(v, atab, 0, c, i, fr, sk, ck)
+            sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
+
+
+@ti.func
+def augmentation_at(v: ti.i32, atab: ti.template(), aug: ti.template(), row_state: ti.i32, s: ti.i32,
+                    row_tab: ti.i32, x: ti.f64, ls: ti.f64, L: ti.f64) -> ti.f64:
+    """sum_c psi_c(x) aug[v, row_state, s, c] for one table row pair (any point, any layer)."""
+    ns = aug.shape[3]
+    n_tab = atab.shape[3] - 1
+    i, fr = bay_position(x, ls, n_tab)
+    th = 3.141592653589793 * x / L
+    s1 = ti.sin(th)
+    c1 = ti.cos(th)
+    sk = s1
+    ck = c1
+    acc = 0.0
+    for c in range(ns):
+        acc += shape_row(v, atab, row_tab, c, i, fr, sk, ck) * aug[v, row_state, s, c]
+        sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
+    return acc
+
+
+@ti.func
+def fold_augmentation(v: ti.i32, aug: ti.template(), apar: ti.template(), s: ti.i32, inv_norm: ti.f64,
+                      scratch: ti.template(), row_d: ti.i32, row_v: ti.i32):
+    """Add the set's sleeper values a_c u_c (and rates) to the folded columns (divided by the layer's
+    mode normalisation, which kernels.modal_rail.sleeper_values multiplies back)."""
+    for c in range(aug.shape[3]):
+        a = apar[v, AP_SL, s, c] * inv_norm
+        scratch[v, row_d, c] += a * aug[v, STATE_X, s, c]
+        scratch[v, row_v, c] += a * aug[v, STATE_V, s, c]
+
+
+@ti.func
+def augmentation_accelerations(v: ti.i32, aug: ti.template(), apar: ti.template(), s: ti.i32,
+                               scratch: ti.template(), row_proj: ti.i32, wpsi: ti.template(),
+                               wheel_scr: ti.template(), wheel_coupled: ti.template(), row_a: ti.i32):
+    """u_c'' = -w_c^2 u_c - c_c u_c' + a_c h_c (+ sum_j P_j psi_c(x_wj) for the wheel-coupled set)."""
+    for c in range(aug.shape[3]):
+        f = -apar[v, AP_W2, s, c] * aug[v, STATE_X, s, c] - apar[v, AP_C, s, c] * aug[v, STATE_V, s, c] \
+            + apar[v, AP_SL, s, c] * scratch[v, row_proj, c]
+        if ti.static(wheel_coupled):
+            for j in ti.static(range(4)):
+                f += wheel_scr[v, WS_P, j] * wpsi[v, j, c]
+        aug[v, row_a, s, c] = f
