@@ -12,7 +12,8 @@ Array layouts (f64 unless noted)::
     grav      [V, n]             gravity force, N
     kval/cval [V, nnz]           CSR values of K (N/m ..) and C (N s/m ..)
     indptr    [n + 1] int32, indices [nnz] int32   CSR pattern
-    fsc       [V, 8]             G, c_res, speed, eta_x0, wheel_ds, element length le, Phi of the head
+    cint      [V, n_i + 1]       interior compliance of the head element at xi = i / n_i, m/N
+    fsc       [V, 8]             G, (unused), speed, eta_x0, wheel_ds, element length le, Phi of the head
                                  elements, first DOF of the head layer
     wheel_x0  [V, 4]             rail coordinate of each wheel at t = 0, m
     eta_r [V, n_x], eta_w [V, 4, n_w]   excitation tables (see workbench.excitation)
@@ -29,7 +30,7 @@ import taichi as ti
 from .contact import contact_force
 from .diagnostics import check_vehicle_state, output_weights
 from .integrator import zhai_predict
-from .layout import (DG_STATUS, FS_CRES, FS_ETA_X0, FS_G, FS_HEAD0, FS_LE, FS_PHI, FS_SPEED,
+from .layout import (DG_STATUS, FS_ETA_X0, FS_G, FS_HEAD0, FS_LE, FS_PHI, FS_SPEED,
                      FS_WHEEL_DS, STATE_A, STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA,
                      WS_P, WS_X)
 from .modal_vtcd import F64_2, F64_3, F64_4, F64_5, I32_1, I32_2, table_1d, table_wheel
@@ -54,7 +55,17 @@ def head_element(v: ti.i32, x: ti.f64, fsc: ti.template(), n_nodes: ti.i32):
     le = fsc[v, FS_LE]
     e = ti.min(ti.max(ti.cast(ti.floor(x / le), ti.i32), 0), n_nodes - 2)
     xi = x / le - e
-    return ti.cast(fsc[v, FS_HEAD0], ti.i32) + 2 * e, iie_w_shape(xi, le, fsc[v, FS_PHI])
+    return ti.cast(fsc[v, FS_HEAD0], ti.i32) + 2 * e, iie_w_shape(xi, le, fsc[v, FS_PHI]), xi
+
+
+@ti.func
+def interior_compliance(v: ti.i32, cint: ti.template(), xi: ti.f64) -> ti.f64:
+    """Clamped-element compliance at xi (linear in the table), in series with Hertz."""
+    n = cint.shape[1] - 1
+    u = ti.min(ti.max(xi, 0.0), 1.0) * n
+    i = ti.min(ti.cast(ti.floor(u), ti.i32), n - 1)
+    fr = u - i
+    return cint[v, i] * (1.0 - fr) + cint[v, i + 1] * fr
 
 
 @functools.cache
@@ -65,7 +76,7 @@ def build_kernels(n_layers: int):
     def accelerations(v: ti.i32, t: ti.f64, st: ti.template(), inv_m: ti.template(), grav: ti.template(),
                       kval: ti.template(), cval: ti.template(), indptr: ti.template(), indices: ti.template(),
                       fsc: ti.template(), wheel_x0: ti.template(), eta_r: ti.template(), eta_w: ti.template(),
-                      wheel_scr: ti.template(), n_nodes: ti.i32, dx: ti.f64):
+                      wheel_scr: ti.template(), cint: ti.template(), n_nodes: ti.i32, dx: ti.f64):
         n = st.shape[2]
         for i in range(n):
             f = grav[v, i]
@@ -78,13 +89,13 @@ def build_kernels(n_layers: int):
         for j in ti.static(range(4)):
             xw = wheel_x0[v, j] + speed * t
             wheel_scr[v, WS_X, j] = xw
-            d0, N = head_element(v, xw, fsc, n_nodes)
+            d0, N, xi = head_element(v, xw, fsc, n_nodes)
             w = 0.0
             for a in ti.static(range(4)):
                 w += N[a] * st[v, STATE_X, d0 + a]
             eta = table_1d(eta_r, v, xw, fsc[v, FS_ETA_X0], dx) + table_wheel(eta_w, v, j, s, fsc[v, FS_WHEEL_DS])
             delta = st[v, STATE_X, 6 + j] - w - eta
-            P = contact_force(delta, fsc[v, FS_G], fsc[v, FS_CRES])
+            P = contact_force(delta, fsc[v, FS_G], interior_compliance(v, cint, xi))
             wheel_scr[v, WS_DELTA, j] = delta
             wheel_scr[v, WS_P, j] = P
             st[v, STATE_A, 6 + j] -= P
@@ -102,7 +113,7 @@ def build_kernels(n_layers: int):
             o_veh[v, idx, 1, i] += w * (st[v, STATE_V, i])
             o_veh[v, idx, 2, i] += w * (st[v, STATE_A, i])
         for j in ti.static(range(4)):
-            d0, N = head_element(v, wheel_scr[v, WS_X, j], fsc, n_nodes)
+            d0, N, _ = head_element(v, wheel_scr[v, WS_X, j], fsc, n_nodes)
             wd = 0.0
             wa = 0.0
             wf = 0.0
@@ -127,10 +138,10 @@ def build_kernels(n_layers: int):
     def start(st: F64_3, inv_m: F64_2, grav: F64_2, kval: F64_2, cval: F64_2, indptr: I32_1, indices: I32_1,
               fsc: F64_2, wheel_x0: F64_2, eta_r: F64_2, eta_w: F64_3, obs_dof: I32_2, pad_dof: I32_2,
               pad_kc: F64_2, wheel_scr: F64_3, diag: I32_2, o_force: F64_3, o_veh: F64_4, o_wr: F64_4,
-              o_obs: F64_5, o_pad: F64_3, n_nodes: ti.i32, dx: ti.f64, w0: ti.f64):
+              o_obs: F64_5, o_pad: F64_3, cint: F64_2, n_nodes: ti.i32, dx: ti.f64, w0: ti.f64):
         for v in range(st.shape[0]):
             accelerations(v, 0.0, st, inv_m, grav, kval, cval, indptr, indices, fsc, wheel_x0, eta_r, eta_w,
-                          wheel_scr, n_nodes, dx)
+                          wheel_scr, cint, n_nodes, dx)
             for i in range(st.shape[2]):
                 st[v, STATE_AP, i] = st[v, STATE_A, i]
             check_vehicle_state(v, 0, st, wheel_scr, diag)
@@ -141,7 +152,7 @@ def build_kernels(n_layers: int):
                 st: F64_3, inv_m: F64_2, grav: F64_2, kval: F64_2, cval: F64_2, indptr: I32_1, indices: I32_1,
                 fsc: F64_2, wheel_x0: F64_2, eta_r: F64_2, eta_w: F64_3, obs_dof: I32_2, pad_dof: I32_2,
                 pad_kc: F64_2, wheel_scr: F64_3, diag: I32_2, o_force: F64_3, o_veh: F64_4, o_wr: F64_4,
-                o_obs: F64_5, o_pad: F64_3, n_nodes: ti.i32, dx: ti.f64):
+                o_obs: F64_5, o_pad: F64_3, cint: F64_2, n_nodes: ti.i32, dx: ti.f64):
         for v in range(st.shape[0]):
             for n in range(n0 + 1, n0 + count + 1):
                 if diag[v, DG_STATUS] < 0:
@@ -152,7 +163,7 @@ def build_kernels(n_layers: int):
                         st[v, STATE_V, i] = vv
                         st[v, STATE_AP, i] = st[v, STATE_A, i]
                     accelerations(v, n * dt, st, inv_m, grav, kval, cval, indptr, indices, fsc, wheel_x0, eta_r,
-                                  eta_w, wheel_scr, n_nodes, dx)
+                                  eta_w, wheel_scr, cint, n_nodes, dx)
                     check_vehicle_state(v, n, st, wheel_scr, diag)
                     if out_mean != 0:
                         ka, wa, kb, wb = output_weights(n, decim)

@@ -103,7 +103,7 @@ WR_REL = 2
 
 # fsc [V, N_FS]: per-variant scalars of the assembled-system (FE rail) kernel
 FS_G = 0          # Hertz constant G, m/N^(2/3)
-FS_CRES = 1       # residual compliance, m/N (0 for FE rails)
+FS_UNUSED = 1     # (was a scalar compliance; the interior compliance is a table, cint)
 FS_SPEED = 2      # vehicle speed, m/s
 FS_ETA_X0 = 3     # rail coordinate of the first rail-irregularity sample, m
 FS_WHEEL_DS = 4   # rolled distance per wheel-table step, m

@@ -58,10 +58,10 @@ def configs(**kw):
 
 def track_static(cfg, L, ls, n_modes, x_load, P_N=1.0e5):
     """Track-only static solve (no vehicle) under a point load on layer 0, using the engine's
-    assembled matrices. Returns (model, x, phi_at_load)."""
+    assembled matrices (modes and static-correction shapes). Returns (model, x, load_row)."""
     import numpy as np
 
-    from workbench.rail_modal import geometry, mode_sines
+    from workbench.rail_modal import geometry
     from workbench.system import assemble_linear, build_variant_model
 
     g = geometry(L, ls, n_modes)
@@ -69,17 +69,15 @@ def track_static(cfg, L, ls, n_modes, x_load, P_N=1.0e5):
     _, K, _ = assemble_linear(m)
     free = m.free_mask()
     free[:10] = False
-    phi = m.layers[0].norm * mode_sines(L, n_modes, np.array([x_load]))[0]
-    F = np.zeros(m.n_dof)
-    F[m.q_index(0)] = P_N * phi
+    phi = m.displacement_rows(0, np.array([x_load]))[0]
+    phi[:10] = 0.0
+    F = P_N * phi
     x = np.zeros(m.n_dof)
     x[free] = np.linalg.solve(K[np.ix_(free, free)], F[free])
     return m, x, phi
 
 
 def rail_displacement(m, x, layer, x_m):
-    """Displacement of a rail layer at positions x_m from the modal state x."""
-    import numpy as np
-
-    from workbench.rail_modal import mode_sines
-    return m.layers[layer].norm * mode_sines(m.geom.length_m, m.n_modes, np.atleast_1d(x_m)) @ x[m.q_index(layer)]
+    """Displacement of a rail layer at positions x_m from the state x (modes and static-correction
+    shapes; without the point load's own remaining residual c_rem)."""
+    return m.displacement_rows(layer, x_m) @ x

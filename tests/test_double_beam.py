@@ -50,26 +50,34 @@ def track_frequencies_Hz(cfg, n_modes, f_max):
 def test_stiff_web_reproduces_the_single_beam():
     """Oracle: the single Timoshenko beam with the combined section (A_h + A_f, I_h + I_f,
     kappa G A summed). With a foot proportional to the head (same I/A and kappa) and a rigid web
-    the double-beam equations reduce exactly to the single beam's, so static deflection and every
-    track natural frequency below 2.5 kHz must converge to it like 1/k_web (fitted rate
-    1.0 +- 0.15) and agree within 1e-4 at k_web = 1e13 N/m^2. With the seed's Table 2 foot the
-    limit is the combined beam with the head's shear stiffness (see below), within 0.1 %."""
+    the double-beam equations reduce to the single beam's. What remains at a finite k_web is the
+    web's local compression under point loads, which the static-correction shapes resolve: a
+    shear beam on an elastic layer under a point load P deflects locally by
+    P / (2 sqrt(kGA_h k_web)) (string on a Winkler foundation, Hetenyi 1946). So the difference of
+    the static deflections under the load must match that formula within 15 % at k_web = 1e11 ..
+    1e13 N/m^2, the track natural frequencies below 2.5 kHz must converge to the single beam's at
+    the same rate (fitted 0.5 +- 0.1 per decade of k_web) and agree within 1e-3 at 1e13. With the
+    seed's Table 2 foot the limit is the combined beam with the head's shear stiffness (see
+    below), within 0.1 %."""
     nm = int(2 * L / LS)
     errs = []
     ks = np.array([1e11, 1e12, 1e13])
+    P = 1e5
+    x = 15 * LS
     for k in ks:
         d, s = double_and_single(k, proportional=True)
-        md, xd, _ = track_static(d, L, LS, nm, 15 * LS)
-        ms, xs, _ = track_static(s, L, LS, nm, 15 * LS)
-        wd = rail_displacement(md, xd, 0, 15 * LS)[0]
-        ws = rail_displacement(ms, xs, 0, 15 * LS)[0]
+        md, xd, _ = track_static(d, L, LS, nm, x, P)
+        ms, xs, _ = track_static(s, L, LS, nm, x, P)
+        wd = rail_displacement(md, xd, 0, x)[0] + md.contact_compliance_m_per_N(np.array([x]))[0] * P
+        ws = rail_displacement(ms, xs, 0, x)[0] + ms.contact_compliance_m_per_N(np.array([x]))[0] * P
+        local = P / (2 * math.sqrt(d.rail.head.shear_stiffness_N * k))
+        assert abs((wd - ws) / local - 1) < 0.15, (k, wd - ws, local)
         fd = track_frequencies_Hz(d, nm, 2500.0)
         fs = track_frequencies_Hz(s, nm, 2800.0)[:len(fd)]
-        err_f = np.max(np.abs(fd / fs - 1))
-        errs.append(max(abs(wd / ws - 1), err_f))
-    rate = -np.polyfit(np.log(ks), np.log(errs), 1)[0]
-    assert abs(rate - 1.0) < 0.15, (rate, errs)
-    assert errs[-1] < 1e-4
+        errs.append(np.max(np.abs(fd / fs - 1)))
+    rate = -np.polyfit(np.log10(ks), np.log10(errs), 1)[0]
+    assert abs(rate - 0.5) < 0.1, (rate, errs)
+    assert errs[-1] < 1e-3
     # Table 2 foot: its bending stiffness is so small that its rotation follows the slope w' and
     # its shear strain vanishes, so the rigid-web limit is the combined beam with the *head's*
     # shear stiffness only (0.57 % softer than with the summed kGA on this track).
@@ -121,9 +129,10 @@ def test_head_and_foot_move_in_antiphase_at_the_web_cut_on():
 @pytest.mark.parametrize("kind", ["continuous", "discrete"])
 def test_web_carries_the_wheel_load_and_separates_only_near_it(kind):
     """Oracle: statics of the head beam, which rests only on the web (pads act on the foot):
-    the total web force must equal the applied load P. In the truncated modal model the point
-    load's own integral converges with NM, so the deficit must shrink with NM and be below
-    0.1 % at NM = 8 L / l_s. Head and foot separate where the load passes through the web: the
+    the total web force must equal the applied load P. The integral over the modal and
+    static-correction fields misses only the share carried by the point load's remaining residual
+    (a compliance c_rem at the load, not a field: ~0.1 % here), so the deficit must stay below
+    0.2 % at NM = 2, 4, 8 L / l_s and below 0.1 % at 8 L / l_s. Head and foot separate where the load passes through the web: the
     web is compressed (head below foot) under the load and over the next two sleepers, and the
     separation dies out with the rail's deflection: below 0.5 % of its peak 4.8 m away."""
     d = configs(rail="double")[0]
@@ -142,9 +151,7 @@ def test_web_carries_the_wheel_load_and_separates_only_near_it(kind):
             xs = m.geom.sleeper_x_m
             total = np.sum(kw * LS * (rail_displacement(m, x, 0, xs) - rail_displacement(m, x, 1, xs)))
         deficits.append(abs(total / P - 1))
-    assert deficits[2] < 1e-3, deficits
-    if kind == "continuous":      # the discrete web's point springs carry the load exactly already
-        assert deficits[2] < deficits[1] < deficits[0], deficits
+    assert deficits[2] < 1e-3 and max(deficits) < 2e-3, deficits
     rel = [(rail_displacement(m, x, 0, x_load + o) - rail_displacement(m, x, 1, x_load + o))[0]
            for o in (0.0, LS, 2 * LS, 8 * LS, 10 * LS)]
     assert rel[0] > rel[1] > rel[2] > 0

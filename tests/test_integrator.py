@@ -14,7 +14,7 @@ from workbench.contact import contact_force, contact_potential
 from workbench.integrator import spectral_radius, stability_limit_wdt
 from workbench.params import with_override
 from workbench.runner import prepare, run_batch
-from workbench.system import assemble_linear
+from workbench.system import assemble_linear, nice_step_below
 
 
 @ti.kernel
@@ -74,7 +74,7 @@ def test_time_step_beyond_the_stability_limit_diverges_in_the_kernel(taichi_cpu)
     ok = prepare([with_override(base[0], "run.stability_safety", 1.0)])
     assert np.all(np.isfinite(run_batch(ok, workers=1).arrays["o_force"]))
     bad = prepare([with_override(with_override(base[0], "run.stability_safety", 1.0),
-                                 "run.time_step_s", 0.999 * lim)])
+                                 "run.time_step_s", nice_step_below(0.5 * lim))])
     bad.dt_s = 1.6 * lim    # bypass the check on purpose
     bad.n_steps = 5000
     bad.decim = 50

@@ -49,7 +49,7 @@ def _run(text: str):
 @pytest.mark.parametrize("rail", ["single", "double"])
 @pytest.mark.parametrize("d", [4, 5])
 def test_mean_filter_is_the_centred_box_average(taichi_cpu, rail, d):
-    dt = 2e-5 if rail == "single" else 1e-5
+    dt = 2e-5 if rail == "single" else 5e-6   # the thin foot's pad damping sets the double rail's step
     every = _run(config_text(rail=rail, duration=0.006, dt=dt, rate=1 / dt, filt="sample"))
     mean = _run(config_text(rail=rail, duration=0.006, dt=dt, rate=1 / (d * dt), filt="mean"))
     for k in KEYS:

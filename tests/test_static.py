@@ -14,8 +14,10 @@ P_N = 1.0e5
 
 
 def modal_static_deflection(cfg, L, ls, n_modes, x_load):
+    """Deflection under the load: modes + static-correction shapes + the remaining residual c_rem P
+    (the last two only with contact.residual_flexibility)."""
     m, x, phi = track_static(cfg, L, ls, n_modes, x_load, P_N)
-    return phi @ x[m.q_index(0)]
+    return phi @ x + m.contact_compliance_m_per_N(np.array([x_load]))[0] * P_N
 
 
 def direct_stiffness_deflection(cfg, L, ls, x_load):
@@ -72,12 +74,32 @@ def direct_stiffness_deflection(cfg, L, ls, x_load):
     return u[2 * n_load]
 
 
-@pytest.mark.parametrize("where", ["mid_span", "above_sleeper"])
-def test_modal_static_deflection_converges_to_direct_stiffness(where):
-    """Oracle: the direct stiffness solve above. The modal series of a point-load deflection
-    converges like its shear-flexibility tail sum_{k>NM} 2 / (L kGA kb^2) ~ 1/NM, so the error
-    must fall at the fitted rate 1.0 (+-0.1) and be below 1 % at NM = 4 L / l_s."""
+@pytest.mark.parametrize("where", ["mid_span", "above_sleeper", "quarter_bay"])
+def test_static_correction_makes_the_modal_rail_exact_at_every_mode_count(where):
+    """Oracle: the direct stiffness solve above (exact for point loads). With the static-correction
+    shapes at the sleepers and the remaining residual at the load (workbench.rail_residual) the
+    modal rail's static response is exact up to the series' own truncation (explicit alias sums,
+    closed-form 1/k^2 tail, linear tables over l_s/64): within 2e-4 at NM = 2, 4 and 8 times
+    2 L / l_s, on the default track and on a 1000 MN/m pad (where the uncorrected rail is worst)."""
     cfg = configs(rail="chn60")[0]
+    ls = cfg.track.sleeper_spacing_m
+    L = 30 * ls
+    x_load = {"mid_span": 15 * ls, "above_sleeper": 15.5 * ls, "quarter_bay": 15.25 * ls}[where]
+    for pad in (cfg.track.pad_stiffness_N_per_m, 1.0e9):
+        c = with_override(cfg, "track.pad_stiffness_N_per_m", pad)
+        ref = direct_stiffness_deflection(c, L, ls, x_load)
+        for n in np.array([2, 4, 8]) * int(2 * L / ls):
+            err = abs(modal_static_deflection(c, L, ls, n, x_load) / ref - 1)
+            assert err < 2e-4, (pad, n, err)
+
+
+@pytest.mark.parametrize("where", ["mid_span", "above_sleeper"])
+def test_uncorrected_modal_static_deflection_converges_like_1_over_NM(where):
+    """Why the correction exists. Oracle: the direct stiffness solve above. Without it
+    (contact.residual_flexibility = false) the modal series of a point-load deflection converges
+    like its shear-flexibility tail sum_{k>NM} 2 / (L kGA kb^2) ~ 1/NM, so the error must fall at
+    the fitted rate 1.0 (+-0.1) and be below 1 % at NM = 4 L / l_s."""
+    cfg = with_override(configs(rail="chn60")[0], "contact.residual_flexibility", False)
     ls = cfg.track.sleeper_spacing_m
     L = 30 * ls
     x_load = 15 * ls if where == "mid_span" else 15.5 * ls

@@ -242,6 +242,34 @@ def _combined(rail: RailParams) -> BeamSection:
                                shear_coefficient=(h.shear_coefficient * h.area_m2 + f.shear_coefficient * f.area_m2) / A)
 
 
+INTERIOR_TABLE_POINTS = 64   # intervals of the interior-compliance table over one element
+
+
+def interior_compliance_m_per_N(sec: BeamSection, le: float, kind: str = "timoshenko",
+                                n: int = INTERIOR_TABLE_POINTS) -> np.ndarray:
+    """[n + 1] compliance [m/N] of an element clamped at both nodes under a point load at
+    xi = i / n: what the interpolated displacement under a load between nodes misses.
+
+    With shape functions that solve the static beam equations (IIE; Hermite for Euler-Bernoulli),
+    the nodal displacements under a consistent point load are exact, and the exact deflection at
+    the load point is the interpolated one plus the particular solution of the element with both
+    ends clamped (superposition). That clamped-clamped compliance is computed exactly by splitting
+    the element at the load point into two exact sub-elements (lengths a = xi l, b = l - a) and
+    condensing to the joint: c(xi) = [K_left(end) + K_right(start)]^-1_ww; Euler limit
+    a^3 b^3 / (3 EI l^3) (Roark, fixed-fixed beam, centre load l^3 / (192 EI)). Put in series with
+    Hertz it makes the static load-point stiffness independent of the load's position inside the
+    element, which removes the spurious element-passing excitation at v / l_e (issue 9). The web
+    (double rail) and the element's inertia are neglected over one element (l_e ~ 4-8 cm)."""
+    out = np.zeros(n + 1)
+    for i in range(1, n):
+        a = le * i / n
+        Ka, _ = element_matrices(sec, a, kind)
+        Kb, _ = element_matrices(sec, le - a, kind)
+        J = Ka[2:, 2:] + Kb[:2, :2]
+        out[i] = np.linalg.inv(J)[0, 0]
+    return out
+
+
 def simply_supported_frequencies_Hz(sec: BeamSection, L: float, n_elements: int, kind: str = "timoshenko",
                                     n_modes: int = 5) -> np.ndarray:
     """Lowest flexural natural frequencies of a simply supported FE beam (no supports)."""

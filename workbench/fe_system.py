@@ -12,8 +12,9 @@ DOFs (full vector, fixed ones kept with zero inverse mass)::
 Mass: HRZ-lumped (diagonal) so the explicit scheme needs no solve; the frequency-domain FE uses
 the consistent mass. The wheel load enters through the element's own shape functions at the
 wheel position (moving load between nodes) and the rail displacement under the wheel is
-interpolated with the same functions. No residual compliance: the FE mesh resolves the local
-shear deflection that the modal truncation misses.
+interpolated with the same functions. In series with Hertz: the element's clamped-clamped
+compliance at the load point (workbench.fe_rail.interior_compliance_m_per_N), so that the static
+load-point stiffness does not depend on where the wheel is inside an element.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .fe_rail import FETrack, assemble_fe_track, iie_shape
+from .fe_rail import FETrack, assemble_fe_track, iie_shape, interior_compliance_m_per_N
 from .params import RunConfig
 from .rail_modal import TrackGeometry
 from .vehicle import N_DOF, VehicleMatrices, vehicle_matrices
@@ -37,7 +38,7 @@ class FEVariantModel:
     fe: FETrack
     wheel_x0_m: np.ndarray
     G_m_per_N2_3: float
-    residual_compliance_m_per_N: float = 0.0
+    interior_m_per_N: np.ndarray     # [n + 1] head element's interior compliance at xi = i / n, m/N
 
     @property
     def n_layers(self) -> int:
@@ -74,6 +75,14 @@ class FEVariantModel:
         N = iie_shape(np.array([(x_m - xs[e]) / le]), le, phi)[0][0]
         return self.w_dof(layer, e), N
 
+    def contact_compliance_m_per_N(self, x_wheels_m: np.ndarray | None = None) -> np.ndarray:
+        """[4] interior compliance of the head element under each wheel, m/N (linear in the table)."""
+        xw = self.wheel_x0_m if x_wheels_m is None else np.asarray(x_wheels_m, dtype=float)
+        le = self.fe.node_x_m[1] - self.fe.node_x_m[0]
+        e = np.clip(np.floor(xw / le), 0, self.n_nodes - 2)
+        tab = self.interior_m_per_N
+        return np.interp((xw / le - e) * (len(tab) - 1), np.arange(len(tab)), tab)
+
     def contact_vectors(self, x_wheels_m: np.ndarray | None = None) -> np.ndarray:
         xw = self.wheel_x0_m if x_wheels_m is None else x_wheels_m
         B = np.zeros((4, self.n_dof))
@@ -93,8 +102,15 @@ class FEVariantModel:
 def build_fe_model(cfg: RunConfig, geom: TrackGeometry, wheel_x0_m: np.ndarray) -> FEVariantModel:
     fe = assemble_fe_track(cfg.rail.model, cfg.rail, cfg.track, geom.n_sleepers, cfg.rail.elements_per_bay,
                            lumped=True, full=True)
+    le = fe.node_x_m[1] - fe.node_x_m[0]
+    head = cfg.rail.layers[0] if (cfg.rail.model == "fe-double-timoshenko" or cfg.rail.n_layers == 1) else None
+    if head is None:
+        from .fe_rail import _combined
+        head = _combined(cfg.rail)
+    interior = interior_compliance_m_per_N(head, le, fe.kind)
     return FEVariantModel(cfg=cfg, geom=geom, veh=vehicle_matrices(cfg.vehicle), fe=fe,
-                          wheel_x0_m=np.asarray(wheel_x0_m, dtype=float), G_m_per_N2_3=cfg.contact.G_m_per_N2_3)
+                          wheel_x0_m=np.asarray(wheel_x0_m, dtype=float), G_m_per_N2_3=cfg.contact.G_m_per_N2_3,
+                          interior_m_per_N=interior)
 
 
 def fe_assemble_linear(model: FEVariantModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

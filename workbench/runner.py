@@ -271,7 +271,7 @@ def make_arrays(b: PreparedBatch) -> dict:
 
 def fe_kernel_arrays(b: PreparedBatch) -> dict:
     """Arrays of the assembled-system kernel (layouts in kernels.assembled_vtcd)."""
-    from kernels.layout import FS_CRES, FS_ETA_X0, FS_G, FS_HEAD0, FS_LE, FS_PHI, FS_SPEED, FS_WHEEL_DS, N_FS
+    from kernels.layout import FS_ETA_X0, FS_G, FS_HEAD0, FS_LE, FS_PHI, FS_SPEED, FS_WHEEL_DS, N_FS
     V = b.V
     m0 = b.models[0]
     n = m0.n_dof
@@ -303,7 +303,6 @@ def fe_kernel_arrays(b: PreparedBatch) -> dict:
         inv_m[v] = np.where(free, 1.0 / Ms[v], 0.0)
         grav[v, :10] = m.veh.gravity
         fsc[v, FS_G] = m.G_m_per_N2_3
-        fsc[v, FS_CRES] = 0.0
         fsc[v, FS_SPEED] = m.cfg.run.speed_m_per_s
         fsc[v, FS_ETA_X0] = b.tables.rail_x0_m[v]
         fsc[v, FS_WHEEL_DS] = b.tables.wheel_ds_m[v]
@@ -328,13 +327,14 @@ def fe_kernel_arrays(b: PreparedBatch) -> dict:
                 eta_r=np.ascontiguousarray(b.tables.rail_m), eta_w=np.ascontiguousarray(b.tables.wheel_m),
                 obs_dof=obs_dof, pad_dof=pad_dof, pad_kc=pad_kc, wheel_scr=np.zeros((V, LY.N_WS, 4)), diag=diag,
                 o_force=np.zeros((V, n_out, 4)), o_veh=np.zeros((V, n_out, 3, 10)), o_wr=np.zeros((V, n_out, 3, 4)),
-                o_obs=np.zeros((V, n_out, 2, nl, len(b.obs_x_m))), o_pad=np.zeros((V, n_out, len(b.obs_sleepers))))
+                o_obs=np.zeros((V, n_out, 2, nl, len(b.obs_x_m))), o_pad=np.zeros((V, n_out, len(b.obs_sleepers))),
+                cint=np.array([m.interior_m_per_N for m in b.models]))
 
 
 FE_ORDER = ("st", "inv_m", "grav", "kval", "cval", "indptr", "indices", "fsc", "wheel_x0", "eta_r", "eta_w",
-            "obs_dof", "pad_dof", "pad_kc", "wheel_scr", "diag", "o_force", "o_veh", "o_wr", "o_obs", "o_pad")
+            "obs_dof", "pad_dof", "pad_kc", "wheel_scr", "diag", "o_force", "o_veh", "o_wr", "o_obs", "o_pad", "cint")
 FE_PER_VARIANT = ("st", "inv_m", "grav", "kval", "cval", "fsc", "wheel_x0", "eta_r", "eta_w", "pad_kc", "wheel_scr",
-                  "diag", "o_force", "o_veh", "o_wr", "o_obs", "o_pad")
+                  "diag", "o_force", "o_veh", "o_wr", "o_obs", "o_pad", "cint")
 
 
 def run_arrays_fe(arrays: dict, n_layers: int, n_nodes: int, n_steps: int, decim: int, dt: float, psi: float,
