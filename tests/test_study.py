@@ -289,6 +289,9 @@ def test_cli_study_list_and_show():
     assert r.exit_code == 0, r.output
     assert "excitation.wheel.orders [-]" in r.output and "double, order=19" in r.output
     assert "estimated cost" in r.output
+    # the sleeper-passing note: v / l_s = (300 / 3.6) / 0.6 = 138.9 Hz; half the 3 kHz cutoff holds
+    # floor(1500 / 138.9) = 10 harmonics (the polygon study also compares up to 5 kHz)
+    assert "sleeper passing v/l_s = 138.9 Hz, harmonics resolved within ~10 % up to n = 10" in r.output
     r = runner.invoke(app, ["study", "show", "no-such-study"])
     assert r.exit_code == 2 and "STUDY" in r.output
 

@@ -234,7 +234,7 @@ def study_show(
     quick: Annotated[bool, typer.Option("--quick", help="the reduced size ([size.quick])")] = False,
 ) -> None:
     """The expanded variant table (every swept value, with units), the batches and a cost estimate."""
-    from .study import batches, estimate, load_study, variant_columns
+    from .study import batches, estimate, load_study, sleeper_passing_notes, variant_columns
     try:
         s = load_study(name, "quick" if quick else "full")
     except RailbenchInputError as exc:
@@ -264,6 +264,8 @@ def study_show(
         loads[loads.index(min(loads))] += c
     typer.echo(f"estimated cost: ~{total:.0f} core-seconds, ~{max(loads):.0f} s on {cores} worker(s) "
                "(rough: from rates measured on a 2-core machine)")
+    for note in sleeper_passing_notes(s):
+        typer.echo(note)
 
 
 def _short(x) -> str:

@@ -25,7 +25,7 @@ from .params import RunConfig
 from .rail_modal import TrackGeometry, choose_n_modes, geometry, make_geometry, mode_sines
 from .rail_residual import TABLE_POINTS
 from .system import (StabilityInfo, StaticState, VariantModel, assemble_linear, build_variant_model,
-                     check_time_step, nice_step_below, stability, static_equilibrium)
+                     check_time_step, stability, static_equilibrium)
 from .vehicle import wheel_offsets_m
 
 AUTO_DT_SHARE = 0.8   # automatic step: this share of the smallest stability limit, rounded down
@@ -33,6 +33,12 @@ VERIFY_ABOVE_SHARE = 0.9  # a requested step above this share of the estimate is
 MAX_DENSE_DOF = 10000  # dense static solve / eigen-analysis guard (~0.8 GB per matrix)
 SURROGATE_ABOVE_DOF = 700    # larger systems get their time-step limit from a short surrogate rail
 SURROGATE_BAYS = 40
+
+
+def output_step_below(dt_max_s: float, rate_Hz: float) -> float:
+    """Automatic time step: the largest 1 / (rate decim), decim = 1, 2, ..., not above dt_max_s, so
+    that whole steps make one output interval (no rounding to 'nice' values, which cost up to 2x)."""
+    return 1.0 / (rate_Hz * max(1, math.ceil(1.0 / (rate_Hz * dt_max_s) - 1e-9)))
 
 
 def surrogate_stability(cfg: RunConfig, geom: TrackGeometry, psi: float, phi: float,
@@ -223,18 +229,17 @@ def prepare(variants: list[RunConfig]) -> PreparedBatch:
     else:
         share = min(AUTO_DT_SHARE, min(c.run.stability_safety for c in variants))
         i_crit = int(np.argmin([s.dt_limit_s for s in stabs]))
-        dt = nice_step_below(share * stabs[i_crit].dt_limit_s)
+        dt = output_step_below(share * stabs[i_crit].dt_limit_s, rate)
         stabs[i_crit] = verified(i_crit, dt)                  # the controlling variant, exactly
         if stabs[i_crit].dt_limit_s < dt:
-            dt = nice_step_below(0.95 * stabs[i_crit].dt_limit_s)
+            dt = output_step_below(0.95 * stabs[i_crit].dt_limit_s, rate)
     if dt_req > 0:
         decim = max(1, int(round(1.0 / (rate * dt))))
         if abs(decim * dt * rate - 1.0) > 0.01:
             warnings.warn(f"run.output_rate_Hz = {rate:g} Hz is not a whole fraction of 1/time_step_s = {1 / dt:g} Hz: "
                           f"the output rate is {1.0 / (decim * dt):g} Hz", stacklevel=2)
-    else:                       # automatic step: shorten it so that decim steps make one output interval
-        decim = max(1, int(math.ceil(1.0 / (rate * dt) - 1e-9)))
-        dt = 1.0 / (rate * decim) if decim * dt * rate > 1.0 + 1e-12 else dt
+    else:                       # automatic step: decim steps make exactly one output interval
+        decim = max(1, int(round(1.0 / (rate * dt))))
     n_raw = int(math.floor(duration / dt + 1e-9))
     if decim > n_raw:
         raise RailbenchInputError("run.output_rate_Hz", rate, f"allowed: >= {1.0 / (n_raw * dt):.4g} Hz "

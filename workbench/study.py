@@ -506,6 +506,36 @@ def variant_columns(study: Study) -> dict[str, tuple[list, str]]:
     return cols
 
 
+def sleeper_passing_notes(study: Study) -> list[str]:
+    """What the modal rails resolve of the sleeper-passing excitation (``study show``). The retained
+    modes carry the dynamics up to the cutoff and the static-correction shapes the quasi-static
+    rest (docs/model.md). Against a converged FE rail on smooth track at 300 km/h (default 3 kHz
+    cutoff) the harmonics n v / l_s were within 10 % up to n = 12 (1.7 kHz) and 24 / 40 % low at
+    n = 16 / 20: the note gives n <= f_cutoff l_s / (2 v) for every modal (cutoff, speed, spacing)
+    of the study, and flags analysed bands that reach above half the cutoff."""
+    f_hi = max([1000.0, float(study.compare.get("third_octave_Hz", [20.0, 2000.0])[1])]
+               + [float(e[1]) for e in study.compare.get("bands", {}).values()])
+    seen, out = set(), []
+    for v in study.variants:
+        c = v.config
+        if c.rail.is_fe or c.run.speed_m_per_s <= 0:
+            continue
+        key = (c.rail.cutoff_frequency_Hz, c.run.speed_m_per_s, c.track.sleeper_spacing_m)
+        if key in seen:
+            continue
+        seen.add(key)
+        f_cut, speed, ls = key
+        f1 = speed / ls
+        n = int(math.floor(0.5 * f_cut / f1 + 1e-9))
+        text = (f"modal rails, cutoff {f_cut:g} Hz at {speed * 3.6:g} km/h: sleeper passing v/l_s = {f1:.1f} Hz, "
+                f"harmonics resolved within ~10 % up to n = {n} ({n * f1:.0f} Hz, half the cutoff)")
+        if f_hi > 0.5 * f_cut:
+            text += (f"; analysed bands reach {f_hi:g} Hz: raise rail.cutoff_frequency_Hz to {2 * f_hi:g} Hz "
+                     "for sleeper-passing lines there")
+        out.append(text)
+    return out
+
+
 # ------------------------------------------------------------------------------------------
 # Cost estimate (for ``study show``)
 # ------------------------------------------------------------------------------------------
@@ -542,7 +572,7 @@ def estimate(study: Study) -> list[dict]:
         else:
             nm = choose_n_modes(r, L, ls)
             dof = 10 + 2 * nm * nl + 2 * n_sl
-            dt = c.run.time_step_s or 2e-5 / nl
+            dt = c.run.time_step_s or (1.67e-5 if nl == 1 else 4.5e-6)   # automatic steps measured (docs/model.md)
             steps = int(c.run.duration_s / dt)
             core = V * (steps * n_sl * nm * nl / RATE_MODAL + 2.5) + COMPILE_S
         rows.append({"batch": b.name, "rail_model": r.model, "variants": V, "dof": dof,
