@@ -1,7 +1,7 @@
 """Benchmark: the batched Taichi kernel against its NumPy twin, side by side in one process.
 
 Reference problem (issue 2): double Timoshenko modal rail (continuous web), 60 m (100 sleeper
-bays of 0.6 m), modes to 3 kHz, every sleeper on a three-layer support, 4 wheels, dt = 1e-5 s,
+bays of 0.6 m), modes to 3 kHz, every sleeper on a three-layer support, 4 wheels, dt = 4e-6 s (the double rail's limit is 5.9e-6 s since issue 9),
 seed harmonic (0.1 m, 0.2 mm) at 300 km/h; V = 1, 8, 64 variants (pad stiffness varied).
 
 Prints variant-steps per second for each implementation, their ratio, and the floating-point
@@ -41,7 +41,7 @@ CONFIG = """
 [run]
 speed_km_per_h = 300.0
 duration_s = 0.3
-time_step_s = 1e-5
+time_step_s = 4e-6
 output_rate_Hz = 10000.0
 [vehicle]
 file = "data/vehicle/seed_table1.toml"
@@ -65,7 +65,7 @@ n_periods = 20
 
 def batch_for(V: int, n_steps: int, model: str = ""):
     base, _ = load_config_text(CONFIG if not model else
-                               CONFIG.replace("time_step_s = 1e-5", "time_step_s = 0.0") + "")
+                               CONFIG.replace("time_step_s = 4e-6", "time_step_s = 0.0") + "")
     if model:
         base = [with_override(base[0], "rail.model", model)]
     variants = [dataclasses.replace(with_override(base[0], "track.pad_stiffness_N_per_m", 6e7 * (0.8 + 0.4 * i / max(V - 1, 1))),
