@@ -55,6 +55,17 @@ def shapes_at_wheels(v: ti.i32, atab: ti.template(), scal: ti.template(), wheel_
 
 
 @ti.func
+def augmentation_at_wheels(v: ti.i32, wpsi: ti.template(), aug: ti.template(), row: ti.i32):
+    """[4] sum_c psi_c(x_wj) aug[v, row, 0, c]: set 0's displacement (row X) or acceleration (row A)
+    on the head under each wheel."""
+    out = ti.Vector([0.0, 0.0, 0.0, 0.0])
+    for j in ti.static(range(4)):
+        for c in range(aug.shape[3]):
+            out[j] += wpsi[v, j, c] * aug[v, row, 0, c]
+    return out
+
+
+@ti.func
 def augmentation_at(v: ti.i32, atab: ti.template(), aug: ti.template(), row_state: ti.i32, s: ti.i32,
                     row_tab: ti.i32, x: ti.f64, ls: ti.f64, L: ti.f64) -> ti.f64:
     """sum_c psi_c(x) aug[v, row_state, s, c] for one table row pair (any point, any layer)."""

@@ -44,8 +44,8 @@ from .layout import (DG_STATUS, SC_LS, SC_ETA_X0, SC_G, SC_NORM0, SC_NORM1, SC_S
                      SCR_FOLD_D_H, SCR_FOLD_D_P, SCR_FOLD_V_H, SCR_FOLD_V_P, SCR_LOAD_H, SCR_LOAD_P,
                      SCR_PAD_F, SCR_PROJ_H, SCR_PROJ_P, SCR_W_H, SCR_W_P, SCR_WV_H, SCR_WV_P, STATE_A,
                      STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA, WS_P, WS_RAIL_Z, WS_X)
-from .modal_augmentation import (augmentation_accelerations, augmentation_at, fold_augmentation,
-                                 shapes_at_wheels)
+from .modal_augmentation import (augmentation_accelerations, augmentation_at, augmentation_at_wheels,
+                                 fold_augmentation, shapes_at_wheels)
 from .modal_rail import fold_modes, modal_accelerations, project_loads, rail_at_wheels, sleeper_values
 from .supports import support_forces
 from .vehicle import vehicle_accelerations
@@ -55,7 +55,6 @@ F64_2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 F64_3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
 F64_4 = ti.types.ndarray(dtype=ti.f64, ndim=4)
 F64_5 = ti.types.ndarray(dtype=ti.f64, ndim=5)
-# static-correction work rows (not in scratch: they are per wheel x column)
 I32_1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
 I32_2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
 
@@ -130,13 +129,11 @@ def build_kernels(settings: KernelSettings):
         if ti.static(discrete_web):
             project_loads(v, sl_sin_t, scratch, SCR_LOAD_H, SCR_PROJ_H)
         # wheel-rail contact
-        wr = rail_at_wheels(v, rail, 0, STATE_X, norm0, L, wheel_scr)
+        wr = rail_at_wheels(v, rail, 0, STATE_X, norm0, L, wheel_scr) + augmentation_at_wheels(v, wpsi, aug, STATE_X)
         s = speed * t
         n_tab = atab.shape[3] - 1
         for j in ti.static(range(4)):
             xw = wheel_scr[v, WS_X, j]
-            for c in range(aug.shape[3]):
-                wr[j] += wpsi[v, j, c] * aug[v, STATE_X, 0, c]
             eta = table_1d(eta_r, v, xw, scal[v, SC_ETA_X0], dx) + table_wheel(eta_w, v, j, s, scal[v, SC_WHEEL_DS])
             delta = veh[v, STATE_X, 6 + j] - wr[j] - eta
             c_rem = table_1d(cres, v, xw, 0.0, scal[v, SC_LS] / n_tab)
@@ -193,10 +190,7 @@ def build_kernels(settings: KernelSettings):
             o_veh[v, idx, 1, i] += w * (veh[v, STATE_V, i])
             o_veh[v, idx, 2, i] += w * (veh[v, STATE_A, i])
         wd = ti.Vector([wheel_scr[v, WS_RAIL_Z, j] for j in ti.static(range(4))])
-        wa = rail_at_wheels(v, rail, 0, STATE_A, norm0, L, wheel_scr)
-        for j in ti.static(range(4)):
-            for c in range(aug.shape[3]):
-                wa[j] += wpsi[v, j, c] * aug[v, STATE_A, 0, c]
+        wa = rail_at_wheels(v, rail, 0, STATE_A, norm0, L, wheel_scr) + augmentation_at_wheels(v, wpsi, aug, STATE_A)
         rel = ti.Vector([0.0, 0.0, 0.0, 0.0])
         if ti.static(n_layers == 2):
             rel = wd - rail_at_wheels(v, rail, 1, STATE_X, scal[v, SC_NORM1], L, wheel_scr)

@@ -160,6 +160,34 @@ def test_receptance_command_writes_file_and_plot(tmp_path):
     assert res.exit_code == 2 and "allowed for this rail" in res.output
 
 
+def test_receptance_command_honours_the_rail_fields(tmp_path):
+    """`railbench receptance` builds every model from the configuration's own rail fields: two
+    configurations that differ only in rail.elements_per_bay (4 and 8) give FE receptances equal
+    to workbench.receptance.track_receptance with those meshes (1e-12) and different from each
+    other (the coarse mesh is stiffer near the pinned-pinned frequency); rail.n_modes reaches the
+    modal rail the same way."""
+    from workbench.config import load_config
+    from workbench.receptance import track_receptance
+    freqs = np.arange(800.0, 1200.1, 100.0)
+    got = {}
+    for epb, nm in ((4, 120), (8, 160)):
+        text = config_text(rail="single", kind="smooth").replace(
+            "cutoff_frequency_Hz = 1500.0", f"cutoff_frequency_Hz = 1500.0\nelements_per_bay = {epb}\nn_modes = {nm}")
+        cfg = write_config(tmp_path, text, name=f"c{epb}.toml")
+        out = tmp_path / f"r{epb}.h5"
+        res = runner.invoke(app, ["receptance", str(cfg), "--out", str(out), "--fmin", "800", "--fmax", "1200",
+                                  "--df", "100", "--models", "fe-timoshenko,modal-timoshenko", "--bays", "40"])
+        assert res.exit_code == 0, res.output
+        with h5py.File(out) as h:
+            got[epb] = h["receptance/point_receptance"][()]
+        c = load_config(cfg)[0][0]
+        for i, model in enumerate(("fe-timoshenko", "modal-timoshenko")):
+            ref = track_receptance(model, c.rail, c.track, c.vehicle, freqs, n_bays=40).point_m_per_N
+            np.testing.assert_allclose(got[epb][i], ref, rtol=1e-12)
+    assert np.max(np.abs(got[4][0] / got[8][0] - 1)) > 1e-3
+    assert np.max(np.abs(got[4][1] / got[8][1] - 1)) > 1e-6
+
+
 def test_simulate_fe_rail(taichi_cpu, tmp_path):
     """Any rail model runs by name through the same CLI: an FE double rail writes a valid file."""
     text = config_text(rail="double", duration=0.002, start=0.02).replace(

@@ -134,7 +134,8 @@ def receptance(
         _fail(str(exc))
     freqs = np.arange(fmin, fmax + 0.5 * df, df)
     typer.echo(f"{len(names)} model(s), {len(freqs)} frequencies, {bays} bays", err=True)
-    results, resonances, bands, decay = receptance_study(cfg.rail, cfg.track, cfg.vehicle, names, freqs, bays)
+    results, resonances, bands, decay = receptance_study(cfg.rail, cfg.track, cfg.vehicle, names, freqs, bays,
+                                                         residual=cfg.contact.residual_flexibility)
     path = write_receptance(results, resonances, bands, decay, out, doc, dumps_toml(doc), overwrite=overwrite)
     for r, res in zip(results, resonances):
         typer.echo(f"{r.model:>24}: pinned-pinned {res['pinned_pinned_peak_Hz']:7.1f} Hz "

@@ -331,15 +331,18 @@ def models_for(rail: RailParams) -> list[str]:
 
 
 def receptance_study(rail: RailParams, track: TrackParams, vehicle: VehicleParams, models: list[str],
-                     freqs_Hz: np.ndarray, n_bays: int = 120) -> tuple[list, list, np.ndarray, np.ndarray]:
-    """Receptance, resonances and decay rates of several models on one track."""
+                     freqs_Hz: np.ndarray, n_bays: int = 120,
+                     residual: bool = True) -> tuple[list, list, np.ndarray, np.ndarray]:
+    """Receptance, resonances and decay rates of several models on one track (every rail field of
+    ``rail`` is honoured: cutoff, mode count, condensation, damping, FE elements per bay;
+    ``residual`` = the configuration's contact.residual_flexibility)."""
     results, resonances = [], []
     single = single_rail_of(rail)
     for name in models:
         r = rail if name in ("modal-double-timoshenko", "fe-double-timoshenko") else single
         if name in ("modal-double-timoshenko", "fe-double-timoshenko") and rail.n_layers != 2:
             raise ValueError(f"{name} needs a double rail definition")
-        res = track_receptance(name, r, track, vehicle, freqs_Hz, n_bays=n_bays)
+        res = track_receptance(name, r, track, vehicle, freqs_Hz, n_bays=n_bays, residual=residual)
         results.append(res)
         resonances.append(detect_resonances(res, single.layers[0] if r.n_layers == 1 else rail.head, track,
                                             euler=name == "fe-euler"))

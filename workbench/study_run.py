@@ -227,7 +227,7 @@ def execute_receptance(cfg, model: str, freqs_Hz: np.ndarray, bays: int):
     double = model in ("modal-double-timoshenko", "fe-double-timoshenko")
     rail = cfg.rail if double else single_rail_of(cfg.rail)
     r = track_receptance(model, rail, cfg.track, cfg.vehicle, freqs_Hz, n_bays=bays,
-                         elements_per_bay=cfg.rail.elements_per_bay)
+                         residual=cfg.contact.residual_flexibility)
     return r, detect_resonances(r, rail.layers[0], cfg.track, euler=model == "fe-euler")
 
 
