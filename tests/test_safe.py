@@ -158,3 +158,50 @@ def test_complex_wavenumbers_at_a_frequency_contain_the_real_branch():
     finite = ks[np.isfinite(ks)]
     for kk in finite[np.abs(finite) < 1e3]:
         assert np.min(np.abs(finite + kk)) < 1e-4 * max(abs(kk), 1.0)
+
+
+def beam_of_rectangle(b=B, h=H):
+    kappa = 10 * (1 + NU) / (12 + 11 * NU)
+    return BeamSection(youngs_modulus_Pa=E, poisson_ratio=NU, density_kg_per_m3=RHO, area_m2=b * h,
+                       second_moment_m4=b * h**3 / 12, shear_coefficient=kappa)
+
+
+def test_free_waveguide_green_function_against_the_timoshenko_green_function():
+    """Oracle: the infinite free Timoshenko beam's closed-form Green's function
+    (workbench.receptance.timoshenko_green, Fourier transform) with Cowper's kappa. The SAFE Green's
+    function by wave superposition (residues from the eigenvectors), loaded and read through the
+    centroid (mass-weighted section load, so no local contact deformation), must agree within 0.1 %
+    at 100 and 500 Hz for 0 <= x <= 1 m (measured 0.01-0.09 %; in the e^{-i w t} convention, the
+    complex conjugate of the beam's), with and without a small loss factor."""
+    from workbench.receptance import timoshenko_green
+    from workbench.safe import free_green, vertical_section_load
+    s = section(2, 4)
+    f = vertical_section_load(s)
+    x = np.array([0.0, 0.1, 0.3, 1.0])
+    for fr in (100.0, 500.0):
+        w = 2 * math.pi * fr
+        beam = np.conj(timoshenko_green(beam_of_rectangle(), w, x))
+        for eta in (0.0, 1e-4):
+            g = free_green(s, w, f, f[None, :], x, loss_factor=eta)[0]
+            assert np.max(np.abs(g / beam - 1)) < 1e-3, (fr, eta, g / beam - 1)
+
+
+def test_safe_section_on_discrete_supports_against_the_beam_reference():
+    """Oracle: the discrete-support Timoshenko reference of workbench.receptance (same pad - sleeper -
+    ballast chains, 161 supports) for the same rectangular beam (60 x 120 mm steel, Cowper's kappa)
+    on the shipped Zhai track. The SAFE section on those supports (its Green's function superposed
+    with the pad forces) must give the point receptance at mid-span and above a sleeper within
+    0.2 % in magnitude and 0.005 rad in phase at 50-500 Hz (measured <= 0.1 %, 0.0024 rad)."""
+    from helpers import configs
+    from workbench.receptance import reference_receptance
+    from workbench.safe import supported_receptance, vertical_section_load
+    b, h = 0.06, 0.12
+    s = section(2, 4, b=b, h=h)
+    f = vertical_section_load(s)
+    tr = configs(rail="single")[0].track
+    freqs = np.array([50.0, 200.0, 500.0])
+    for xd in (0.0, 0.5 * tr.sleeper_spacing_m):
+        sa = supported_receptance(s, tr, freqs, f, f, f, f, xd)
+        ref = reference_receptance(beam_of_rectangle(b, h), tr, freqs, xd, np.array([xd]))[0]
+        assert np.max(np.abs(np.abs(sa) / np.abs(ref) - 1)) < 2e-3, (xd, np.abs(sa) / np.abs(ref) - 1)
+        assert np.max(np.abs(np.angle(sa / ref))) < 5e-3

@@ -59,12 +59,54 @@ def timoshenko_green(sec: BeamSection, w: float, x: np.ndarray) -> np.ndarray:
     return out / (a * (s1 - s2))
 
 
-def _support_rows(track: TrackParams, w: float):
-    kp = track.pad_stiffness_N_per_m + 1j * w * track.pad_damping_N_s_per_m
-    kb = track.ballast_stiffness_N_per_m + 1j * w * track.ballast_damping_N_s_per_m
-    kf = track.subgrade_stiffness_N_per_m + 1j * w * track.subgrade_damping_N_s_per_m
-    ksh = track.ballast_shear_stiffness_N_per_m + 1j * w * track.ballast_shear_damping_N_s_per_m
+def _support_rows(track: TrackParams, w: float, sign: float = 1.0):
+    """Complex support stiffnesses k + sign i w c (sign +1: e^{i w t}, -1: e^{-i w t})."""
+    iw = sign * 1j * w
+    kp = track.pad_stiffness_N_per_m + iw * track.pad_damping_N_s_per_m
+    kb = track.ballast_stiffness_N_per_m + iw * track.ballast_damping_N_s_per_m
+    kf = track.subgrade_stiffness_N_per_m + iw * track.subgrade_damping_N_s_per_m
+    ksh = track.ballast_shear_stiffness_N_per_m + iw * track.ballast_shear_damping_N_s_per_m
     return kp, kb, kf, ksh
+
+
+def support_point_forces(Gss: np.ndarray, g_force: np.ndarray, track: TrackParams, w: float,
+                         sign: float = 1.0) -> np.ndarray:
+    """Pad forces P_j [N] (compression positive) of N discrete supports under a rail whose free
+    receptances are Gss [N, N] (rail at support i per unit pad force at j, same direction) and
+    g_force [N] (rail at support i per unit drive force), each support the pad - sleeper - ballast
+    block - subgrade chain with ballast shear (workbench.receptance, Zhai's model):
+    w_i + sum_j Gss_ij P_j = g_i, P_j = kp (w_j - zs_j), sleeper and ballast in equilibrium."""
+    N = len(g_force)
+    kp, kb, kf, ksh = _support_rows(track, w, sign)
+    layers = track.support_layers
+    A = np.zeros((3 * N, 3 * N), dtype=complex)
+    rhs = np.zeros(3 * N, dtype=complex)
+    I = np.eye(N)
+    A[:N, :N] = I + Gss * kp
+    A[:N, N:2 * N] = -Gss * kp
+    rhs[:N] = g_force
+    # sleeper: -w^2 Ms zs - kp (w - zs) + kb (zs - zb) = 0
+    A[N:2 * N, :N] = -kp * I
+    A[N:2 * N, N:2 * N] = (-w * w * track.sleeper_mass_kg + kp + (kb if layers >= 2 else 0.0)) * I
+    A[N:2 * N, 2 * N:] = -kb * I if layers == 3 else 0.0
+    if layers == 1:
+        A[N:2 * N, N:2 * N] = I
+        A[N:2 * N, :N] = 0.0
+    # ballast: -w^2 Mb zb - kb (zs - zb) + kf zb + ksh (2 zb - neighbours) = 0
+    if layers == 3:
+        T = 2 * I - np.eye(N, k=1) - np.eye(N, k=-1)
+        T[0, 0] = T[-1, -1] = 1.0
+        A[2 * N:, N:2 * N] = -kb * I
+        A[2 * N:, 2 * N:] = (-w * w * track.ballast_mass_kg + kb + kf) * I + ksh * T
+    else:
+        A[2 * N:, 2 * N:] = I
+    sol = np.linalg.solve(A, rhs)
+    return kp * (sol[:N] - sol[N:2 * N])
+
+
+def support_positions_m(track: TrackParams, n_supports: int) -> np.ndarray:
+    """Supports at (j + 1/2) l_s, j centred on 0 (x = 0 is a bay boundary, i.e. mid-span)."""
+    return (np.arange(n_supports) - n_supports // 2 + 0.5) * track.sleeper_spacing_m
 
 
 def reference_receptance(sec: BeamSection, track: TrackParams, freqs_Hz: np.ndarray, x_force_m: float,
@@ -73,41 +115,12 @@ def reference_receptance(sec: BeamSection, track: TrackParams, freqs_Hz: np.ndar
     the rest of the rail free: w_i = G(x_i - x_F) - sum_j G(x_i - x_j) P_j, P_j the pad forces,
     with each sleeper/ballast block (and the ballast shear chain) as in the time-domain model.
     Returns receptance [len(x_out), n_f] [m/N]. Converges with n_supports (damped supports)."""
-    ls = track.sleeper_spacing_m
-    half = n_supports // 2
-    xs = (np.arange(n_supports) - half + 0.5) * ls
-    N = n_supports
+    xs = support_positions_m(track, n_supports)
     out = np.zeros((len(x_out_m), len(freqs_Hz)), dtype=complex)
-    layers = track.support_layers
     for fi, f in enumerate(freqs_Hz):
         w = 2 * math.pi * f
-        kp, kb, kf, ksh = _support_rows(track, w)
         Gss = timoshenko_green(sec, w, xs[:, None] - xs[None, :])
-        # unknowns: w_j (rail at supports), zs_j, zb_j
-        A = np.zeros((3 * N, 3 * N), dtype=complex)
-        rhs = np.zeros(3 * N, dtype=complex)
-        I = np.eye(N)
-        # w + G kp (w - zs) = G_F
-        A[:N, :N] = I + Gss * kp
-        A[:N, N:2 * N] = -Gss * kp
-        rhs[:N] = timoshenko_green(sec, w, xs - x_force_m)
-        # sleeper: -w^2 Ms zs - kp (w - zs) + kb (zs - zb) = 0
-        A[N:2 * N, :N] = -kp * I
-        A[N:2 * N, N:2 * N] = (-w * w * track.sleeper_mass_kg + kp + (kb if layers >= 2 else 0.0)) * I
-        A[N:2 * N, 2 * N:] = -kb * I if layers == 3 else 0.0
-        if layers == 1:
-            A[N:2 * N, N:2 * N] = I
-            A[N:2 * N, :N] = 0.0
-        # ballast: -w^2 Mb zb - kb (zs - zb) + kf zb + ksh (2 zb - neighbours) = 0
-        if layers == 3:
-            T = 2 * I - np.eye(N, k=1) - np.eye(N, k=-1)
-            T[0, 0] = T[-1, -1] = 1.0
-            A[2 * N:, N:2 * N] = -kb * I
-            A[2 * N:, 2 * N:] = (-w * w * track.ballast_mass_kg + kb + kf) * I + ksh * T
-        else:
-            A[2 * N:, 2 * N:] = I
-        sol = np.linalg.solve(A, rhs)
-        P = kp * (sol[:N] - sol[N:2 * N])
+        P = support_point_forces(Gss, timoshenko_green(sec, w, xs - x_force_m), track, w)
         out[:, fi] = timoshenko_green(sec, w, np.asarray(x_out_m) - x_force_m) \
             - timoshenko_green(sec, w, np.asarray(x_out_m)[:, None] - xs[None, :]) @ P
     return out

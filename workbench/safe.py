@@ -227,3 +227,102 @@ def rectangle_mesh(width_m: float, height_m: float, ny: int, nz: int) -> tuple[n
                 els.append([p00, p20, p02, p10, p11, p01])
                 els.append([p20, p22, p02, p21, p12, p11])
     return nodes, np.array(els, dtype=int)
+
+
+def nearest_node(section: SafeSection, y_m: float, z_m: float) -> int:
+    return int(np.argmin(np.hypot(section.nodes_m[:, 0] - y_m, section.nodes_m[:, 1] - z_m)))
+
+
+def vertical_section_load(section: SafeSection) -> np.ndarray:
+    """[n] unit vertical force spread over the section in proportion to mass (the beam's load through
+    the centroid, free of the local deformation a point load on one node would add)."""
+    m = np.asarray(section.M[2::3, 2::3].sum(axis=1)).ravel()
+    f = np.zeros(section.n_dof)
+    f[2::3] = m / m.sum()
+    return f
+
+
+@dataclass(frozen=True)
+class Waves:
+    """Waves of the free waveguide at one frequency that travel or decay away from a load at x = 0
+    (towards +x; the section is symmetric in x, so |x| serves both sides)."""
+
+    k_rad_per_m: np.ndarray      # [nw] complex wavenumbers
+    shapes: np.ndarray           # [n, nw] phi_j
+    norm: np.ndarray             # [nw] phi_j^T (K1s + 2 k_j K11) phi_j
+
+    def green(self, force: np.ndarray, out_rows: np.ndarray, x_m: np.ndarray) -> np.ndarray:
+        """U(x) = i sum_j phi_j (phi_j^T f) / norm_j e^{i k_j |x|} at the outputs [m, len(x)], m/N."""
+        amp = 1j * (self.shapes.T @ np.asarray(force)) / self.norm
+        x = np.abs(np.asarray(x_m, dtype=float))
+        return ((np.asarray(out_rows) @ self.shapes) * amp[None, :]) @ np.exp(1j * np.outer(self.k_rad_per_m, x))
+
+
+def outgoing_waves(section: SafeSection, omega_rad_per_s: float, loss_factor: float = 0.0) -> Waves:
+    """All waves away from a load (see free_green), from the balanced linearised pencil (dense QZ)."""
+    n = section.n_dof
+    d = float(np.ptp(section.nodes_m, axis=0).max())
+    c = 1.0 - 1j * loss_factor
+    A0 = c * section.K00.toarray() - omega_rad_per_s**2 * section.M.toarray()
+    A1 = c * section.K1s.toarray()
+    A2 = c * section.K11.toarray()
+    s0 = float(np.abs(section.K00.diagonal()).max())
+    B0, B1, B2 = A0 / s0, A1 / (s0 * d), A2 / (s0 * d * d)        # in kappa = k d
+    I = np.eye(n)
+    Z = np.zeros((n, n))
+    kap, z = sla.eig(np.block([[Z, I], [-B0, -B1]]), np.block([[I, Z], [Z, B2]]))
+    k = kap / d
+    phi = z[:n]
+    ok = np.isfinite(k)
+    k, phi = k[ok], phi[:, ok]
+    tol = 1e-6 * np.maximum(np.abs(k), 1.0 / d)
+    keep = k.imag > tol
+    for j in np.nonzero(np.abs(k.imag) <= tol)[0]:
+        v = phi[:, j]
+        v = (v * np.exp(-1j * np.angle(v[np.argmax(np.abs(v))]))).real
+        if group_velocity_m_per_s(section, float(k[j].real), omega_rad_per_s, v) > 0:
+            keep[j] = True
+    k, phi = k[keep], phi[:, keep]
+    den = np.einsum("ij,ij->j", phi, A1 @ phi + 2 * (A2 @ phi) * k[None, :])
+    return Waves(k_rad_per_m=k, shapes=phi, norm=den)
+
+
+def free_green(section: SafeSection, omega_rad_per_s: float, force: np.ndarray, out_rows: np.ndarray,
+               x_m: np.ndarray, loss_factor: float = 0.0) -> np.ndarray:
+    """Response of the infinite free waveguide [m/N] at the outputs out_rows [m, n] (rows picking or
+    averaging DOFs), len(x) columns, to the harmonic nodal force vector ``force`` [n] at x = 0
+    (e^{-i w t}; y and z forces only, which the U_x transformation leaves unchanged). Fourier
+    synthesis closed by residues (e.g. Gry 1996; Nilsson et al. 2009)::
+
+        U(x) = i sum_{waves away from the load} phi_j (phi_j^T f) / (phi_j^T (K1s + 2 k_j K11) phi_j) e^{i k_j |x|}
+
+    the real symmetric form making left and right eigenvectors equal. Waves away from the load: Im k
+    > 1e-6 |k|, and the near-real ones whose group velocity (from the eigenvector) is positive.
+    ``loss_factor`` eta: hysteretic modulus E (1 - i eta) (the e^{-i w t} sign). The pencil is
+    balanced with the section size before the dense QZ."""
+    return outgoing_waves(section, omega_rad_per_s, loss_factor).green(force, out_rows, x_m)
+
+
+def supported_receptance(section: SafeSection, track, freqs_Hz: np.ndarray, drive_force: np.ndarray,
+                         drive_row: np.ndarray, pad_force: np.ndarray, pad_row: np.ndarray, x_drive_m: float,
+                         n_supports: int = 161, loss_factor: float = 0.0) -> np.ndarray:
+    """Point receptance [m/N] at the drive of the SAFE rail on n_supports discrete supports at
+    (j + 1/2) l_s (the same pad - sleeper - ballast chains as workbench.receptance.reference_receptance),
+    by superposing the free waveguide's Green's function with the pad forces as unknowns (Gry 1996).
+    The pads act through ``pad_force`` / ``pad_row`` (a load pattern on the foot and its work-conjugate
+    output), the drive through ``drive_force`` / ``drive_row`` at x_drive_m. Returned in the
+    workbench's e^{+i w t} convention (complex conjugate of the e^{-i w t} solution)."""
+    from .receptance import support_point_forces, support_positions_m
+    xs = support_positions_m(track, n_supports)
+    ls = track.sleeper_spacing_m
+    out = np.zeros(len(freqs_Hz), dtype=complex)
+    for fi, f in enumerate(freqs_Hz):
+        w = 2 * math.pi * f
+        waves = outgoing_waves(section, w, loss_factor)
+        g_pp = waves.green(pad_force, pad_row[None, :], np.arange(n_supports) * ls)[0]    # |i - j| l_s
+        Gss = g_pp[np.abs(np.arange(n_supports)[:, None] - np.arange(n_supports)[None, :])]
+        g_f = waves.green(drive_force, pad_row[None, :], xs - x_drive_m)[0]
+        P = support_point_forces(Gss, g_f, track, w, sign=-1.0)
+        g_dp = waves.green(pad_force, drive_row[None, :], x_drive_m - xs)[0]
+        out[fi] = waves.green(drive_force, drive_row[None, :], np.array([0.0]))[0, 0] - g_dp @ P
+    return np.conj(out)
