@@ -209,3 +209,16 @@ def test_cuda_is_refused_clearly_where_absent(taichi_cpu, tmp_path):
     res = runner.invoke(app, ["simulate", str(cfg), "--out", str(tmp_path / "r.h5"), "--arch", "cuda", "--quiet"])
     assert res.exit_code == 2 and "no CUDA device" in res.output
     assert not (tmp_path / "r.h5").exists()
+
+
+def test_input_and_divergence_errors_survive_a_worker_process():
+    """Issue 11, item 1: errors raised in a spawned worker are pickled back to the parent; both
+    carry their fields through pickle (the default reduction passed only the message and failed)."""
+    import pickle
+
+    from workbench.errors import DivergenceError, RailbenchInputError
+    e = pickle.loads(pickle.dumps(RailbenchInputError("run.output_rate_Hz", 1.0, "allowed: >= 20 Hz", "why")))
+    assert (e.field, e.value, e.allowed, e.detail) == ("run.output_rate_Hz", 1.0, "allowed: >= 20 Hz", "why")
+    assert str(e) == "run.output_rate_Hz = 1.0: allowed: >= 20 Hz (why)"
+    d = pickle.loads(pickle.dumps(DivergenceError(3, "soft", 120, 1.2e-3)))
+    assert (d.variant_index, d.label, d.step, d.time_s) == (3, "soft", 120, 1.2e-3) and "diverged at step 120" in str(d)

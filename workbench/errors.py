@@ -8,10 +8,16 @@ class RailbenchInputError(ValueError):
         self.field = field
         self.value = value
         self.allowed = allowed
+        self.detail = detail
         msg = f"{field} = {value!r}: {allowed}"
         if detail:
             msg += f" ({detail})"
         super().__init__(msg)
+
+    def __reduce__(self):
+        """Picklable with its own arguments, so that an error raised in a worker process reaches the
+        parent intact (the default reduction passes only the message)."""
+        return (type(self), (self.field, self.value, self.allowed, self.detail))
 
 
 class DivergenceError(RuntimeError):
@@ -26,3 +32,6 @@ class DivergenceError(RuntimeError):
             f"variant {variant_index} ({label!r}) diverged at step {step} (t = {time_s:.6g} s): "
             "non-finite or runaway state; reduce run.time_step_s or check the parameters"
         )
+
+    def __reduce__(self):
+        return (type(self), (self.variant_index, self.label, self.step, self.time_s))

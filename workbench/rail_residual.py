@@ -46,7 +46,6 @@ deflection under a wheel and over a pad against the exact simply supported Timos
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

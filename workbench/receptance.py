@@ -26,7 +26,7 @@ import scipy.sparse.linalg as spla
 
 from .fe_rail import FE_MODELS, assemble_fe_track
 from .params import BeamSection, RailParams, TrackParams, VehicleParams
-from .rail_modal import geometry, mode_sines, pinned_pinned_estimate_Hz
+from .rail_modal import geometry, pinned_pinned_estimate_Hz
 
 # EN 15461 measurement positions (sleeper bays from the excitation bay, reference data 5.3)
 EN15461_BAYS = np.array([0.5, 0.75, 1, 1.25, 1.5, 1.75, 2, 2.25, 2.5, 2.75, 3, 3.5, 4, 4.5, 5.5, 6.5, 7.5,
