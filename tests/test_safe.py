@@ -205,3 +205,20 @@ def test_safe_section_on_discrete_supports_against_the_beam_reference():
         ref = reference_receptance(beam_of_rectangle(b, h), tr, freqs, xd, np.array([xd]))[0]
         assert np.max(np.abs(np.abs(sa) / np.abs(ref) - 1)) < 2e-3, (xd, np.abs(sa) / np.abs(ref) - 1)
         assert np.max(np.abs(np.angle(sa / ref))) < 5e-3
+
+
+def test_wave_types_are_named_by_their_shapes():
+    """The four long-wave branches of a solid rectangle 20 x 40 mm at k = 2 rad/m, ordered by frequency
+    as beam and rod theory predict (lateral bending EI_z = h b^3/12 < vertical EI_y = b h^3/12 <<
+    torsion, longitudinal): the shapes must be named lateral bending, vertical bending, torsion,
+    longitudinal; the same four names at k = 0.2 rad/m, where the branches have nearly merged into the
+    section's four rigid-body motions (at k = 0 they are degenerate and any mixture is an eigenvector,
+    so names are only meaningful at k > 0)."""
+    from workbench.safe import classify_mode
+    s = section()
+    w, V = frequencies_at(s, 2.0, 4)
+    names = [classify_mode(s, V[:, i]) for i in range(4)]
+    assert names == ["lateral bending", "vertical bending", "torsion", "longitudinal"], names
+    w0, V0 = frequencies_at(s, 0.2, 4)
+    assert sorted(classify_mode(s, V0[:, i]) for i in range(4)) == ["lateral bending", "longitudinal", "torsion",
+                                                                    "vertical bending"]

@@ -326,3 +326,46 @@ def supported_receptance(section: SafeSection, track, freqs_Hz: np.ndarray, driv
         g_dp = waves.green(pad_force, drive_row[None, :], x_drive_m - xs)[0]
         out[fi] = waves.green(drive_force, drive_row[None, :], np.array([0.0]))[0, 0] - g_dp @ P
     return np.conj(out)
+
+
+def mirror_permutation(section: SafeSection, tol_m: float = 1e-9) -> np.ndarray | None:
+    """Node index of each node's mirror image under y -> -y (y about the section's mid-width), or
+    None when the mesh is not mirror symmetric."""
+    nodes = section.nodes_m
+    y0 = 0.5 * (nodes[:, 0].max() + nodes[:, 0].min())
+    target = np.column_stack([2 * y0 - nodes[:, 0], nodes[:, 1]])
+    d = np.hypot(target[:, None, 0] - nodes[None, :, 0], target[:, None, 1] - nodes[None, :, 1])
+    j = np.argmin(d, axis=1)
+    return j if np.all(d[np.arange(len(j)), j] < tol_m) else None
+
+
+def classify_mode(section: SafeSection, vec: np.ndarray) -> str:
+    """Name a section shape (real symmetric form, U_x = i U~_x) by its symmetry about the vertical
+    axis and its dominant motion: symmetric family - 'longitudinal' (U_x), 'vertical bending' (U_z of
+    one sign over the section), 'vertical antiphase' (U_z of both signs: head-foot antiphase, foot
+    flapping); antisymmetric family - 'torsion' (mostly the rigid rotation about x), 'lateral
+    bending' (U_y of one sign), 'lateral deformation' (web bending and the like)."""
+    u = vec.reshape(-1, 3)
+    m = np.asarray(section.M[2::3, 2::3].sum(axis=1)).ravel()          # nodal mass weights
+    energy = np.sum(m[:, None] * u**2, axis=0)
+    share = energy / energy.sum()
+    mirror = mirror_permutation(section)
+    even = None
+    if mirror is not None:
+        sym = np.column_stack([u[mirror, 0], -u[mirror, 1], u[mirror, 2]])
+        even = float(np.sum(m[:, None] * u * sym) / energy.sum()) > 0
+    y, z = section.nodes_m[:, 0], section.nodes_m[:, 1]
+    yc, zc = np.average(y, weights=m), np.average(z, weights=m)
+    rot = np.column_stack([np.zeros_like(y), -(z - zc), y - yc])
+    rot_share = float(np.sum(m[:, None] * u * rot) ** 2 / (np.sum(m[:, None] * rot**2) * energy.sum()))
+
+    def one_sign(c):
+        w = m * u[:, c]
+        return abs(w.sum()) > 0.7 * np.abs(w).sum()
+    if even is None or even:
+        if share[0] > 0.5:
+            return "longitudinal"
+        return "vertical bending" if one_sign(2) else "vertical antiphase"
+    if rot_share > 0.5:
+        return "torsion"
+    return "lateral bending" if one_sign(1) else "lateral deformation"
