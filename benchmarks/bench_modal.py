@@ -182,6 +182,12 @@ def main() -> None:
     warm = {k: np.array(v, copy=True) for k, v in b8.arrays.items()}
     run_arrays(warm, **{**kw8, "n_steps": b8.decim, "chunk": b8.decim}, output_mean=True)
     t_mean = best_time(lambda arrays: run_arrays(arrays, **kw8, output_mean=True), b8.arrays, ti)
+    # static correction of the truncated modes (issue 9) on vs compiled out, same batch, V = 8
+    kw_c = dict(kw8, chunk=b8.n_steps)
+    t_on = best_time(lambda arrays: run_arrays(arrays, **kw_c, static_correction=True), b8.arrays, ti)
+    warm = {k: np.array(v, copy=True) for k, v in b8.arrays.items()}
+    run_arrays(warm, **{**kw_c, "n_steps": b8.decim, "chunk": b8.decim}, static_correction=False)
+    t_off = best_time(lambda arrays: run_arrays(arrays, **kw_c, static_correction=False), b8.arrays, ti)
     geom = bt.geom
     print(f"reference problem: double Timoshenko modal rail, L = {geom.length_m:.0f} m, {geom.n_sleepers} sleepers, "
           f"{geom.n_modes} modes per layer, dt = {bt.dt_s:g} s, 4 wheels")
@@ -205,6 +211,8 @@ def main() -> None:
     print(f"output filter, modal double rail, V = 8, decimation {b8.decim}: instantaneous samples "
           f"{8 * b8.n_steps / t_sample:10.0f} vs/s, box average {8 * b8.n_steps / t_mean:10.0f} vs/s, "
           f"cost of the filter {100 * (t_mean / t_sample - 1):+.0f} %")
+    print(f"static correction, modal double rail, V = 8: on {8 * b8.n_steps / t_on:10.0f} vs/s, compiled out "
+          f"{8 * b8.n_steps / t_off:10.0f} vs/s, cost per step {100 * (t_on / t_off - 1):+.0f} %")
 
 
 if __name__ == "__main__":

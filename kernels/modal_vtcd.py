@@ -63,6 +63,7 @@ I32_2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
 class KernelSettings:
     n_layers: int   # 1 single beam, 2 double beam
     web: str        # "none", "continuous", "discrete"
+    static_correction: bool = True   # static-correction shapes + residual compliance (compiled out if False)
 
 
 @ti.func
@@ -100,6 +101,8 @@ def build_kernels(settings: KernelSettings):
     p = n_layers - 1
     n_sets = 2 if discrete_web else 1     # static-correction sets; the last one is the pad layer's
     sp = n_sets - 1
+    corr = settings.static_correction
+    n_sets_on = n_sets if corr else 0     # sets the outputs sum over (none when compiled out)
 
     @ti.func
     def accelerations(v: ti.i32, t: ti.f64, veh: ti.template(), vpar: ti.template(), rail: ti.template(),
@@ -111,40 +114,48 @@ def build_kernels(settings: KernelSettings):
         speed = scal[v, SC_SPEED]
         for j in ti.static(range(4)):
             wheel_scr[v, WS_X, j] = wheel_x0[v, j] + speed * t
-        shapes_at_wheels(v, atab, scal, wheel_scr, wpsi, L)
+        if ti.static(corr):
+            shapes_at_wheels(v, atab, scal, wheel_scr, wpsi, L)
         norm0 = scal[v, SC_NORM0]
         norm_p = norm0
         if ti.static(n_layers == 2):
             norm_p = scal[v, SC_NORM1]
         # rail at the sleepers (modes + static corrections) -> support forces -> loads projected back
         fold_modes(v, rail, p, fold_idx, fold_sign, scratch, SCR_FOLD_D_P, SCR_FOLD_V_P)
-        fold_augmentation(v, aug, apar, sp, 1.0 / norm_p, scratch, SCR_FOLD_D_P, SCR_FOLD_V_P)
+        if ti.static(corr):
+            fold_augmentation(v, aug, apar, sp, 1.0 / norm_p, scratch, SCR_FOLD_D_P, SCR_FOLD_V_P)
         sleeper_values(v, sl_sin, scratch, norm_p, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P)
         if ti.static(discrete_web):
             fold_modes(v, rail, 0, fold_idx, fold_sign, scratch, SCR_FOLD_D_H, SCR_FOLD_V_H)
-            fold_augmentation(v, aug, apar, 0, 1.0 / norm0, scratch, SCR_FOLD_D_H, SCR_FOLD_V_H)
+            if ti.static(corr):
+                fold_augmentation(v, aug, apar, 0, 1.0 / norm0, scratch, SCR_FOLD_D_H, SCR_FOLD_V_H)
             sleeper_values(v, sl_sin, scratch, norm0, SCR_FOLD_D_H, SCR_FOLD_V_H, SCR_W_H, SCR_WV_H)
         support_forces(v, supp, scal, scratch, discrete_web)
         project_loads(v, sl_sin_t, scratch, SCR_LOAD_P, SCR_PROJ_P)
         if ti.static(discrete_web):
             project_loads(v, sl_sin_t, scratch, SCR_LOAD_H, SCR_PROJ_H)
         # wheel-rail contact
-        wr = rail_at_wheels(v, rail, 0, STATE_X, norm0, L, wheel_scr) + augmentation_at_wheels(v, wpsi, aug, STATE_X)
+        wr = rail_at_wheels(v, rail, 0, STATE_X, norm0, L, wheel_scr)
+        if ti.static(corr):
+            wr += augmentation_at_wheels(v, wpsi, aug, STATE_X)
         s = speed * t
         n_tab = atab.shape[3] - 1
         for j in ti.static(range(4)):
             xw = wheel_scr[v, WS_X, j]
             eta = table_1d(eta_r, v, xw, scal[v, SC_ETA_X0], dx) + table_wheel(eta_w, v, j, s, scal[v, SC_WHEEL_DS])
             delta = veh[v, STATE_X, 6 + j] - wr[j] - eta
-            c_rem = table_1d(cres, v, xw, 0.0, scal[v, SC_LS] / n_tab)
+            c_rem = 0.0
+            if ti.static(corr):
+                c_rem = table_1d(cres, v, xw, 0.0, scal[v, SC_LS] / n_tab)
             wheel_scr[v, WS_RAIL_Z, j] = wr[j]          # kept for the outputs (no second mode sum)
             wheel_scr[v, WS_DELTA, j] = delta
             wheel_scr[v, WS_P, j] = contact_force(delta, scal[v, SC_G], c_rem)
         modal_accelerations(v, rail, rpar, scal, scratch, fold_idx, fold_sign, wheel_scr, L, n_layers,
                             continuous_web, discrete_web, SCR_PROJ_P, SCR_PROJ_H)
-        augmentation_accelerations(v, aug, apar, sp, scratch, SCR_PROJ_P, wpsi, wheel_scr, sp == 0, STATE_A)
-        if ti.static(discrete_web):
-            augmentation_accelerations(v, aug, apar, 0, scratch, SCR_PROJ_H, wpsi, wheel_scr, True, STATE_A)
+        if ti.static(corr):
+            augmentation_accelerations(v, aug, apar, sp, scratch, SCR_PROJ_P, wpsi, wheel_scr, sp == 0, STATE_A)
+            if ti.static(discrete_web):
+                augmentation_accelerations(v, aug, apar, 0, scratch, SCR_PROJ_H, wpsi, wheel_scr, True, STATE_A)
         vehicle_accelerations(v, veh, vpar, wheel_scr)
 
     @ti.func
@@ -170,13 +181,14 @@ def build_kernels(settings: KernelSettings):
                 supp[v, STATE_X, b, i] = x
                 supp[v, STATE_V, b, i] = vv
                 supp[v, STATE_AP, b, i] = supp[v, STATE_A, b, i]
-        for b in range(aug.shape[2]):
-            for c in range(aug.shape[3]):
-                x, vv = zhai_predict(aug[v, STATE_X, b, c], aug[v, STATE_V, b, c], aug[v, STATE_A, b, c],
-                                     aug[v, STATE_AP, b, c], dt, psi, phi)
-                aug[v, STATE_X, b, c] = x
-                aug[v, STATE_V, b, c] = vv
-                aug[v, STATE_AP, b, c] = aug[v, STATE_A, b, c]
+        if ti.static(corr):
+            for b in range(aug.shape[2]):
+                for c in range(aug.shape[3]):
+                    x, vv = zhai_predict(aug[v, STATE_X, b, c], aug[v, STATE_V, b, c], aug[v, STATE_A, b, c],
+                                         aug[v, STATE_AP, b, c], dt, psi, phi)
+                    aug[v, STATE_X, b, c] = x
+                    aug[v, STATE_V, b, c] = vv
+                    aug[v, STATE_AP, b, c] = aug[v, STATE_A, b, c]
 
     @ti.func
     def record(v: ti.i32, idx: ti.i32, w: ti.f64, veh: ti.template(), rail: ti.template(), scal: ti.template(),
@@ -190,12 +202,14 @@ def build_kernels(settings: KernelSettings):
             o_veh[v, idx, 1, i] += w * (veh[v, STATE_V, i])
             o_veh[v, idx, 2, i] += w * (veh[v, STATE_A, i])
         wd = ti.Vector([wheel_scr[v, WS_RAIL_Z, j] for j in ti.static(range(4))])
-        wa = rail_at_wheels(v, rail, 0, STATE_A, norm0, L, wheel_scr) + augmentation_at_wheels(v, wpsi, aug, STATE_A)
+        wa = rail_at_wheels(v, rail, 0, STATE_A, norm0, L, wheel_scr)
+        if ti.static(corr):
+            wa += augmentation_at_wheels(v, wpsi, aug, STATE_A)
         rel = ti.Vector([0.0, 0.0, 0.0, 0.0])
         if ti.static(n_layers == 2):
             rel = wd - rail_at_wheels(v, rail, 1, STATE_X, scal[v, SC_NORM1], L, wheel_scr)
             for j in ti.static(range(4)):
-                for b in ti.static(range(n_sets)):
+                for b in ti.static(range(n_sets_on)):
                     rel[j] -= augmentation_at(v, atab, aug, STATE_X, b, (b * n_layers + 1) * 2,
                                               wheel_scr[v, WS_X, j], scal[v, SC_LS], L)
         for j in ti.static(range(4)):
@@ -215,7 +229,7 @@ def build_kernels(settings: KernelSettings):
                     a += obs_sin[o, k] * rail[v, STATE_A, 2 * l, k]
                 d *= norm
                 a *= norm
-                for b in ti.static(range(n_sets)):
+                for b in ti.static(range(n_sets_on)):
                     for c in range(aug.shape[3]):
                         d += obs_psi[v, b * n_layers + l, o, c] * aug[v, STATE_X, b, c]
                         a += obs_psi[v, b * n_layers + l, o, c] * aug[v, STATE_A, b, c]

@@ -118,3 +118,19 @@ def test_kernel_equals_twin_with_every_excitation_kind(taichi_cpu):
         assert np.max(np.abs(a - t)) <= 1e-9 * max(np.max(np.abs(t)), 1e-300), key
     F = r.arrays["o_force"]
     assert np.all(F.max(axis=1)[:, 0] - F.min(axis=1)[:, 0] > 500.0)    # every variant is excited
+
+
+def test_kernel_without_the_static_correction_compiles_it_out(taichi_cpu):
+    """With contact.residual_flexibility = false in every variant the kernel is built without the
+    static-correction pieces (KernelSettings.static_correction = False); it must give exactly what
+    the full kernel gives on the same (inert, all-zero) correction arrays."""
+    from workbench.runner import run_arrays
+    cfgs = [with_override(c, "contact.residual_flexibility", False) for c in random_batch("double", "", seed=5, n=2)]
+    b = prepare(cfgs)
+    run0 = b.variants[0].run
+    kw = dict(n_layers=2, web=b.web, n_steps=b.n_steps, decim=b.decim, dt=b.dt_s, psi=run0.alpha, phi=run0.beta,
+              L=b.geom.length_m, dx=b.tables.dx_m, chunk=b.n_steps)
+    full = run_arrays({k: np.array(v, copy=True) for k, v in b.arrays.items()}, static_correction=True, **kw)
+    lean = run_arrays({k: np.array(v, copy=True) for k, v in b.arrays.items()}, static_correction=False, **kw)
+    for key in ("o_force", "o_wr", "o_obs", "o_pad", "rail"):
+        np.testing.assert_array_equal(full[key], lean[key])

@@ -477,10 +477,12 @@ ORDER = ("veh", "vpar", "rail", "rpar", "supp", "scal", "wheel_x0", "sl_sin", "s
 def run_arrays(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, dt: float, psi: float,
                phi: float, L: float, dx: float, chunk: int,
                progress: Callable[[int], None] | None = None,
-               on_chunk: Callable[[dict, int], None] | None = None, output_mean: bool = False) -> dict:
-    """Run the kernels on prepared arrays (in place); Taichi must be initialised."""
+               on_chunk: Callable[[dict, int], None] | None = None, output_mean: bool = False,
+               static_correction: bool = True) -> dict:
+    """Run the kernels on prepared arrays (in place); Taichi must be initialised.
+    ``static_correction`` False compiles the static-correction pieces out (no variant uses them)."""
     from kernels.modal_vtcd import KernelSettings, build_kernels
-    start, advance = build_kernels(KernelSettings(n_layers=n_layers, web=web))
+    start, advance = build_kernels(KernelSettings(n_layers=n_layers, web=web, static_correction=static_correction))
     return _time_loop(start, advance, arrays, ORDER, (L, dx), n_steps, decim, dt, psi, phi, chunk, progress, on_chunk,
                       output_mean)
 
@@ -535,7 +537,8 @@ def run_batch(batch: PreparedBatch, arch: str = "cpu", workers: int = 1,
     else:
         kw = dict(n_layers=batch.models[0].n_layers, web=batch.web, n_steps=batch.n_steps, decim=batch.decim,
                   dt=batch.dt_s, psi=cfg0.alpha, phi=cfg0.beta, L=batch.geom.length_m, dx=batch.tables.dx_m,
-                  chunk=cfg0.chunk_steps, output_mean=cfg0.output_filter == "mean")
+                  chunk=cfg0.chunk_steps, output_mean=cfg0.output_filter == "mean",
+                  static_correction=any(m.aug is not None for m in batch.models))
         runner, keys = run_arrays, PER_VARIANT_KEYS
     workers = max(1, min(int(workers), batch.V)) if arch == "cpu" else 1
     t0 = time.perf_counter()
