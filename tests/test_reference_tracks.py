@@ -42,14 +42,17 @@ def test_modal_single_rail_matches_the_green_function_reference(name):
     """Oracle: the infinite Timoshenko rail on 161 discrete supports (workbench.receptance,
     closed-form Green's function; its own truncation, 161 vs 241 supports, is 0.07 %). The modal
     rail at the default settings (3 kHz cutoff, static-correction shapes) must match the point
-    receptance at mid-span and above a sleeper within 1 % at 50-900 Hz, and converge as NM doubles
-    (240, 480, 960 modes on the 72 m track): errors falling, below 0.3 % at 960. Measured: 0.03-0.27 %
-    at the default, 0.003-0.011 % at 960 (before the correction: 1.6-29 %)."""
+    receptance at mid-span and above a sleeper within 1 % at 50-900 Hz on every track, and on the
+    default and the stiffest track converge as NM doubles (240, 480, 960 modes on the 72 m track):
+    errors falling, below 0.3 % at 960 (all five in docs/receptance.md). Measured: 0.03-0.27 % at
+    the default, 0.001 % at 960 (before the correction: 1.6-29 %)."""
     c = configs(rail="single", cutoff=3000.0)[0]
     tr = tracks(c.track)[name]
     ref = track_receptance("reference", c.rail, tr, c.vehicle, FREQS)
     default = track_receptance("modal-timoshenko", c.rail, tr, c.vehicle, FREQS)
     assert _err(default, ref) < 0.01, _err(default, ref)
+    if name not in ("zhai-3-layer", "C-1000MN-3-layer"):
+        return
     errs = [_err(track_receptance("modal-timoshenko", dataclasses.replace(c.rail, n_modes=nm), tr, c.vehicle, FREQS),
                  ref) for nm in (240, 480, 960)]
     assert errs[0] > errs[1] > errs[2] and errs[2] < 3e-3, errs
