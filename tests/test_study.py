@@ -431,3 +431,29 @@ def test_claims_may_name_levels_the_quick_size_drops(tmp_path):
                                                             '[size.quick]\n"run.duration_s" = 0.025': quick}))
         with pytest.raises(RailbenchInputError, match="paper.claims"):
             load_study(bad, size)
+
+
+def test_paper_section_keys_and_claim_numbers_are_checked(tmp_path):
+    """Issue 11, item 15: an unknown [paper] key (``claimz``) used to drop every claim silently; it is
+    refused with a "did you mean"; a NaN or negative tolerance is refused naming the field."""
+    claim = ('[[paper.claims]]\nclaim = "c"\nmetric = "peak_wheel_rail_force_N"\nmodel = "double"\nbaseline = "single"\n'
+             '{extra}\n\n[receptance]')
+    bad_key = _write_study(tmp_path, "k", _smoke_text(**{"[receptance]": claim.format(extra="").replace(
+        "[[paper.claims]]", "[[paper.claimz]]")}))
+    with pytest.raises(RailbenchInputError, match=r"paper.claimz.*did you mean 'claims'"):
+        load_study(bad_key)
+    for value, match in (("nan", "finite"), ("-1.0", ">= 0")):
+        p = _write_study(tmp_path, "t", _smoke_text(**{"[receptance]": claim.format(extra=f"tolerance = {value}")}))
+        with pytest.raises(RailbenchInputError, match=rf"paper.claims\[0\].tolerance.*{match}"):
+            load_study(p)
+
+
+def test_sweep_labels_stay_distinct_for_close_values():
+    """Issue 11, item 6: %g labels collided ([4.0e7, 4.0000001e7] -> both '4e+07', then 'labels must be
+    unique'); labels now use %g only where it reads back as the same number."""
+    from helpers import config_text
+    from workbench.config import load_config_text
+    variants, _ = load_config_text(config_text(duration=0.01) +
+                                   '\n[sweep]\n"track.pad_stiffness_N_per_m" = [4.0e7, 4.0000001e7, 6.0e7]\n')
+    labels = [v.label for v in variants]
+    assert labels == ["pad_stiffness_N_per_m=4e+07", "pad_stiffness_N_per_m=40000001.0", "pad_stiffness_N_per_m=6e+07"]

@@ -137,10 +137,18 @@ def expand_variants(doc: dict, base: RunConfig) -> list[RunConfig]:
             cfg = seed
             for k, val in zip(keys, combo):
                 cfg = with_override(cfg, k, val)
-            tag = ",".join(f"{k.split('.')[-1]}={val:g}" if isinstance(val, float) else f"{k.split('.')[-1]}={val}"
-                           for k, val in zip(keys, combo))
+            tag = ",".join(f"{k.split('.')[-1]}={number_label(val)}" for k, val in zip(keys, combo))
             variants.append(_relabel(cfg, f"{seed.label}[{tag}]" if seed.label != "base" else tag))
     return variants
+
+
+def number_label(v) -> str:
+    """Label text of a swept value: %g where it reads back as the same number, else the shortest
+    round-trip repr, so that distinct values never share a label (4e+07 vs 40000001.0)."""
+    if isinstance(v, float):
+        short = f"{v:g}"
+        return short if float(short) == v else repr(v)
+    return str(v)
 
 
 def _relabel(cfg: RunConfig, label: str) -> RunConfig:

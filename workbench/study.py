@@ -322,6 +322,12 @@ TIME_METRICS = ("peak_wheel_rail_force_N", "peak_wheelset_displacement_m", "peak
 def _check_claims(study: Study) -> None:
     """[[paper.claims]]: every key, metric, model, baseline and case level must exist."""
     paper = _table(study.paper, "paper")
+    unknown = sorted(set(paper) - {"note", "claims"})
+    if unknown:
+        import difflib
+        near = difflib.get_close_matches(unknown[0], ["note", "claims"], n=1)
+        raise RailbenchInputError(f"paper.{unknown[0]}", paper[unknown[0]], "unknown key; allowed: note, claims"
+                                  + (f" (did you mean {near[0]!r}?)" if near else ""))
     claims = paper.get("claims", [])
     if not isinstance(claims, list):
         raise RailbenchInputError("paper.claims", claims, "must be an array of tables [[paper.claims]]")
@@ -360,18 +366,19 @@ def _check_claims(study: Study) -> None:
         if c.get("expect") not in (None, "increase", "decrease", "close"):
             raise RailbenchInputError(f"{where}.expect", c.get("expect"), "allowed: increase, decrease, close")
         for k in ("paper", "tolerance", "min_effect"):
-            if k in c and (isinstance(c[k], bool) or not isinstance(c[k], (int, float))):
-                raise RailbenchInputError(f"{where}.{k}", c[k], "must be a number")
+            if k in c and (isinstance(c[k], bool) or not isinstance(c[k], (int, float)) or not math.isfinite(c[k])):
+                raise RailbenchInputError(f"{where}.{k}", c[k], "must be a finite number")
+        for k in ("tolerance", "min_effect"):
+            if k in c and c[k] < 0:
+                raise RailbenchInputError(f"{where}.{k}", c[k], "allowed: >= 0")
 
 
 def _fmt(v: Any) -> str:
     """Level label of a value: short (%g) where that reads back as the same number, else repr."""
+    from .config import number_label
     if isinstance(v, list):
         return _fmt(v[0]) if len(v) == 1 else "+".join(_fmt(x) for x in v)
-    if isinstance(v, float):
-        short = f"{v:g}"
-        return short if float(short) == v else repr(v)
-    return str(v)
+    return number_label(v)
 
 
 def _set_path(doc: dict, dotted: str, value: Any) -> None:
