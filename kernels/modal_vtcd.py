@@ -92,6 +92,18 @@ def table_wheel(tab: ti.template(), v: ti.i32, j: ti.i32, s: ti.f64, ds: ti.f64)
     return tab[v, j, i] * (1.0 - fr) + tab[v, j, i + 1] * fr
 
 
+@ti.func
+def predict_block(v: ti.i32, arr: ti.template(), dt: ti.f64, psi: ti.f64, phi: ti.f64):
+    """Zhai predictor on a [V, 4, C, K] state array (rows STATE_*): modes, supports, corrections."""
+    for c in range(arr.shape[2]):
+        for k in range(arr.shape[3]):
+            x, vv = zhai_predict(arr[v, STATE_X, c, k], arr[v, STATE_V, c, k], arr[v, STATE_A, c, k],
+                                 arr[v, STATE_AP, c, k], dt, psi, phi)
+            arr[v, STATE_X, c, k] = x
+            arr[v, STATE_V, c, k] = vv
+            arr[v, STATE_AP, c, k] = arr[v, STATE_A, c, k]
+
+
 @functools.cache
 def build_kernels(settings: KernelSettings):
     """Return (start, advance) kernels for one rail layout."""
@@ -167,28 +179,10 @@ def build_kernels(settings: KernelSettings):
             veh[v, STATE_X, i] = x
             veh[v, STATE_V, i] = vv
             veh[v, STATE_AP, i] = veh[v, STATE_A, i]
-        for c in range(rail.shape[2]):
-            for k in range(rail.shape[3]):
-                x, vv = zhai_predict(rail[v, STATE_X, c, k], rail[v, STATE_V, c, k], rail[v, STATE_A, c, k],
-                                     rail[v, STATE_AP, c, k], dt, psi, phi)
-                rail[v, STATE_X, c, k] = x
-                rail[v, STATE_V, c, k] = vv
-                rail[v, STATE_AP, c, k] = rail[v, STATE_A, c, k]
-        for b in range(2):
-            for i in range(supp.shape[3]):
-                x, vv = zhai_predict(supp[v, STATE_X, b, i], supp[v, STATE_V, b, i], supp[v, STATE_A, b, i],
-                                     supp[v, STATE_AP, b, i], dt, psi, phi)
-                supp[v, STATE_X, b, i] = x
-                supp[v, STATE_V, b, i] = vv
-                supp[v, STATE_AP, b, i] = supp[v, STATE_A, b, i]
+        predict_block(v, rail, dt, psi, phi)
+        predict_block(v, supp, dt, psi, phi)
         if ti.static(corr):
-            for b in range(aug.shape[2]):
-                for c in range(aug.shape[3]):
-                    x, vv = zhai_predict(aug[v, STATE_X, b, c], aug[v, STATE_V, b, c], aug[v, STATE_A, b, c],
-                                         aug[v, STATE_AP, b, c], dt, psi, phi)
-                    aug[v, STATE_X, b, c] = x
-                    aug[v, STATE_V, b, c] = vv
-                    aug[v, STATE_AP, b, c] = aug[v, STATE_A, b, c]
+            predict_block(v, aug, dt, psi, phi)
 
     @ti.func
     def record(v: ti.i32, idx: ti.i32, w: ti.f64, veh: ti.template(), rail: ti.template(), scal: ti.template(),
