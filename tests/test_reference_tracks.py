@@ -148,9 +148,9 @@ def test_fe_element_passing_line_drops_with_the_interior_compliance(taichi_cpu, 
     """Oracle: the same FE rail (l_s/8) without the interior compliance, on smooth track at 300 km/h.
     The spurious line at v / l_e = 1111 Hz came from the load-point stiffness varying inside an
     element; with the compliance it must fall by more than 20 dB (measured 2014 -> 134 N). What is
-    left (+3.2 dB over the converged rail's 93 N at 300 km/h, +6 dB at 250 and 350 km/h) is the
-    rail's dynamic response to the moving load's periodic nodal pattern, which only refinement
-    removes (docs/model.md)."""
+    left (+3.3 dB over the converged rail's 92 N at 300 km/h, +6.6 / +7.0 dB at 250 / 350 km/h) is
+    the dynamic load-point receptance's variation inside shear-dominated IIE elements (3 % at
+    1111 Hz, second order in l_e), which c_int does not cancel (docs/model.md; issue 9 open)."""
     v = 300.0 / 3.6
     f = np.array([v / (0.6 / 8)])
     with_c = _line_amplitudes("fe-timoshenko", 8, 300.0, f)[0]
