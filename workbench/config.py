@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import copy
 import itertools
+import math
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -30,11 +31,16 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 TOP_LEVEL = set(SECTION_TYPES) | {"variants", "sweep", "name", "description"}
 
 
-def _resolve(path_text: str, base: Path) -> Path:
+MAX_VARIANTS = 4096          # variants of one configuration or study (counted before expanding)
+
+
+def _resolve(path_text: str, base: Path, where: str = "file") -> Path:
+    if not isinstance(path_text, str) or not path_text or "\0" in path_text:
+        raise RailbenchInputError(where, path_text, "must be the path (text) of a TOML file")
     for cand in (base / path_text, REPO_ROOT / path_text, Path(path_text)):
         if cand.is_file():
             return cand.resolve()
-    raise RailbenchInputError("file", path_text, "must name an existing TOML file",
+    raise RailbenchInputError(where, path_text, "must name an existing TOML file",
                               f"looked in {base} and {REPO_ROOT}")
 
 
@@ -50,7 +56,16 @@ def _merge(dst: dict, src: dict) -> dict:
 def _load_toml(path: Path) -> dict:
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            data = fh.read()
+    except OSError as exc:
+        raise RailbenchInputError(str(path), "<file>", "must be a readable TOML file", exc.strerror or str(exc)) from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise RailbenchInputError(str(path), "<file>", "must be UTF-8 text (TOML)",
+                                  f"byte {exc.start} is not UTF-8") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise RailbenchInputError(str(path), "<file>", "must be valid TOML", str(exc)) from None
 
@@ -59,7 +74,7 @@ def _expand_files(table: dict, base: Path, where: str) -> dict:
     """Replace ``file = ...`` keys (also in nested tables) by the file's content, then overlay."""
     out: dict = {}
     if "file" in table:
-        fpath = _resolve(table["file"], base)
+        fpath = _resolve(table["file"], base, f"{where}.file")
         content = _load_toml(fpath)
         out = _expand_files(content, fpath.parent, where)
     for k, v in table.items():
@@ -83,7 +98,7 @@ def resolve_document(doc: dict, base: Path) -> dict:
     for k, v in doc.items():
         out[k] = _expand_files(v, base, k) if isinstance(v, dict) and k in SECTION_TYPES else copy.deepcopy(v)
     run = out.get("run", {})
-    if "speed_km_per_h" in run:
+    if isinstance(run, dict) and "speed_km_per_h" in run:
         if "speed_m_per_s" in run:
             raise RailbenchInputError("run.speed_km_per_h", run["speed_km_per_h"],
                                       "give either speed_km_per_h or speed_m_per_s, not both")
@@ -120,10 +135,15 @@ def expand_variants(doc: dict, base: RunConfig) -> list[RunConfig]:
             if bad:
                 raise RailbenchInputError(f"variants[{i}].{bad[0]}", var[bad[0]],
                                           "unknown key; allowed: label, set")
+            label = var.get("label", f"v{i}")
+            check_label(label, f"variants[{i}].label")
+            sets = var.get("set", {})
+            if not isinstance(sets, dict):
+                raise RailbenchInputError(f"variants[{i}].set", sets, "must be a table of dotted paths to values")
             cfg = base
-            for path, value in var.get("set", {}).items():
+            for path, value in sets.items():
                 cfg = with_override(cfg, path, value)
-            seeds.append(_relabel(cfg, str(var.get("label", f"v{i}"))))
+            seeds.append(_relabel(cfg, str(label)))
     if not sweep:
         return seeds
     if not isinstance(sweep, dict):
@@ -132,6 +152,11 @@ def expand_variants(doc: dict, base: RunConfig) -> list[RunConfig]:
     for k in keys:
         if not isinstance(sweep[k], list) or not sweep[k]:
             raise RailbenchInputError(f"sweep.{k}", sweep[k], "must be a non-empty list of values")
+    count = len(seeds) * math.prod(len(sweep[k]) for k in keys)
+    if count > MAX_VARIANTS:
+        raise RailbenchInputError("sweep", {k: len(sweep[k]) for k in keys}, f"gives {count} variants "
+                                  f"({len(seeds)} x " + " x ".join(str(len(sweep[k])) for k in keys)
+                                  + f"); allowed: <= {MAX_VARIANTS} per configuration")
     for seed in seeds:
         for combo in itertools.product(*(sweep[k] for k in keys)):
             cfg = seed
@@ -149,6 +174,13 @@ def number_label(v) -> str:
         short = f"{v:g}"
         return short if float(short) == v else repr(v)
     return str(v)
+
+
+def check_label(label, where: str) -> None:
+    """Variant labels: text of 1-200 printable characters, no '/' (they name HDF5 rows and files)."""
+    if (not isinstance(label, str) or not 0 < len(label) <= 200 or "/" in label
+            or any(not ch.isprintable() for ch in label)):
+        raise RailbenchInputError(where, label, "must be text of 1-200 printable characters without '/'")
 
 
 def _relabel(cfg: RunConfig, label: str) -> RunConfig:
@@ -172,7 +204,11 @@ def load_config(path: str | Path) -> tuple[list[RunConfig], dict]:
 
 
 def load_config_text(text: str, base_dir: str | Path = REPO_ROOT) -> tuple[list[RunConfig], dict]:
-    doc = resolve_document(tomllib.loads(text), Path(base_dir))
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise RailbenchInputError("CONFIG", "<text>", "must be valid TOML", str(exc)) from None
+    doc = resolve_document(raw, Path(base_dir))
     base = base_config(doc)
     return expand_variants(doc, base), doc
 

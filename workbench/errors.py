@@ -9,7 +9,10 @@ class RailbenchInputError(ValueError):
         self.value = value
         self.allowed = allowed
         self.detail = detail
-        msg = f"{field} = {value!r}: {allowed}"
+        shown = repr(value)
+        if len(shown) > 80:                 # a 400-digit integer or a whole table: say what it is
+            shown = shown[:60] + f"... ({len(shown)} characters)"
+        msg = f"{field} = {shown}: {allowed}"
         if detail:
             msg += f" ({detail})"
         super().__init__(msg)

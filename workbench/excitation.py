@@ -263,6 +263,8 @@ def wheel_irregularity_at(tables: ExcitationTables, v: int, s_m: float) -> np.nd
 def resolve_paths(doc: dict, base: Path, repo_root: Path) -> None:
     """Make excitation file names absolute (relative to the config file, then the repository)."""
     exc = doc.get("excitation", {})
+    if not isinstance(exc, dict):
+        return                          # base_config names it: "excitation must be a table"
     items = [(exc, "psd_file", "excitation.psd_file"), (exc, "profile_file", "excitation.profile_file")]
     for key in ("wheel", "wheel_1", "wheel_2", "wheel_3", "wheel_4"):
         if isinstance(exc.get(key), dict):

@@ -57,12 +57,31 @@ def random_profile(sp: Spectrum, s_m: np.ndarray, min_wavelength_m: float, max_w
     raise RailbenchInputError("excitation.method", method, "allowed: 'harmonic', 'ifft'")
 
 
+MAX_PROFILE_BYTES = 256 * 2**20
+
+
+def read_data_text(path: Path, field: str) -> str:
+    """A data file's text (profile or PSD table): size-capped, UTF-8, errors naming the field."""
+    try:
+        size = path.stat().st_size
+        if size > MAX_PROFILE_BYTES:
+            raise RailbenchInputError(field, str(path), f"allowed: a CSV file of <= {MAX_PROFILE_BYTES // 2**20} MiB",
+                                      f"{size / 2**20:.0f} MiB")
+        return path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise RailbenchInputError(field, str(path), "must be a UTF-8 text CSV file",
+                                  f"byte {exc.start} is not UTF-8") from None
+    except OSError as exc:
+        raise RailbenchInputError(field, str(path), "must be a readable CSV file", exc.strerror or "") from None
+
+
 def _unit_of(header_col: str, path: Path, line: int, what: str) -> float:
     if "[" not in header_col or "]" not in header_col:
-        raise RailbenchInputError(f"{path}:{line}", header_col, f"{what} column must give its unit in brackets, e.g. 'x [m]'")
+        raise RailbenchInputError(f"{path}:{line}", "<header not shown>",
+                                  f"{what} column must give its unit in brackets, e.g. 'x [m]'")
     unit = header_col[header_col.index("[") + 1:header_col.rindex("]")].strip()
     if unit not in LENGTH_UNITS:
-        raise RailbenchInputError(f"{path}:{line}", unit, f"unknown {what} unit; allowed: m, cm, mm, um")
+        raise RailbenchInputError(f"{path}:{line}", "<header not shown>", f"unknown {what} unit; allowed: m, cm, mm, um")
     return LENGTH_UNITS[unit]
 
 
@@ -74,18 +93,20 @@ def read_profile_csv(path: str | Path, kind: str = "rail") -> tuple[np.ndarray, 
     path = Path(path)
     if not path.is_file():
         raise RailbenchInputError("profile_file", str(path), "must be an existing CSV file")
-    rows = [(i + 1, ln) for i, ln in enumerate(path.read_text().splitlines())
+    text = read_data_text(path, "profile_file")
+    rows = [(i + 1, ln) for i, ln in enumerate(text.splitlines())
             if ln.strip() and not ln.lstrip().startswith("#")]
     if not rows:
         raise RailbenchInputError(str(path), "<empty>", "needs a header line and data rows")
     hline, header = rows[0]
     cols = [c.strip() for c in header.split(",")]
     if len(cols) < 2:
-        raise RailbenchInputError(f"{path}:{hline}", header, "header needs two columns (position/angle, value)")
+        raise RailbenchInputError(f"{path}:{hline}", "<header not shown>",
+                                  "header needs two columns with units, e.g. 'position [m], irregularity [mm]'")
     if kind == "wheel":
         au = cols[0][cols[0].find("[") + 1:cols[0].rfind("]")].strip() if "[" in cols[0] else ""
         if au not in ("deg", "rad"):
-            raise RailbenchInputError(f"{path}:{hline}", au or cols[0], "angle unit must be [deg] or [rad]")
+            raise RailbenchInputError(f"{path}:{hline}", "<header not shown>", "angle unit must be [deg] or [rad]")
         xscale = math.pi / 180.0 if au == "deg" else 1.0
     else:
         xscale = _unit_of(cols[0], path, hline, "position")
@@ -94,13 +115,13 @@ def read_profile_csv(path: str | Path, kind: str = "rail") -> tuple[np.ndarray, 
     for ln_no, ln in rows[1:]:
         parts = [p.strip() for p in ln.split(",")]
         if len(parts) < 2 or parts[1] == "":
-            raise RailbenchInputError(f"{path}:{ln_no}", ln, "missing column: expected 2 values")
+            raise RailbenchInputError(f"{path}:{ln_no}", f"{len(parts)} column(s)", "missing column: expected 2 values")
         try:
             x, val = float(parts[0]), float(parts[1])
         except ValueError:
-            raise RailbenchInputError(f"{path}:{ln_no}", ln, "values must be numbers") from None
+            raise RailbenchInputError(f"{path}:{ln_no}", "<row not shown>", "values must be numbers") from None
         if not (math.isfinite(x) and math.isfinite(val)):
-            raise RailbenchInputError(f"{path}:{ln_no}", ln, "NaN or infinite value")
+            raise RailbenchInputError(f"{path}:{ln_no}", "<row not shown>", "NaN or infinite value")
         if xs and x == xs[-1]:
             raise RailbenchInputError(f"{path}:{ln_no}", x, "duplicate position")
         if xs and x < xs[-1]:

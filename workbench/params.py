@@ -19,10 +19,19 @@ from typing import Any
 from .errors import RailbenchInputError
 
 
+# Physical ceilings of fields that state no upper bound of their own, per unit: far above any
+# railway vehicle or track (the heaviest locomotive is ~2e5 kg, the stiffest rail pads ~2e9 N/m)
+# but low enough that the set-up stays well conditioned in double precision (a pad of 1e30 N/m
+# made the static solve fail). docs/reliability.md lists them.
+UNIT_CEILINGS = {"kg": 1e7, "kg*m^2": 1e9, "N/m": 1e12, "N*s/m": 1e10, "N/m^2": 1e14, "N*s/m^2": 1e12,
+                 "m": 1e5, "m/s^2": 1e3, "Hz": 1e6, "-": 1e9}
+
+
 def _meta(unit: str, doc: str, *, gt: float | None = None, ge: float | None = None,
           le: float | None = None, lt: float | None = None, choices: tuple | None = None,
           item: type | None = None, item_ge: float | None = None, item_le: float | None = None) -> dict:
-    return {"unit": unit, "doc": doc, "gt": gt, "ge": ge, "le": le, "lt": lt, "choices": choices,
+    ceiling = UNIT_CEILINGS.get(unit) if le is None and lt is None and not choices else None
+    return {"ceiling": ceiling, "unit": unit, "doc": doc, "gt": gt, "ge": ge, "le": le, "lt": lt, "choices": choices,
             "item": item, "item_ge": item_ge, "item_le": item_le}
 
 
@@ -274,7 +283,7 @@ class ExcitationParams:
     band_min_wavelength_m: float = f("m", "band-pass of the measured profile: shortest wavelength (0 = none)", 0.0, ge=0.0)
     band_max_wavelength_m: float = f("m", "band-pass of the measured profile: longest wavelength (0 = none)", 0.0, ge=0.0)
     table_step_m: float = f("m", "spatial step of the irregularity table (0 = automatic)", 0.0, ge=0.0, le=0.1)
-    seed: int = f("-", "random seed (stored with the result)", 0, ge=0)
+    seed: int = f("-", "random seed (stored with the result)", 0, ge=0, le=2**63 - 1)
     wheel: WheelExcitationParams = dataclasses.field(default_factory=WheelExcitationParams)
     # per-wheel definitions: when their kind is not 'none' they replace [excitation.wheel] for that wheel
     wheel_1: WheelExcitationParams = dataclasses.field(default_factory=WheelExcitationParams)
@@ -339,14 +348,18 @@ def check_value(path: str, value: Any, fld: dataclasses.Field) -> Any:
         item = meta.get("item")
         out = []
         for i, x in enumerate(value):
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or (item is int and float(x) != int(x)):
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
                 raise RailbenchInputError(f"{path}[{i}]", x, f"must be {'an integer' if item is int else 'a number'}")
-            x = item(x)
-            if not math.isfinite(x):
+            if isinstance(x, float) and not math.isfinite(x):
                 raise RailbenchInputError(f"{path}[{i}]", x, "must be finite")
+            if item is int and isinstance(x, float) and x != int(x):
+                raise RailbenchInputError(f"{path}[{i}]", x, "must be an integer")
+            x = item(x)
             lo, hi = meta.get("item_ge"), meta.get("item_le")
             if (lo is not None and x < lo) or (hi is not None and x > hi):
-                raise RailbenchInputError(f"{path}[{i}]", x, f"allowed: {lo:g} .. {hi:g} [{meta.get('unit', '-')}]")
+                rng = " .. ".join("-inf" if a is None and j == 0 else "inf" if a is None else f"{a:g}"
+                                  for j, a in enumerate((lo, hi)))
+                raise RailbenchInputError(f"{path}[{i}]", x, f"allowed: {rng} [{meta.get('unit', '-')}]")
             out.append(x)
         return tuple(out)
     if typ in ("float",):
@@ -356,7 +369,8 @@ def check_value(path: str, value: Any, fld: dataclasses.Field) -> Any:
         if not math.isfinite(value):
             raise RailbenchInputError(path, value, allowed_text(meta), "not finite")
     elif typ == "int":
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or float(value) != int(value):
+        if (isinstance(value, bool) or not isinstance(value, (int, float))
+                or (isinstance(value, float) and (not math.isfinite(value) or value != int(value)))):
             raise RailbenchInputError(path, value, "must be an integer; " + allowed_text(meta))
         value = int(value)
     elif typ == "bool":
@@ -367,6 +381,8 @@ def check_value(path: str, value: Any, fld: dataclasses.Field) -> Any:
             raise RailbenchInputError(path, value, "must be a string; " + allowed_text(meta))
     if meta.get("choices") and value not in meta["choices"]:
         raise RailbenchInputError(path, value, allowed_text(meta))
+    if typ in ("float", "int") and meta.get("ceiling") is not None:
+        meta = {**meta, "le": meta["ceiling"]}             # numbers: the unit's physical ceiling
     for key, ok in (("gt", lambda a, b: a > b), ("ge", lambda a, b: a >= b),
                     ("lt", lambda a, b: a < b), ("le", lambda a, b: a <= b)):
         lim = meta.get(key)

@@ -24,6 +24,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse.linalg as spla
 
+from .errors import RailbenchInputError
 from .fe_rail import FE_MODELS, assemble_fe_track
 from .params import BeamSection, RailParams, TrackParams, VehicleParams
 from .rail_modal import geometry, pinned_pinned_estimate_Hz
@@ -124,6 +125,35 @@ def reference_receptance(sec: BeamSection, track: TrackParams, freqs_Hz: np.ndar
         out[:, fi] = timoshenko_green(sec, w, np.asarray(x_out_m) - x_force_m) \
             - timoshenko_green(sec, w, np.asarray(x_out_m)[:, None] - xs[None, :]) @ P
     return out
+
+
+# Limits of a receptance grid (docs/reliability.md): the beam models are meant for <= 5 kHz, one
+# frequency costs one sparse solve per model, a track of N bays one factorisation of ~(60 N) DOFs.
+MAX_FREQ_HZ = 20000.0
+MAX_FREQUENCIES = 20001
+MAX_BAYS = 2000
+
+
+def check_grid(fmin_Hz, fmax_Hz, df_Hz, bays, names: tuple[str, str, str, str]) -> None:
+    """Refuse a receptance grid before any work: finite numbers, 0 < fmin < fmax <= MAX_FREQ_HZ,
+    0 < df <= (fmax - fmin) / 4, at most MAX_FREQUENCIES points, 20 <= bays <= MAX_BAYS. ``names``:
+    how the four settings are called where they were given (option or study field)."""
+    import math
+    for name, x in zip(names[:3], (fmin_Hz, fmax_Hz, df_Hz)):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise RailbenchInputError(name, x, "must be a finite number [Hz]")
+    if not 0 < fmin_Hz < fmax_Hz:
+        raise RailbenchInputError(names[0], fmin_Hz, f"allowed: 0 < fmin < fmax = {fmax_Hz:g} [Hz]")
+    if fmax_Hz > MAX_FREQ_HZ:
+        raise RailbenchInputError(names[1], fmax_Hz, f"allowed: <= {MAX_FREQ_HZ:g} Hz")
+    if not 0 < df_Hz <= (fmax_Hz - fmin_Hz) / 4:
+        raise RailbenchInputError(names[2], df_Hz, f"allowed: 0 < df <= {(fmax_Hz - fmin_Hz) / 4:g} [Hz]")
+    n = int((fmax_Hz - fmin_Hz) / df_Hz) + 1
+    if n > MAX_FREQUENCIES:
+        raise RailbenchInputError(names[2], df_Hz, f"gives {n} frequencies; allowed: <= {MAX_FREQUENCIES} "
+                                  f"(df >= {(fmax_Hz - fmin_Hz) / (MAX_FREQUENCIES - 1):.3g} Hz)")
+    if isinstance(bays, bool) or not isinstance(bays, int) or not 20 <= bays <= MAX_BAYS:
+        raise RailbenchInputError(names[3], bays, f"allowed: an integer 20 <= bays <= {MAX_BAYS}")
 
 
 @dataclass

@@ -142,10 +142,103 @@ def _stability_of(c: RunConfig, m, st: StaticState, mats: tuple, geom: TrackGeom
     return _STAB_CACHE[key]
 
 
-def prepare(variants: list[RunConfig]) -> PreparedBatch:
-    """Everything the kernel needs, computed in Python (no Taichi)."""
+# Size limits checked from the validated numbers before anything is allocated (docs/reliability.md).
+# MAX_DENSE_DOF is a hard limit (the set-up's dense matrices); the other two can be lifted with
+# ``allow_large`` (``--allow-large`` on the command line).
+MAX_STEPS = 20_000_000            # time steps per variant
+MAX_OUTPUT_BYTES = 4 * 2**30      # stored output samples of one batch (all variants, float64)
+OUTPUT_FLOATS_PER_SAMPLE = 4 + 30 + 12 + 2 * 2 * 2 + 2    # o_force, o_veh, o_wr, o_obs (2 layers), o_pad
+
+
+@dataclass(frozen=True)
+class Preflight:
+    """What a batch will cost, estimated from the validated inputs alone (no allocation)."""
+
+    length_m: float
+    n_sleepers: int
+    n_modes: int
+    n_dof: int
+    min_length_m: float
+    run_distance_m: float
+    steps: int | None           # None: automatic time step, known after the stability analysis
+    output_samples: int
+    output_bytes: int
+
+
+def preflight(variants: list[RunConfig], allow_large: bool = False) -> Preflight:
+    """Every check of :func:`prepare` that needs no model: shared batch fields, vehicle geometry,
+    rail length, mode and DOF count, output samples and (for a given time step) the step count
+    and output memory. Raises RailbenchInputError naming the field, the value, the limit and
+    the estimate; cheap (used by ``study show`` and before a study starts)."""
     if not variants:
         raise RailbenchInputError("variants", [], "at least one variant is required")
+    shared = {name: _same(variants, get, name) for name, get in BATCH_SHARED}
+    ls = shared["track.sleeper_spacing_m"]
+    duration = shared["run.duration_s"]
+    rate = shared["run.output_rate_Hz"]
+    dt_req = shared["run.time_step_s"]
+    for c in variants:
+        if c.vehicle.wheelset_semi_spacing_m >= c.vehicle.bogie_semi_spacing_m:
+            raise RailbenchInputError("vehicle.wheelset_semi_spacing_m", c.vehicle.wheelset_semi_spacing_m,
+                                      f"allowed: < bogie_semi_spacing_m = {c.vehicle.bogie_semi_spacing_m:g} m "
+                                      "(the wheelsets of the two bogies would overlap)")
+    if rate * duration < 1.0:
+        raise RailbenchInputError("run.output_rate_Hz", rate, f"allowed: >= {1.0 / duration:.4g} Hz "
+                                  f"(at least one output sample after t = 0 within duration_s = {duration:g} s)")
+    margin = max(c.rail.end_margin_m for c in variants)
+    veh_len = max(2 * (c.vehicle.bogie_semi_spacing_m + c.vehicle.wheelset_semi_spacing_m) for c in variants)
+    run_dist = max(c.run.speed_m_per_s * duration for c in variants)
+    min_len = 2 * margin + veh_len + run_dist
+    r0 = variants[0].rail
+    if r0.length_m > 0 and r0.length_m < min_len - 1e-9:
+        raise RailbenchInputError("rail.length_m", r0.length_m,
+                                  f"allowed: >= {min_len:.3f} m (vehicle, run distance and end margins)")
+    n_s = int(math.ceil((r0.length_m or min_len) / ls - 1e-9))
+    L = n_s * ls
+    nl = r0.n_layers if r0.model != "fe-timoshenko" else 1
+    if r0.is_fe:
+        nm = 0
+        n_dof = 10 + 2 * (n_s * r0.elements_per_bay + 1) * nl + 2 * n_s
+    else:
+        nm = choose_n_modes(r0, L, ls)
+        n_sets = (2 if shared["rail.web.kind"] == "discrete" else 1) if variants[0].contact.residual_flexibility else 0
+        n_dof = 10 + 2 * nm * r0.n_layers + (2 + n_sets) * n_s
+    what = "run.duration_s" if not r0.length_m else "rail.length_m"
+    if n_dof > MAX_DENSE_DOF:
+        raise RailbenchInputError("rail.n_modes" if r0.n_modes else what, r0.n_modes or (r0.length_m or duration),
+                                  f"the system would have {n_dof} DOFs (L = {L:.0f} m, {n_s} sleepers, "
+                                  + (f"{r0.elements_per_bay} elements per bay); " if r0.is_fe else f"{nm} modes); ")
+                                  + 
+                                  f"allowed: <= {MAX_DENSE_DOF} (the static solve and stability check use dense "
+                                  "matrices): shorten the run, lower the cutoff or split the run")
+    n_out = int(math.floor(duration * rate + 1e-9)) + 1
+    out_bytes = 8 * OUTPUT_FLOATS_PER_SAMPLE * n_out * len(variants)
+    steps = int(math.floor(duration / dt_req + 1e-9)) if dt_req > 0 else None
+    if not allow_large:
+        if steps is not None and steps > MAX_STEPS:
+            raise RailbenchInputError("run.time_step_s", dt_req, f"gives {steps:.3g} time steps in duration_s = "
+                                      f"{duration:g} s; allowed: <= {MAX_STEPS:.3g} steps per variant "
+                                      "(pass --allow-large to run it anyway)")
+        if out_bytes > MAX_OUTPUT_BYTES:
+            raise RailbenchInputError("run.output_rate_Hz", rate, f"gives {n_out:.3g} output samples per variant, "
+                                      f"{out_bytes / 2**30:.3g} GiB for {len(variants)} variant(s); allowed: <= "
+                                      f"{MAX_OUTPUT_BYTES / 2**30:g} GiB per batch (lower the rate or the duration, "
+                                      "or pass --allow-large)")
+    return Preflight(length_m=L, n_sleepers=n_s, n_modes=nm, n_dof=n_dof, min_length_m=min_len,
+                     run_distance_m=run_dist, steps=steps, output_samples=n_out, output_bytes=out_bytes)
+
+
+def check_steps(n_steps: int, dt_s: float, duration_s: float, allow_large: bool) -> None:
+    """The step count once the automatic time step is known (before any kernel array exists)."""
+    if n_steps > MAX_STEPS and not allow_large:
+        raise RailbenchInputError("run.time_step_s", 0.0, f"the automatic step {dt_s:.3g} s (stability limit) "
+                                  f"gives {n_steps:.3g} steps in duration_s = {duration_s:g} s; allowed: <= "
+                                  f"{MAX_STEPS:.3g} steps per variant (pass --allow-large to run it anyway)")
+
+
+def prepare(variants: list[RunConfig], allow_large: bool = False) -> PreparedBatch:
+    """Everything the kernel needs, computed in Python (no Taichi). :func:`preflight` first."""
+    pre = preflight(variants, allow_large)
     shared = {name: _same(variants, get, name) for name, get in BATCH_SHARED}
     web = shared["rail.web.kind"]
     ls = shared["track.sleeper_spacing_m"]
@@ -153,20 +246,13 @@ def prepare(variants: list[RunConfig]) -> PreparedBatch:
     rate = shared["run.output_rate_Hz"]
     psi, phi = shared["run.alpha"], shared["run.beta"]
     dt_req = shared["run.time_step_s"]
-    for c in variants:
-        if c.vehicle.wheelset_semi_spacing_m >= c.vehicle.bogie_semi_spacing_m:
-            raise RailbenchInputError("vehicle.wheelset_semi_spacing_m", c.vehicle.wheelset_semi_spacing_m,
-                                      f"allowed: < bogie_semi_spacing_m = {c.vehicle.bogie_semi_spacing_m:g} m "
-                                      "(the wheelsets of the two bogies would overlap)")
-
     margin = max(c.rail.end_margin_m for c in variants)
     veh_len = max(2 * (c.vehicle.bogie_semi_spacing_m + c.vehicle.wheelset_semi_spacing_m) for c in variants)
-    run_dist = max(c.run.speed_m_per_s * duration for c in variants)
-    min_len = 2 * margin + veh_len + run_dist
+    run_dist = pre.run_distance_m
+    min_len = pre.min_length_m
     is_fe = variants[0].rail.is_fe
     if is_fe:
-        n_s = int(math.ceil((variants[0].rail.length_m or min_len) / ls - 1e-9))
-        geom = geometry(n_s * ls, ls, 0)
+        geom = geometry(pre.length_m, ls, 0)
         nm = 0
     else:
         geom0 = make_geometry(variants[0].rail, ls, min_len)
@@ -188,18 +274,6 @@ def prepare(variants: list[RunConfig]) -> PreparedBatch:
     wheel_x0 = np.array(wheel_x0)
     if np.max(wheel_x0[:, 0]) + run_dist > L + 1e-9:
         raise RailbenchInputError("rail.length_m", L, "too short for the run distance")
-
-    n_sets = (2 if web == "discrete" else 1) if variants[0].contact.residual_flexibility else 0
-    n_dof = 10 + 2 * nm * variants[0].rail.n_layers + (2 + n_sets) * geom.n_sleepers
-    if is_fe:
-        n_dof = 10 + 2 * (geom.n_sleepers * variants[0].rail.elements_per_bay + 1) * variants[0].rail.n_layers \
-            + 2 * geom.n_sleepers
-    if n_dof > MAX_DENSE_DOF:
-        raise RailbenchInputError("rail.n_modes" if variants[0].rail.n_modes else "run.duration_s",
-                                  variants[0].rail.n_modes or duration,
-                                  f"the system would have {n_dof} DOFs (L = {L:.0f} m, {nm} modes); allowed: "
-                                  f"<= {MAX_DENSE_DOF} (the static solve and stability check use dense matrices): "
-                                  "shorten the run, lower the cutoff or split the run")
     if is_fe:
         from .fe_system import build_fe_model, fe_assemble_linear
         models = [build_fe_model(c, geom, wheel_x0[i]) for i, c in enumerate(variants)]
@@ -245,6 +319,7 @@ def prepare(variants: list[RunConfig]) -> PreparedBatch:
         raise RailbenchInputError("run.output_rate_Hz", rate, f"allowed: >= {1.0 / (n_raw * dt):.4g} Hz "
                                   f"(at least one output sample after t = 0 within duration_s = {duration:g} s)")
     n_steps = (n_raw // decim) * decim          # never beyond duration_s: the rail was sized for it
+    check_steps(n_steps, dt, duration, allow_large)
 
     for c in variants:
         e = c.excitation

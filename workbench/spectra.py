@@ -92,7 +92,8 @@ def read_psd_table(path: str | Path) -> Spectrum:
     """CSV with a header naming units, e.g. ``spatial_frequency [1/m], psd [mm^2/(1/m)]`` or
     ``[rad/m]`` / ``[m^2/(rad/m)]``. Interpolated log-log; defined between the first and last row."""
     path = Path(path)
-    lines = [ln for ln in path.read_text().splitlines()]
+    from .irregularity import read_data_text
+    lines = read_data_text(path, "excitation.psd_file").splitlines()
     rows = [(i + 1, ln) for i, ln in enumerate(lines) if ln.strip() and not ln.lstrip().startswith("#")]
     if not rows:
         raise RailbenchInputError(str(path), "<empty>", "PSD table needs a header and at least two rows")

@@ -136,7 +136,22 @@ def list_studies() -> list[str]:
     return sorted(p.stem for p in STUDY_DIR.glob("*.toml"))
 
 
+NAME_RE = r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,63}"       # study, axis and level names (docs/studies.md)
+
+
+def check_name(name: Any, where: str) -> str:
+    """Names that become file names and HDF5 paths: 1-64 of A-Z a-z 0-9 _ . + -, not starting with
+    '.', '+' or '-'."""
+    import re
+    if not isinstance(name, str) or not re.fullmatch(NAME_RE, name):
+        raise RailbenchInputError(where, name, "allowed: 1-64 characters of A-Z a-z 0-9 _ . + - "
+                                  "(not starting with '.', '+' or '-')")
+    return name
+
+
 def _resolve_file(value: str, base: Path, where: str) -> str:
+    if not isinstance(value, str) or not value or "\0" in value:
+        raise RailbenchInputError(where, value, "must be the path (text) of a file")
     for cand in (base / value, REPO_ROOT / value):
         if cand.is_file():
             return str(cand.resolve())
@@ -163,8 +178,8 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
     if size not in SIZES:
         raise RailbenchInputError("--size", size, "allowed: one of " + ", ".join(SIZES))
     path = find_study(name_or_path)
-    text = path.read_text()
-    doc = _load_toml(path)
+    doc = _load_toml(path)                      # names the file if it is unreadable, not UTF-8 or not TOML
+    text = path.read_bytes().decode("utf-8")
     bad = sorted(set(doc) - STUDY_KEYS)
     if bad:
         raise RailbenchInputError(f"{path.name}: {bad[0]}", doc[bad[0]], "unknown section; allowed: "
@@ -175,9 +190,10 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
     bad = sorted(set(st) - STUDY_FIELDS)
     if bad:
         raise RailbenchInputError(f"study.{bad[0]}", st[bad[0]], "unknown key; allowed: " + ", ".join(sorted(STUDY_FIELDS)))
-    name = st.get("name", path.stem)
-    if not isinstance(name, str) or not name or any(c in name for c in "/\\ "):
-        raise RailbenchInputError("study.name", name, "must be a non-empty name without spaces or slashes")
+    name = check_name(st.get("name", path.stem), "study.name")
+    for key in ("title", "description"):
+        if key in st and not isinstance(st[key], str):
+            raise RailbenchInputError(f"study.{key}", st[key], "must be text")
     kind = st.get("kind", "simulation")
     if kind not in ("simulation", "receptance"):
         raise RailbenchInputError("study.kind", kind, "allowed: one of 'simulation', 'receptance'")
@@ -189,7 +205,19 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
     cfg_path = Path(_resolve_file(st["config"], path.parent, "study.config"))
     base = path.parent
     axes = []
-    for aname, spec in doc.get("axes", {}).items():
+    axes_doc = _table(doc.get("axes", {}), "axes")
+    n_combos = 1
+    for aname, spec in axes_doc.items():
+        check_name(aname, f"axes.{aname}")
+        if isinstance(spec, dict):
+            n = len(spec["values"]) if isinstance(spec.get("values"), list) else len(spec)
+            n_combos *= max(1, n)
+    from .config import MAX_VARIANTS
+    if n_combos > MAX_VARIANTS:
+        raise RailbenchInputError("axes", {a: (len(v["values"]) if isinstance(v, dict) and isinstance(v.get("values"), list)
+                                           else len(v) if isinstance(v, dict) else v) for a, v in axes_doc.items()},
+                                  f"gives {n_combos} variants; allowed: <= {MAX_VARIANTS} per study (split the study)")
+    for aname, spec in axes_doc.items():
         if not isinstance(spec, dict):
             raise RailbenchInputError(f"axes.{aname}", spec, "must be a table")
         if "values" in spec:
@@ -205,10 +233,11 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
         else:
             if not spec:
                 raise RailbenchInputError(f"axes.{aname}", spec, "needs values = [...] or named levels")
-            levels = [(lv, _checked_overrides(ov, f"axes.{aname}.{lv}", base)) for lv, ov in spec.items()]
+            levels = [(check_name(lv, f"axes.{aname}.{lv}"), _checked_overrides(ov, f"axes.{aname}.{lv}", base))
+                      for lv, ov in spec.items()]
             axes.append(Axis(aname, levels, named=True))
     sizes, size_levels, size_rec = {}, {}, {}
-    for sname, ov in doc.get("size", {}).items():
+    for sname, ov in _table(doc.get("size", {}), "size").items():
         if sname not in SIZES or sname == "full":
             raise RailbenchInputError(f"size.{sname}", ov, "allowed size tables: [size.quick]")
         ov = dict(_table(ov, f"size.{sname}"))
@@ -295,17 +324,11 @@ def receptance_settings(study: Study) -> tuple[float, float, float, int]:
     """(fmin_Hz, fmax_Hz, df_Hz, bays) of the study's receptance, checked."""
     rec = study.receptance or {}
     vals = {k: rec.get(k, d) for k, d in (("fmin_Hz", 20.0), ("fmax_Hz", 2000.0), ("df_Hz", 5.0))}
-    for k, x in vals.items():
-        if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise RailbenchInputError(f"receptance.{k}", x, "must be a number [Hz]")
-    fmin, fmax, df = (float(vals[k]) for k in ("fmin_Hz", "fmax_Hz", "df_Hz"))
-    if not 0 < fmin < fmax:
-        raise RailbenchInputError("receptance.fmin_Hz", fmin, f"allowed: 0 < fmin_Hz < fmax_Hz = {fmax:g} [Hz]")
-    if not 0 < df <= (fmax - fmin) / 4:
-        raise RailbenchInputError("receptance.df_Hz", df, f"allowed: 0 < df_Hz <= {(fmax - fmin) / 4:g} [Hz]")
     bays = rec.get("bays", 60)
-    if isinstance(bays, bool) or not isinstance(bays, int) or bays < 20:
-        raise RailbenchInputError("receptance.bays", bays, "allowed: an integer >= 20")
+    from .receptance import check_grid
+    check_grid(vals["fmin_Hz"], vals["fmax_Hz"], vals["df_Hz"], bays,
+               ("receptance.fmin_Hz", "receptance.fmax_Hz", "receptance.df_Hz", "receptance.bays"))
+    fmin, fmax, df = (float(vals[k]) for k in ("fmin_Hz", "fmax_Hz", "df_Hz"))
     models = rec.get("models", [])
     from .receptance import RECEPTANCE_MODELS
     if not isinstance(models, list) or any(m not in RECEPTANCE_MODELS for m in models):

@@ -11,6 +11,7 @@ import multiprocessing as mp
 import os
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -31,7 +32,8 @@ OUTPUT_KEYS = ("o_force", "o_veh", "o_wr", "o_obs", "o_pad", "diag")
 # ------------------------------------------------------------------------------------------
 # One batch (runs in a worker process or on a dask worker; returns picklable data)
 # ------------------------------------------------------------------------------------------
-def execute_batch(index: int, variants: list, arch: str = "cpu", queue=None, split: int = 1):
+def execute_batch(index: int, variants: list, arch: str = "cpu", allow_large: bool = False, queue=None,
+                  split: int = 1):
     """prepare + run one batch with one Taichi thread; the returned RunResult holds only the
     outputs (divergence is checked by the parent, which names the variant and step). ``split`` > 1
     spreads the batch's variants over that many further spawned processes (same results: the
@@ -41,7 +43,7 @@ def execute_batch(index: int, variants: list, arch: str = "cpu", queue=None, spl
     if split <= 1:
         init_taichi(arch, threads=1)
     t0 = time.perf_counter()
-    b = prepare(variants)
+    b = prepare(variants, allow_large=allow_large)
     t_setup = time.perf_counter() - t0
     if queue is not None:
         queue.put((index, 0, b.n_steps))
@@ -81,10 +83,63 @@ def _write_part(study: Study, b: Batch, result, path: Path) -> None:
     doc = {"study": study.name, "batch": b.name, "batch_key": b.key,
            "variant_hashes": [v.hash for v in b.variants]}
     path.parent.mkdir(parents=True, exist_ok=True)
+    _discard_part(path)
     write_result(result, path, doc, study.text, overwrite=True)
     with h5py.File(path, "a") as h:          # the rename already happened: mark what it belongs to
         h.attrs["batch_key"] = b.key
         h.attrs["setup_time_s"] = float(getattr(result, "setup_s", 0.0))
+    _write_seal(path)                        # only now does the part count as finished
+
+
+def _seal_path(path: Path) -> Path:
+    return path.with_name(path.name + ".sha256")
+
+
+def _file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _write_seal(path: Path) -> None:
+    """A part counts as finished only with its seal: the file's size and sha256, written
+    atomically after the part (a part without a matching seal is recomputed)."""
+    _atomic_write_bytes(_seal_path(path), json.dumps({"size_bytes": path.stat().st_size,
+                                                      "sha256": _file_sha256(path)}).encode())
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Temporary file, fsync, rename, fsync of the folder: atomic and durable."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+        fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _sealed(path: Path) -> bool:
+    try:
+        seal = json.loads(_seal_path(path).read_text())
+        return seal["size_bytes"] == path.stat().st_size and seal["sha256"] == _file_sha256(path)
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+
+
+def _discard_part(path: Path) -> None:
+    path.unlink(missing_ok=True)
+    _seal_path(path).unlink(missing_ok=True)
 
 
 def _scan_parts(study: Study, out_dir: Path) -> list[tuple[Path, str, list[str]]]:
@@ -96,14 +151,19 @@ def _scan_parts(study: Study, out_dir: Path) -> list[tuple[Path, str, list[str]]
     for path in sorted(folder.glob("*.h5")) if folder.is_dir() else []:
         if path.name.startswith("receptance-"):
             continue
+        if not _sealed(path):            # truncated, changed or never finished: recompute it
+            _discard_part(path)
+            continue
         try:
             with h5py.File(path, "r") as h:
                 key = h.attrs.get("batch_key")
                 labels = [x.decode() if isinstance(x, bytes) else x for x in h["variant"][()]]
                 cfgs = [json.loads(x) for x in h["variant_table/_config_json"][()]]
-        except (OSError, KeyError, ValueError):
+        except (OSError, KeyError, ValueError, TypeError, AttributeError):
+            _discard_part(path)
             continue
         if not key:
+            _discard_part(path)
             continue
         try:
             hashes = [variant_hash(_cfg_from_json(c, lb)) for c, lb in zip(cfgs, labels)]
@@ -243,6 +303,44 @@ def write_receptance_part(study: Study, outputs: list, path: Path) -> Path:
                             overwrite=True, labels=[j[0] for j in jobs])
 
 
+def _receptance_job_path(rec_path: Path, i: int) -> Path:
+    return rec_path.with_name(rec_path.stem + f".job{i:03d}.npz")
+
+
+def _save_receptance_job(path: Path, out: tuple) -> None:
+    """One receptance job's result, saved as soon as it arrives (atomic, durable; plain arrays,
+    no pickle), so that an interrupted study redoes only the jobs that were in flight."""
+    import io
+    r, res = out
+    arrays = {f"r_{k}": np.asarray(getattr(r, k)) for k in ("freqs_Hz", "drive_x_m", "point_m_per_N",
+                                                            "transfer_x_m", "transfer_m_per_N")}
+    if r.foot_point_m_per_N is not None:
+        arrays["r_foot_point_m_per_N"] = np.asarray(r.foot_point_m_per_N)
+    arrays.update(model=np.array(r.model), drive_names=np.array(list(r.drive_names)), end_ratio=np.array(r.end_ratio),
+                  res_keys=np.array(list(res)), res_values=np.array([float(v) for v in res.values()]))
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    _atomic_write_bytes(path, buf.getvalue())
+
+
+def _load_receptance_job(path: Path) -> tuple | None:
+    from .receptance import ReceptanceResult
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            r = ReceptanceResult(model=str(z["model"]), freqs_Hz=z["r_freqs_Hz"], drive_names=tuple(str(x) for x in z["drive_names"]),
+                                 drive_x_m=z["r_drive_x_m"], point_m_per_N=z["r_point_m_per_N"],
+                                 foot_point_m_per_N=z["r_foot_point_m_per_N"] if "r_foot_point_m_per_N" in z else None,
+                                 transfer_x_m=z["r_transfer_x_m"], transfer_m_per_N=z["r_transfer_m_per_N"],
+                                 end_ratio=float(z["end_ratio"]))
+            res = {str(k): float(v) for k, v in zip(z["res_keys"], z["res_values"])}
+        return r, res
+    except (OSError, ValueError, KeyError, TypeError):
+        path.unlink(missing_ok=True)          # unreadable: recompute
+        return None
+
+
 def receptance_part(study: Study, out_dir: Path) -> Path:
     freqs, bays = _receptance_settings(study)
     key = hashlib.sha256((inputs_hash(study) + json.dumps(
@@ -283,7 +381,7 @@ class _Task:
 
 def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", workers: int = 0,
               scheduler: str | None = None, overwrite: bool = False, reporter: Reporter | None = None,
-              max_batches: int | None = None) -> StudyRun:
+              max_batches: int | None = None, allow_large: bool = False) -> StudyRun:
     """Run every missing batch of ``study`` and write ``<out_dir>/<name>.h5``.
 
     ``scheduler``: None (spawned worker processes), ``"local"`` (a dask LocalCluster on loopback)
@@ -306,7 +404,81 @@ def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", 
             return StudyRun(out, [], [b.name for b in plan(study, out_dir)], {}, 0.0)
         raise RailbenchInputError("--out", str(out), "a result of a different version of this study exists; "
                                   "pass --overwrite to replace it")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    check_study(study, allow_large)              # every batch's size and shared fields, before any work
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RailbenchInputError("--out", str(out_dir), "must be a folder that can be created", str(exc)) from None
+    if not os.access(out_dir, os.W_OK | os.X_OK):
+        raise RailbenchInputError("--out", str(out_dir), "must be a writable folder")
+    with study_lock(study, out_dir):
+        return _run_locked(study, out_dir, out, arch, workers, scheduler, rep, max_batches, allow_large, t0)
+
+
+def check_study(study: Study, allow_large: bool = False) -> None:
+    """The checks ``railbench simulate`` makes before its set-up (workbench.runner.preflight), for
+    every batch of the study: ``study show`` and ``study run`` refuse the same inputs."""
+    from .runner import preflight
+    if study.kind != "simulation":
+        return
+    for b in batches(study):
+        try:
+            preflight([v.config for v in b.variants], allow_large)
+        except RailbenchInputError as exc:
+            labels = ", ".join(repr(v.label) for v in b.variants[:3]) + (", ..." if len(b.variants) > 3 else "")
+            raise RailbenchInputError(exc.field, exc.value, exc.allowed,
+                                      "; ".join(x for x in (exc.detail, f"batch {b.name}: {labels}") if x)) from None
+
+
+LOCK_NAME = ".{name}.lock"
+
+
+@contextlib.contextmanager
+def study_lock(study: Study, out_dir: Path):
+    """``<out>/.<study>.lock`` holding the PID of the run: a second run of the same study in the
+    same folder is refused while the holder lives; the lock of a dead process is taken over."""
+    lock = out_dir / LOCK_NAME.format(name=study.result_name())
+    for _attempt in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text().strip() or "0")
+            except (OSError, ValueError):
+                pid = 0
+            if pid > 0 and pid != os.getpid() and _alive(pid):
+                raise RailbenchInputError("--out", str(out_dir), f"another railbench (PID {pid}) is running study "
+                                          f"{study.result_name()!r} in this folder; wait for it to finish (lock "
+                                          f"{lock})") from None
+            lock.unlink(missing_ok=True)            # stale: its process is gone
+            continue
+        with os.fdopen(fd, "w") as fh:
+            fh.write(str(os.getpid()))
+        break
+    else:
+        raise RailbenchInputError("--out", str(out_dir), f"could not take the lock {lock}")
+    try:
+        yield lock
+    finally:
+        lock.unlink(missing_ok=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class WorkerLostError(RuntimeError):
+    """A worker process died (killed, out of memory) while the study ran."""
+
+
+def _run_locked(study, out_dir, out, arch, workers, scheduler, rep, max_batches, allow_large, t0) -> StudyRun:
+    _remove_stale_temps(out_dir)
     _remove_stale_temps(parts_dir(study, out_dir))
     bl = plan(study, out_dir)
     todo = [b for b in bl if b.rows is None and not b.part.is_file()]
@@ -330,15 +502,23 @@ def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", 
         computed.append(b.name)
         rep.batch_done(b, True)
 
-    tasks = [_Task(b.name, execute_batch, (b.index, [v.config for v in b.variants], arch),
+    tasks = [_Task(b.name, execute_batch, (b.index, [v.config for v in b.variants], arch, allow_large),
                    (lambda r, b=b: finish(b, r)), batch=b) for b in todo]
     rec_path = receptance_part(study, out_dir) if study.receptance is not None else None
     rec_out: dict[int, tuple] = {}
+    n_jobs = 0
     if rec_path is not None and not rec_path.is_file() and max_batches is None:
         freqs, bays = _receptance_settings(study)
-        for i, (label, cfg, m) in enumerate(receptance_jobs(study)[0]):
+        jobs = receptance_jobs(study)[0]
+        n_jobs = len(jobs)
+        for i, (label, cfg, m) in enumerate(jobs):
+            job_file = _receptance_job_path(rec_path, i)
+            done = _load_receptance_job(job_file)
+            if done is not None:                  # saved by an earlier, interrupted run
+                rec_out[i] = done
+                continue
             tasks.append(_Task(f"receptance {label}", execute_receptance, (cfg, m, freqs, bays),
-                               (lambda r, i=i: rec_out.__setitem__(i, r))))
+                               (lambda r, i=i, f=job_file: (_save_receptance_job(f, r), rec_out.__setitem__(i, r)))))
     n_rec = len(tasks) - len(todo)
     if n_rec:
         rep.message(f"receptance of {n_rec} rail model(s) (in the same workers)")
@@ -347,8 +527,10 @@ def run_study(study: Study, out_dir: str | Path = "results", arch: str = "cpu", 
             _run_dask(tasks, workers, scheduler, rep)
         else:
             _run_local(tasks, arch, workers, rep)
-    if rec_out:
+    if n_jobs and len(rec_out) == n_jobs:
         write_receptance_part(study, [rec_out[i] for i in sorted(rec_out)], rec_path)
+        for i in range(n_jobs):
+            _receptance_job_path(rec_path, i).unlink(missing_ok=True)
         computed.append("receptance")
     missing = [b.name for b in bl if not b.part.is_file()]
     if failed:
@@ -442,7 +624,12 @@ def _run_local(tasks: list[_Task], arch: str, workers: int, rep: Reporter) -> No
                     done_steps[idx] += c
                     rep.batch_progress(by_index[idx], done_steps[idx], tot)
                 for f in done:
-                    futs[f].done(f.result())
+                    try:
+                        res = f.result()
+                    except BrokenProcessPool as exc:
+                        raise WorkerLostError(f"a worker process died while running {futs[f].name} ({exc}); "
+                                              "finished batches are kept") from None
+                    futs[f].done(res)
         except BaseException:
             pool.shutdown(wait=False, cancel_futures=True)
             for p in list((getattr(pool, "_processes", None) or {}).values()):
