@@ -59,7 +59,7 @@ def test_compare_command_prints_and_stores(taichi_cpu, tmp_path):
                    '\n[[variants]]\nlabel = "a"\n\n[[variants]]\nlabel = "soft"\nset = { "track.pad_stiffness_N_per_m" = 3e7 }\n')
     out = tmp_path / "r.h5"
     assert runner.invoke(app, ["simulate", str(cfg), "--out", str(out), "--workers", "1", "--quiet"]).exit_code == 0
-    res = runner.invoke(app, ["compare", str(out), "--baseline", "a"])
+    res = runner.invoke(app, ["compare", str(out), "--baseline", "a", "--store"])
     assert res.exit_code == 0, res.output
     assert "200-1000 Hz" in res.output and "soft" in res.output
     with h5py.File(out) as h:

@@ -239,7 +239,7 @@ def test_cli_study_end_to_end(tmp_path):
     assert runner.invoke(app, ["inspect", str(h5)]).exit_code == 0
     r = runner.invoke(app, ["study", "run", str(SMOKE), "--out", str(out), "--quiet"])
     assert r.exit_code == 0 and "up to date" in r.output
-    r = runner.invoke(app, ["compare", str(h5), "--baseline", "single"])
+    r = runner.invoke(app, ["compare", str(h5), "--baseline", "single", "--store"])
     assert r.exit_code == 0, r.output
     assert "double, depth=0.0002" in r.output and "200-1000 Hz" in r.output
     with h5py.File(h5) as h:

@@ -79,13 +79,18 @@ def simulate(
 def inspect(
     file: Annotated[Path, typer.Argument(help="result file (HDF5)")],
 ) -> None:
-    """Summarise a result file and check it against the schema (exit 1 if it does not conform)."""
+    """Summarise a result file and check it against the schema (exit 1 if it does not conform:
+    every problem is listed with the HDF5 object it concerns)."""
     from .store import check_file, summary
     if not file.is_file():
         _fail(f"FILE = {str(file)!r}: must be an existing result file")
     problems = check_file(file)
     if not problems:
-        typer.echo(summary(file))
+        try:
+            text = summary(file)
+        except RailbenchInputError as exc:
+            _fail(str(exc))
+        typer.echo(text)
         typer.echo("schema check    OK")
         return
     typer.echo("schema check    FAILED")
@@ -155,21 +160,45 @@ def compare(
                                                  "rail.model) or a variant label; default: the study's")] = None,
     output: Annotated[str, typer.Option(help="signal to analyse in bands (see workbench.compare.SIGNALS)")] = "wheel_rail_force",
     wheel: Annotated[int | None, typer.Option(help="wheel 1..4 (1 = leading); default: the study's, else 1")] = None,
+    store: Annotated[bool, typer.Option("--store", help="add /comparison/<output> to FILE itself (atomically: "
+                                        "a complete copy is renamed over it)")] = False,
+    out: Annotated[Path | None, typer.Option("--out", help="write a copy of FILE with /comparison/<output> "
+                                             "here instead (FILE is left unchanged)")] = None,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="replace an existing --out file")] = False,
 ) -> None:
     """Band levels (0-200 Hz, 200-1000 Hz, pinned-pinned, third octaves) and time-domain metrics per
-    variant, differences to the baseline model in dB and %; printed and stored under /comparison."""
-    from .compare import compare_file, format_table
+    variant, differences to the baseline model in dB and %. Printed only; with --store also stored
+    under /comparison in FILE, with --out in a copy of FILE (FILE is never changed unless --store)."""
+    from .compare import SIGNALS, compare_file, format_table
     from .results import load
-    from .store import check_file, store_comparison
+    from .store import check_target, check_writable_folder, store_comparison
     try:
-        if not file.is_file() or check_file(file):
-            raise RailbenchInputError("FILE", str(file), "must be a result file that passes railbench inspect")
+        if store and out is not None:
+            raise RailbenchInputError("--out", str(out), "allowed: either --store (add /comparison to FILE) or "
+                                      "--out (write a copy with it), not both")
+        if output not in SIGNALS:
+            raise RailbenchInputError("--output", output, "allowed: one of " + ", ".join(SIGNALS))
+        if wheel is not None and not 1 <= wheel <= 4:
+            raise RailbenchInputError("--wheel", wheel, "allowed: 1 <= wheel <= 4")
+        if not file.is_file():
+            raise RailbenchInputError("FILE", str(file), "must be an existing railbench result file (HDF5)")
+        if out is not None:
+            check_target(out, overwrite)
+            if out.resolve() == file.resolve():
+                raise RailbenchInputError("--out", str(out), "allowed: a file other than FILE (use --store to add "
+                                          "/comparison to FILE itself)")
+        if store:
+            check_writable_folder(file.parent, "--store", file)
         table = compare_file(load(file), output, baseline, None if wheel is None else wheel - 1)
     except RailbenchInputError as exc:
         _fail(str(exc))
     typer.echo(format_table(table))
-    store_comparison(file, table)
-    typer.echo(f"stored /comparison/{output} in {file}")
+    if store or out is not None:
+        try:
+            path = store_comparison(file, table, out=out, overwrite=overwrite)
+        except RailbenchInputError as exc:
+            _fail(str(exc))
+        typer.echo(f"stored /comparison/{output} in {path}")
 
 
 @app.command()
@@ -180,11 +209,10 @@ def report(
 ) -> None:
     """Model-comparison report (self-contained HTML and PDF) from the HDF5 file alone."""
     from .report import write_report
-    from .store import check_file
     try:
-        if not file.is_file() or check_file(file):
-            raise RailbenchInputError("FILE", str(file), "must be a result file that passes railbench inspect")
-        paths = write_report(file, out, overwrite=overwrite)
+        if not file.is_file():
+            raise RailbenchInputError("FILE", str(file), "must be an existing railbench result file (HDF5)")
+        paths = write_report(file, out, overwrite=overwrite)      # checks --out, then the file, then works
     except RailbenchInputError as exc:
         _fail(str(exc))
     typer.echo(f"report: {paths['html']}")
@@ -200,11 +228,10 @@ def export(
 ) -> None:
     """Time histories, the variant table and receptances as CSV (header with units) or NPZ."""
     from .export import export as do_export
-    from .store import check_file
     try:
-        if not file.is_file() or check_file(file):
-            raise RailbenchInputError("FILE", str(file), "must be a result file that passes railbench inspect")
-        paths = do_export(file, format, out, overwrite=overwrite)
+        if not file.is_file():
+            raise RailbenchInputError("FILE", str(file), "must be an existing railbench result file (HDF5)")
+        paths = do_export(file, format, out, overwrite=overwrite)  # checks --out, then the file, then works
     except RailbenchInputError as exc:
         _fail(str(exc))
     typer.echo(f"wrote {len(paths)} file(s) under {out}")

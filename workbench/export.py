@@ -59,10 +59,14 @@ def safe_names(labels: list[str]) -> list[str]:
 
 def _study_labels_from_file(rf) -> list[str]:
     import h5py
-    with h5py.File(rf.path, "r") as h:
-        if "study_variant" not in h:
-            return []
-        return [x.decode() if isinstance(x, bytes) else str(x) for x in h["study_variant"][()]]
+    try:
+        with h5py.File(rf.path, "r") as h:
+            if "study_variant" not in h:
+                return []
+            return [x.decode() if isinstance(x, bytes) else str(x) for x in h["study_variant"][()]]
+    except (OSError, KeyError, ValueError) as exc:
+        raise RailbenchInputError("FILE", str(rf.path), "must be a readable railbench result file",
+                                  f"/study_variant: {exc}") from None
 
 
 def variant_table_rows(rf) -> tuple[list[str], list[str], list[list]]:
@@ -97,11 +101,17 @@ def _with_unit(name: str, unit: str) -> str:
 
 
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to a temporary file beside ``path``, fsync it, rename it over ``path`` and
+    fsync the folder (workbench.store.durable_replace): never half-written, durable once returned."""
+    from .store import durable_replace
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         with open(tmp, "wb") as fh:
             fh.write(data)
-        os.replace(tmp, path)
+        durable_replace(tmp, path)
+    except OSError as exc:
+        raise RailbenchInputError("--out", str(path), "allowed: a file in a folder you can write to",
+                                  f"writing failed: {exc.strerror or exc}") from None
     finally:
         if tmp.exists():
             tmp.unlink()
@@ -172,12 +182,14 @@ def export(h5_path: str | Path, fmt: str, out_dir: str | Path, overwrite: bool =
     """Write ``h5_path`` as CSV files under ``<out_dir>/<stem>/`` or as ``<out_dir>/<stem>.npz``;
     returns the written paths. Refuses to replace existing files unless ``overwrite``."""
     from .results import load
+    from .store import check_writable_folder
     if fmt not in FORMATS:
         raise RailbenchInputError("--format", fmt, "allowed: one of " + ", ".join(repr(f) for f in FORMATS))
-    rf = load(h5_path)
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise RailbenchInputError("--out", str(out_dir), "must be a folder")
+    check_writable_folder(out_dir, "--out", out_dir)              # before reading anything
+    rf = load(h5_path)                                            # the one checker, then the data
     stem = Path(h5_path).stem
     names = safe_names(rf.labels())
     if fmt == "csv":
@@ -186,6 +198,7 @@ def export(h5_path: str | Path, fmt: str, out_dir: str | Path, overwrite: bool =
 
 
 def _export_csv(rf, folder: Path, names: list[str], overwrite: bool) -> list[Path]:
+    from .store import check_writable_folder, fsync_path
     files: dict[Path, object] = {}
     for v, nm in zip(rf.variants, names):
         files[folder / f"{nm}.csv"] = v
@@ -197,23 +210,43 @@ def _export_csv(rf, folder: Path, names: list[str], overwrite: bool) -> list[Pat
     if folder.exists() and not folder.is_dir():
         raise RailbenchInputError("--out", str(folder), "must be a folder")
     _check_targets(targets, overwrite)
+    check_writable_folder(folder, "--out", folder)
     folder.mkdir(parents=True, exist_ok=True)
-    for p, what in files.items():
-        if what == "variants":
-            header, units, rows = variant_table_rows(rf)
-            data = _csv_bytes([_with_unit(h, u) for h, u in zip(header, units)], rows=rows)
-        elif what == "receptance":
-            data = _receptance_csv(rf.receptance)
-        else:
-            header, arr = variant_columns(what)
-            data = _csv_bytes(header, arr)
-        _atomic_write_bytes(p, data)
+    written: list[tuple[Path, Path]] = []        # (temporary, final): renamed only when all are written
+    try:
+        for p, what in files.items():
+            if what == "variants":
+                header, units, rows = variant_table_rows(rf)
+                data = _csv_bytes([_with_unit(h, u) for h, u in zip(header, units)], rows=rows)
+            elif what == "receptance":
+                data = _receptance_csv(rf.receptance)
+            else:
+                header, arr = variant_columns(what)
+                data = _csv_bytes(header, arr)
+            tmp = p.with_name(f".{p.name}.tmp-{os.getpid()}")
+            written.append((tmp, p))
+            with open(tmp, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+        for tmp, p in written:
+            os.replace(tmp, p)
+        fsync_path(folder, folder=True)
+    except OSError as exc:
+        raise RailbenchInputError("--out", str(folder), "allowed: a folder you can write to",
+                                  f"writing failed: {exc.strerror or exc}") from None
+    finally:
+        for tmp, _ in written:
+            if tmp.exists():
+                tmp.unlink()
     return targets
 
 
 def _export_npz(rf, path: Path, names: list[str], overwrite: bool) -> Path:
     from .store import MODEL
+    from .store import check_writable_folder
     _check_targets([path], overwrite)
+    check_writable_folder(path.parent, "--out", path.parent)
     path.parent.mkdir(parents=True, exist_ok=True)
     arrays: dict[str, np.ndarray] = {}
     units: dict[str, str] = {}

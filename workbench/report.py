@@ -830,6 +830,7 @@ def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = Fal
     Refuses to replace existing outputs unless ``overwrite``; every file is written under a
     temporary name in its folder and renamed."""
     from .results import load
+    from .store import check_writable_folder, fsync_path
     h5_path = Path(h5_path)
     out_dir = Path(out_dir)
     stem = h5_path.stem
@@ -846,7 +847,10 @@ def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = Fal
         raise RailbenchInputError("--out", str(fig_dir), "must be a folder")
     if fig_dir.is_dir() and any(fig_dir.glob("*.png")) and not overwrite:
         raise RailbenchInputError("--out", str(fig_dir), "file exists; pass --overwrite to replace it")
-    rf = load(h5_path)
+    check_writable_folder(out_dir, "--out", out_dir)              # before reading or drawing anything
+    if fig_dir.is_dir():
+        check_writable_folder(fig_dir, "--out", fig_dir)
+    rf = load(h5_path)                                            # the one checker, then the data
     sections = build_sections(rf)
     figs = [b for s in sections for b in s.blocks if isinstance(b, Fig)]
     for i, f in enumerate(figs):
@@ -855,25 +859,32 @@ def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = Fal
         f.figure.savefig(buf, format="png", dpi=DPI)
         f.png = buf.getvalue()
         f.figure.set_layout_engine("none")      # keep the computed layout for the PDF (saves a re-layout)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    fig_dir.mkdir(exist_ok=True)
     written: list[tuple[Path, Path]] = []
     try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        fig_dir.mkdir(exist_ok=True)
         fig_paths = []
         for f in figs:
             p = fig_dir / f"{f.name}.png"
             t = _tmp(p)
-            t.write_bytes(f.png)
             written.append((t, p))
+            t.write_bytes(f.png)
             fig_paths.append(p)
         t = _tmp(html_path)
-        t.write_text(render_html(rf, sections), encoding="utf-8")
         written.append((t, html_path))
+        t.write_text(render_html(rf, sections), encoding="utf-8")
         t = _tmp(pdf_path)
-        write_pdf(rf, sections, t)
         written.append((t, pdf_path))
+        write_pdf(rf, sections, t)
+        for t, _ in written:                     # durable: data on disk before any name changes
+            fsync_path(t)
         for t, p in written:
             os.replace(t, p)
+        fsync_path(fig_dir, folder=True)
+        fsync_path(out_dir, folder=True)
+    except OSError as exc:
+        raise RailbenchInputError("--out", str(out_dir), "allowed: a folder you can write to",
+                                  f"writing the report failed: {exc.strerror or exc}") from None
     finally:
         for t, _ in written:
             if t.exists():

@@ -42,7 +42,12 @@ def write_index(path: Path, reports: list[tuple[str, Path, dict]]) -> Path:
         parts.append("<h2>The paper's reported figures beside ours</h2><table><tr><th>study</th><th>claim</th>"
                      "<th>paper (seed)</th><th>ours</th><th>verdict</th></tr>" + "".join(claims_html) + "</table>")
     parts.append("</body></html>")
+    from .store import durable_replace
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text("\n".join(parts))
-    os.replace(tmp, path)
+    try:
+        tmp.write_text("\n".join(parts))
+        durable_replace(tmp, path)              # fsync the file, rename, fsync the folder
+    finally:
+        if tmp.exists():
+            tmp.unlink()
     return path
