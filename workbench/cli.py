@@ -31,6 +31,8 @@ def simulate(
     overwrite: Annotated[bool, typer.Option("--overwrite", help="replace an existing result file")] = False,
     workers: Annotated[int, typer.Option(help="worker processes (0 = one per core, at most one per variant)")] = 0,
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress bar")] = False,
+    allow_large: Annotated[bool, typer.Option("--allow-large", help="lift the step-count and output-memory limits "
+                                              "(docs/reliability.md)")] = False,
 ) -> None:
     """Run every variant of CONFIG as one batch and write a self-describing HDF5 file."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -43,7 +45,7 @@ def simulate(
             raise RailbenchInputError("--arch", arch, "allowed: one of 'cpu', 'cuda'")
         check_target(out, overwrite)
         variants, doc = load_config(config)
-        batch = prepare(variants)
+        batch = prepare(variants, allow_large=allow_large)
         if arch == "cuda":
             from .runtime import init_taichi
             init_taichi("cuda")
@@ -119,12 +121,8 @@ def receptance(
     from .receptance import models_for, receptance_study
     from .store import check_target, write_receptance
     try:
-        if not (0 < fmin < fmax):
-            raise RailbenchInputError("--fmin", fmin, f"allowed: 0 < fmin < fmax = {fmax:g} [Hz]")
-        if not (0 < df <= (fmax - fmin) / 4):
-            raise RailbenchInputError("--df", df, f"allowed: 0 < df <= {(fmax - fmin) / 4:g} [Hz]")
-        if bays < 20:
-            raise RailbenchInputError("--bays", bays, "allowed: >= 20")
+        from .receptance import check_grid
+        check_grid(fmin, fmax, df, bays, ("--fmin", "--fmax", "--df", "--bays"))
         check_target(out, overwrite)
         if plot is not None and plot.exists() and not overwrite:
             raise RailbenchInputError("--plot", str(plot), "file exists; pass --overwrite to replace it")
@@ -263,8 +261,10 @@ def study_show(
 ) -> None:
     """The expanded variant table (every swept value, with units), the batches and a cost estimate."""
     from .study import batches, estimate, load_study, sleeper_passing_notes, variant_columns
+    from .study_run import check_study
     try:
         s = load_study(name, "quick" if quick else "full")
+        check_study(s, allow_large=True)        # what study run refuses (sizes are shown, not limited, here)
     except RailbenchInputError as exc:
         _fail(str(exc))
     typer.echo(f"study {s.name} ({s.kind}, size {s.size}): {s.title}")
@@ -312,16 +312,21 @@ def study_run(
     quick: Annotated[bool, typer.Option("--quick", help="the reduced size ([size.quick])")] = False,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="replace a result of a changed study")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress bars")] = False,
+    allow_large: Annotated[bool, typer.Option("--allow-large", help="lift the step-count and output-memory limits "
+                                              "(docs/reliability.md)")] = False,
 ) -> None:
     """Run the missing batches of a study and write <out>/<study>.h5 (resumable: finished batches
     are kept and recognised by the hash of their inputs)."""
-    path = _run_study_cli(name, out, arch, workers, scheduler, dask, quick, overwrite, quiet)
+    path = _run_study_cli(name, out, arch, workers, scheduler, dask, quick, overwrite, quiet, allow_large)
     typer.echo(f"wrote {path}")
 
 
-def _run_study_cli(name, out, arch, workers, scheduler, dask, quick, overwrite, quiet) -> Path:
+INTERRUPTED = "interrupted; finished batches are kept; run the same command again to continue"
+
+
+def _run_study_cli(name, out, arch, workers, scheduler, dask, quick, overwrite, quiet, allow_large=False) -> Path:
     from .study import load_study
-    from .study_run import StudyDivergedError, run_study
+    from .study_run import StudyDivergedError, WorkerLostError, run_study
     try:
         if arch not in ("cpu", "cuda"):
             raise RailbenchInputError("--arch", arch, "allowed: one of 'cpu', 'cuda'")
@@ -340,13 +345,16 @@ def _run_study_cli(name, out, arch, workers, scheduler, dask, quick, overwrite, 
     rep = _BarReporter(quiet)
     try:
         with rep:
-            res = run_study(s, out, arch=arch, workers=workers, scheduler=sched, overwrite=overwrite, reporter=rep)
+            res = run_study(s, out, arch=arch, workers=workers, scheduler=sched, overwrite=overwrite, reporter=rep,
+                            allow_large=allow_large)
     except RailbenchInputError as exc:
         _fail(str(exc))
     except StudyDivergedError as exc:
         _fail(str(exc), code=3)
+    except WorkerLostError as exc:
+        _fail(f"{exc}; {INTERRUPTED}", code=130)
     except KeyboardInterrupt:
-        _fail("interrupted; finished batches are kept; run the same command again to continue", code=130)
+        _fail(INTERRUPTED, code=130)
     nb = len([c for c in res.computed if c != "receptance"])
     rec = " and the receptance" if "receptance" in res.computed else ""
     typer.echo(f"{s.name}: {nb} batch(es){rec} computed, {len(res.reused)} reused, {res.wall_s:.1f} s", err=True)

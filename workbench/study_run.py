@@ -88,6 +88,8 @@ def _write_part(study: Study, b: Batch, result, path: Path) -> None:
     with h5py.File(path, "a") as h:          # the rename already happened: mark what it belongs to
         h.attrs["batch_key"] = b.key
         h.attrs["setup_time_s"] = float(getattr(result, "setup_s", 0.0))
+    with open(path, "rb+") as fh:             # the attributes are durable before the seal exists
+        os.fsync(fh.fileno())
     _write_seal(path)                        # only now does the part count as finished
 
 
