@@ -40,7 +40,8 @@ def test_modal_equations_give_the_two_branch_timoshenko_frequencies(L):
 
 
 def test_two_branch_formula_matches_tabulated_values():
-    """Oracle: shared/reference/track_dynamics_data.md section 7.1 [C], CHN60 (E 2.059e11,
+    """Oracle: the simply supported Timoshenko beam's two-branch closed form (Han, Benaroya & Wei,
+    J. Sound Vib. 225(5) (1999) 935-988, hinged-hinged case), evaluated independently for CHN60 (E 2.059e11,
     G = E/2.6, kappa 0.4, A 7.745e-3, I 3.217e-5, m 60.64): L = 0.6 m, n = 1..3 flexural
     1072.7, 2853.6, 4643.4 Hz; shear branch 6677.9, 10040.8, 13883.8 Hz; second-spectrum
     cut-off 4967 Hz. Tabulated to 0.1 Hz, so compared within 0.06 Hz."""

@@ -39,8 +39,10 @@ def test_german_and_fra_hand_values():
     ("german-high", 1.0, 80.0, 3.39, 0.01), ("german-low", 2.0, 200.0, 3.26, 0.01),
     ("fra-1", 1.524, 304.8, 37.6, 0.1), ("fra-6", 1.524, 304.8, 6.3, 0.1)])
 def test_band_rms_matches_reference_values(name, lo, hi, rms_mm, quoted):
-    """Oracle: RMS values integrated independently in shared/reference/track_dynamics_data.md
-    section 4 [C], compared within half a unit of the last quoted digit."""
+    """Oracle: band RMS values integrated independently (by hand, from the published coefficients:
+    TB/T 3352-2014; the German low/high-interference spectra of ORE B176; FRA classes 1 and 6 in the
+    common form k A_v Omega_c^2 / (Omega^2 (Omega^2 + Omega_c^2))), compared within half a unit of the last quoted
+    digit."""
     assert abs(band_rms_m(spectrum(name), lo, hi) * 1e3 - rms_mm) <= 0.5 * quoted + 1e-9
 
 

@@ -8,7 +8,7 @@ Two abscissae are used in the literature:
 They describe the same variance, int S_f df = int S_Omega dOmega, hence
 **S_f(f) = 2 pi S_Omega(2 pi f)** (:func:`s_f_from_s_omega`, tested).
 
-Sources (coefficients as transcribed in shared/reference/track_dynamics_data.md section 4):
+Sources (coefficients as transcribed in public track-dynamics codes; the primary standards were not read):
 
 * China high-speed ballastless track, TB/T 3352-2014, vertical profile: S(f) = A / f^n piecewise,
   S in mm^2/(1/m), breakpoints 0.0187, 0.0474, 0.1533 1/m; A = 1.0544e-5, 3.5588e-3,
