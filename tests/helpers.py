@@ -81,3 +81,24 @@ def rail_displacement(m, x, layer, x_m):
     """Displacement of a rail layer at positions x_m from the state x (modes and static-correction
     shapes; without the point load's own remaining residual c_rem)."""
     return m.displacement_rows(layer, x_m) @ x
+
+
+def assert_netcdf_readable(path) -> None:
+    """Oracle: the netCDF data model as xarray reads it (docs/hdf5_schema.md promises it):
+    ``xarray.open_datatree(path, engine="h5netcdf")`` opens every group, no dimension is a
+    ``phony_dim`` (every axis has a named scale), and every data variable carries its units."""
+    import warnings
+
+    import xarray as xr
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tree = xr.open_datatree(path, engine="h5netcdf")
+    try:
+        for node in tree.subtree:
+            ds = node.to_dataset()
+            phony = [d for d in ds.dims if str(d).startswith("phony_dim")]
+            assert not phony, (node.path, phony)
+            for name, var in ds.variables.items():
+                assert "units" in var.attrs, (node.path, name)
+    finally:
+        tree.close()

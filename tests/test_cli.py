@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from helpers import config_text
+from helpers import assert_netcdf_readable, config_text
 from workbench.cli import app
 
 runner = CliRunner()
@@ -32,6 +32,7 @@ def test_simulate_then_inspect(taichi_cpu, tmp_path):
         assert h["variant_table/track.pad_stiffness_N_per_m"].attrs["units"] == "N/m"
         assert "[run]" in h.attrs["input_toml"]
         assert np.all(np.isfinite(h["results/wheel_rail_force"][()]))
+    assert_netcdf_readable(out)          # issue 12: every group opens in xarray with named dimensions
 
 
 def test_existing_file_is_not_overwritten_without_flag(taichi_cpu, tmp_path):
@@ -152,6 +153,7 @@ def test_receptance_command_writes_file_and_plot(tmp_path):
         assert ds.dtype.kind == "c" and ds.attrs["units"] == "m/N" and ds.shape == (3, 2, 59)
         pp = ds.attrs["pinned_pinned_peak_Hz"]
         assert 1000 < pp[0] < 1200 and 1300 < pp[1] < 1600     # Timoshenko vs Euler pinned-pinned
+    assert_netcdf_readable(out)
     res = runner.invoke(app, ["inspect", str(out)])
     assert res.exit_code == 0 and "schema check    OK" in res.output
     res = runner.invoke(app, ["receptance", str(cfg), "--out", str(tmp_path / "x.h5"), "--fmin", "500", "--fmax", "100"])

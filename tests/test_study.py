@@ -277,6 +277,27 @@ def test_cli_study_end_to_end(tmp_path):
     assert r.exit_code == 2 and "--format" in r.output
 
 
+def test_study_and_comparison_files_open_in_xarray(reference, tmp_path):
+    """Issue 12: a study file, and the same with /comparison stored, open with
+    xarray.open_datatree(engine="h5netcdf") with named dimensions and units everywhere (the
+    excitation tables' sample axes had no scale after the study's copy: 'mixing of labeled and
+    unlabeled dimensions')."""
+    import shutil
+
+    from helpers import assert_netcdf_readable
+    assert_netcdf_readable(reference)
+    copy = tmp_path / "c.h5"
+    shutil.copyfile(reference, copy)
+    r = CliRunner().invoke(app, ["compare", str(copy), "--store"])
+    assert r.exit_code == 0, r.output
+    assert_netcdf_readable(copy)
+    import workbench
+    with workbench.open(copy) as tree:
+        assert tree["comparison"].children and "batches" in tree.children
+    with pytest.raises(RailbenchInputError):
+        workbench.open(tmp_path / "missing.h5")
+
+
 def test_cli_study_list_and_show():
     """The shipped studies are listed and expand; show prints the variant table with units and a cost."""
     runner = CliRunner()

@@ -1,3 +1,13 @@
 """railbench: vertical vehicle-track coupled dynamics with single and double Timoshenko rails."""
 
 __version__ = "0.1.0"
+
+
+def open(path):  # noqa: A001 - the API name the docs use: workbench.open(path)
+    """Any railbench result file (simulate, study, receptance, with or without /comparison) as an
+    ``xarray.DataTree``, after the schema check (RailbenchInputError naming the file and the
+    broken objects otherwise). Every variable has named dimensions and a ``units`` attribute."""
+    import xarray as xr
+
+    from .store import require_valid
+    return xr.open_datatree(require_valid(path), engine="h5netcdf")

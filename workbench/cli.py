@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from enum import Enum
 from pathlib import Path
 from typing import Annotated
 
@@ -12,6 +13,30 @@ from .errors import DivergenceError, RailbenchInputError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="railbench: vertical vehicle-track coupled dynamics on single and double Timoshenko rails.")
+
+
+class Arch(str, Enum):
+    """Taichi backends (help lists the choices)."""
+    cpu = "cpu"
+    cuda = "cuda"
+
+
+class ExportFormat(str, Enum):
+    csv = "csv"
+    npz = "npz"
+
+
+def _version(value: bool) -> None:
+    if value:
+        from . import __version__
+        typer.echo(f"railbench {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                                help="print the version and exit")] = False) -> None:
+    """railbench: vertical vehicle-track coupled dynamics on single and double Timoshenko rails."""
 
 
 def _fail(msg: str, code: int = 2) -> None:
@@ -27,7 +52,7 @@ def default_workers(n_variants: int) -> int:
 def simulate(
     config: Annotated[Path, typer.Argument(help="run configuration (TOML)")],
     out: Annotated[Path, typer.Option("--out", help="result file (HDF5) to write")],
-    arch: Annotated[str, typer.Option(help="Taichi backend: cpu or cuda")] = "cpu",
+    arch: Annotated[Arch, typer.Option(help="Taichi backend")] = Arch.cpu,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="replace an existing result file")] = False,
     workers: Annotated[int, typer.Option(help="worker processes (0 = one per core, at most one per variant)")] = 0,
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress bar")] = False,
@@ -35,6 +60,7 @@ def simulate(
                                               "(docs/reliability.md)")] = False,
 ) -> None:
     """Run every variant of CONFIG as one batch and write a self-describing HDF5 file."""
+    arch = Arch(arch).value
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     from .config import dumps_toml, load_config
@@ -220,11 +246,12 @@ def report(
 @app.command()
 def export(
     file: Annotated[Path, typer.Argument(help="result file (HDF5)")],
-    format: Annotated[str, typer.Option("--format", help="csv or npz")] = "csv",
+    format: Annotated[ExportFormat, typer.Option("--format", help="file format")] = ExportFormat.csv,
     out: Annotated[Path, typer.Option("--out", help="folder to write into")] = Path("results/export"),
     overwrite: Annotated[bool, typer.Option("--overwrite", help="replace existing exported files")] = False,
 ) -> None:
     """Time histories, the variant table and receptances as CSV (header with units) or NPZ."""
+    format = ExportFormat(format).value
     from .export import export as do_export
     try:
         if not file.is_file():
@@ -257,7 +284,7 @@ def study_list() -> None:
 @study_app.command("show")
 def study_show(
     name: Annotated[str, typer.Argument(help="study name (in studies/) or path to a study TOML")],
-    quick: Annotated[bool, typer.Option("--quick", help="the reduced size ([size.quick])")] = False,
+    quick: Annotated[bool, typer.Option("--quick", help="the reduced size (\\[size.quick])")] = False,
 ) -> None:
     """The expanded variant table (every swept value, with units), the batches and a cost estimate."""
     from .study import batches, estimate, load_study, sleeper_passing_notes, variant_columns
@@ -305,11 +332,11 @@ def _short(x) -> str:
 def study_run(
     name: Annotated[str, typer.Argument(help="study name (in studies/) or path to a study TOML")],
     out: Annotated[Path, typer.Option("--out", help="folder for <study>.h5 (and its .parts cache)")] = Path("results"),
-    arch: Annotated[str, typer.Option(help="Taichi backend: cpu or cuda")] = "cpu",
+    arch: Annotated[Arch, typer.Option(help="Taichi backend")] = Arch.cpu,
     workers: Annotated[int, typer.Option(help="worker processes (0 = one per core)")] = 0,
     scheduler: Annotated[str | None, typer.Option(help="dask.distributed scheduler ADDRESS")] = None,
     dask: Annotated[str | None, typer.Option("--dask", help="'local': start a dask LocalCluster on loopback")] = None,
-    quick: Annotated[bool, typer.Option("--quick", help="the reduced size ([size.quick])")] = False,
+    quick: Annotated[bool, typer.Option("--quick", help="the reduced size (\\[size.quick])")] = False,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="replace a result of a changed study")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress bars")] = False,
     allow_large: Annotated[bool, typer.Option("--allow-large", help="lift the step-count and output-memory limits "
@@ -317,6 +344,7 @@ def study_run(
 ) -> None:
     """Run the missing batches of a study and write <out>/<study>.h5 (resumable: finished batches
     are kept and recognised by the hash of their inputs)."""
+    arch = Arch(arch).value
     path = _run_study_cli(name, out, arch, workers, scheduler, dask, quick, overwrite, quiet, allow_large)
     typer.echo(f"wrote {path}")
 
@@ -413,7 +441,7 @@ PAPER_STUDIES = ("paper-harmonic", "paper-polygon", "paper-random", "receptance-
 @app.command()
 def paper(
     out: Annotated[Path, typer.Option("--out", help="folder for the study files and reports")] = Path("results"),
-    full: Annotated[bool, typer.Option("--full", help="full size (default: the reduced [size.quick])")] = False,
+    full: Annotated[bool, typer.Option("--full", help="full size (default: the reduced \\[size.quick])")] = False,
     workers: Annotated[int, typer.Option(help="worker processes (0 = one per core)")] = 0,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="replace results of changed studies and reports")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress bars")] = False,

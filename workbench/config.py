@@ -105,6 +105,12 @@ def resolve_document(doc: dict, base: Path) -> dict:
         kmh = run.pop("speed_km_per_h")
         if isinstance(kmh, bool) or not isinstance(kmh, (int, float)):
             raise RailbenchInputError("run.speed_km_per_h", kmh, "must be a number (>= 0 [km/h])", "not numeric")
+        from .params import RunParams
+        import dataclasses as _dc
+        meta = next(fl.metadata for fl in _dc.fields(RunParams) if fl.name == "speed_m_per_s")
+        hi_kmh = meta["le"] * 3.6
+        if not (math.isfinite(kmh) and 0.0 <= kmh <= hi_kmh):   # echo the unit the user typed
+            raise RailbenchInputError("run.speed_km_per_h", kmh, f"allowed: >= 0 and <= {hi_kmh:g} [km/h]")
         run["speed_m_per_s"] = float(kmh) / 3.6
     from .excitation import resolve_paths
     resolve_paths(out, base, REPO_ROOT)

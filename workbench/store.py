@@ -328,16 +328,31 @@ def write_result(result, path: str | Path, input_doc: dict, input_toml: str, ove
                          for v in b.variants], dtype=h5py.string_dtype())
         ds = _create(vt, "_config_json", cfgs, ("variant",), "-", "full resolved input of each variant (JSON)",
                      compress=False)
+        _attach(ds, ("variant",), sc)
         ex = h.create_group("excitation")
-        _create(ex, "rail_irregularity_table", b.tables.rail_m, ("variant", "sample"), "m",
-                "rail irregularity samples (positive = depression)")
-        _create(ex, "rail_table_origin", b.tables.rail_x0_m, ("variant",), "m", "rail coordinate of sample 0",
-                compress=False)
+        # own sample axes (the two tables differ in length), so every dimension has a scale and
+        # netCDF readers (xarray / h5netcdf) see named dimensions, no phony_dim
+        n_rail, n_wheel = b.tables.rail_m.shape[-1], b.tables.wheel_m.shape[-1]
+        rs = _create(ex, "rail_sample", np.arange(n_rail) * b.tables.dx_m, ("rail_sample",), "m",
+                     "distance of a rail-table sample from the table origin", compress=False)
+        rs.make_scale("rail_sample")
+        ws = _create(ex, "wheel_sample", np.arange(n_wheel), ("wheel_sample",), "1",
+                     "wheel-table sample index (times wheel_table_step: rolled distance)", compress=False)
+        ws.make_scale("wheel_sample")
+        esc = {**sc, "rail_sample": rs, "wheel_sample": ws}
+        ds = _create(ex, "rail_irregularity_table", b.tables.rail_m, ("variant", "rail_sample"), "m",
+                     "rail irregularity samples (positive = depression)")
+        _attach(ds, ("variant", "rail_sample"), esc)
+        ds = _create(ex, "rail_table_origin", b.tables.rail_x0_m, ("variant",), "m", "rail coordinate of sample 0",
+                     compress=False)
+        _attach(ds, ("variant",), esc)
         ex.attrs["rail_table_step_m"] = b.tables.dx_m
-        _create(ex, "wheel_irregularity_table", b.tables.wheel_m, ("variant", "wheel", "sample"), "m",
-                "wheel irregularity over one revolution of rolled distance (positive = radius deficit)")
-        _create(ex, "wheel_table_step", b.tables.wheel_ds_m, ("variant",), "m",
-                "rolled distance per wheel-table sample", compress=False)
+        ds = _create(ex, "wheel_irregularity_table", b.tables.wheel_m, ("variant", "wheel", "wheel_sample"), "m",
+                     "wheel irregularity over one revolution of rolled distance (positive = radius deficit)")
+        _attach(ds, ("variant", "wheel", "wheel_sample"), esc)
+        ds = _create(ex, "wheel_table_step", b.tables.wheel_ds_m, ("variant",), "m",
+                     "rolled distance per wheel-table sample", compress=False)
+        _attach(ds, ("variant",), esc)
     return path
 
 

@@ -213,23 +213,34 @@ def _cfg_from_json(d: dict, label: str):
 
 def _fix_scales(g: h5py.Group) -> None:
     """h5py/HDF5 copies do not carry dimension-scale links: re-make them from each dataset's
-    ``dims`` attribute (scales are the datasets of ``g`` named like a dimension)."""
+    ``dims`` attribute. Scales are the datasets marked DIMENSION_SCALE anywhere in ``g``; a
+    dimension takes the scale of its own group if there is one, else the one at ``g``'s root."""
+    found: list[h5py.Dataset] = []
+
     def visit(_name, obj):
-        if isinstance(obj, h5py.Dataset) and "dims" in obj.attrs:
+        if isinstance(obj, h5py.Dataset):
             for a in ("DIMENSION_LIST", "REFERENCE_LIST"):
                 if a in obj.attrs:
                     del obj.attrs[a]
+            if obj.attrs.get("CLASS") == b"DIMENSION_SCALE":
+                found.append(obj)
     g.visititems(visit)
-    scales = {n for n in g if isinstance(g[n], h5py.Dataset) and g[n].attrs.get("CLASS") == b"DIMENSION_SCALE"}
-    for n in scales:
-        g[n].make_scale(n)
+    scales: dict[tuple[str, str], h5py.Dataset] = {}
+    for ds in found:
+        parent, _, name = ds.name.rpartition("/")
+        ds.make_scale(name)
+        scales[(parent or "/", name)] = ds
+    root = g.name
 
     def attach(_name, obj):
-        if isinstance(obj, h5py.Dataset) and "dims" in obj.attrs and obj.name.rsplit("/", 1)[-1] not in scales:
-            for i, d in enumerate(json.loads(obj.attrs["dims"])):
-                if d in scales and i < obj.ndim and g[d].shape[0] == obj.shape[i]:
-                    obj.dims[i].attach_scale(g[d])
-                    obj.dims[i].label = d
+        if not (isinstance(obj, h5py.Dataset) and "dims" in obj.attrs) or obj.attrs.get("CLASS") == b"DIMENSION_SCALE":
+            return
+        parent = obj.name.rpartition("/")[0] or "/"
+        for i, d in enumerate(json.loads(obj.attrs["dims"])):
+            sc = scales.get((parent, d)) or scales.get((root, d))
+            if sc is not None and i < obj.ndim and sc.shape[0] == obj.shape[i]:
+                obj.dims[i].attach_scale(sc)
+                obj.dims[i].label = d
     g.visititems(attach)
 
 
