@@ -27,7 +27,7 @@ from typing import Any
 from .errors import RailbenchInputError
 from .params import SECTION_TYPES, RunConfig, build, with_override
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+from .resources import REPO_ROOT, shipped  # noqa: E402  (data/ and studies/ wherever installed)
 TOP_LEVEL = set(SECTION_TYPES) | {"variants", "sweep", "name", "description"}
 
 
@@ -37,8 +37,8 @@ MAX_VARIANTS = 4096          # variants of one configuration or study (counted b
 def _resolve(path_text: str, base: Path, where: str = "file") -> Path:
     if not isinstance(path_text, str) or not path_text or "\0" in path_text:
         raise RailbenchInputError(where, path_text, "must be the path (text) of a TOML file")
-    for cand in (base / path_text, REPO_ROOT / path_text, Path(path_text)):
-        if cand.is_file():
+    for cand in (base / path_text, shipped(path_text), REPO_ROOT / path_text, Path(path_text)):
+        if cand is not None and cand.is_file():
             return cand.resolve()
     raise RailbenchInputError(where, path_text, "must name an existing TOML file",
                               f"looked in {base} and {REPO_ROOT}")

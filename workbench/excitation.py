@@ -272,8 +272,9 @@ def resolve_paths(doc: dict, base: Path, repo_root: Path) -> None:
     for table, key, name in items:
         val = table.get(key)
         if isinstance(val, str) and val:
-            for cand in (base / val, repo_root / val, Path(val)):
-                if cand.is_file():
+            from .resources import shipped
+            for cand in (base / val, shipped(val), repo_root / val, Path(val)):
+                if cand is not None and cand.is_file():
                     table[key] = str(cand.resolve())
                     break
             else:

@@ -44,7 +44,7 @@ from .config import REPO_ROOT, _load_toml, base_config, resolve_document
 from .errors import RailbenchInputError
 from .params import RunConfig, field_unit, to_dict
 
-STUDY_DIR = REPO_ROOT / "studies"
+from .resources import DATA_DIR, STUDY_DIR, shipped  # noqa: E402
 STUDY_KEYS = {"study", "set", "axes", "size", "compare", "receptance", "paper"}
 STUDY_FIELDS = {"name", "title", "description", "kind", "config", "batch_size"}
 SIZES = ("full", "quick")
@@ -152,8 +152,8 @@ def check_name(name: Any, where: str) -> str:
 def _resolve_file(value: str, base: Path, where: str) -> str:
     if not isinstance(value, str) or not value or "\0" in value:
         raise RailbenchInputError(where, value, "must be the path (text) of a file")
-    for cand in (base / value, REPO_ROOT / value):
-        if cand.is_file():
+    for cand in (base / value, shipped(value), REPO_ROOT / value):
+        if cand is not None and cand.is_file():
             return str(cand.resolve())
     raise RailbenchInputError(where, value, "must name an existing file", f"looked in {base} and {REPO_ROOT}")
 
@@ -521,8 +521,7 @@ def variant_columns(study: Study) -> dict[str, tuple[list, str]]:
             if p == "run.speed_km_per_h":
                 unit = "km/h"
             elif p.endswith(".file"):
-                vals = [Path(x).relative_to(REPO_ROOT).as_posix() if x and Path(x).is_relative_to(REPO_ROOT)
-                        else x for x in vals]
+                vals = [_display_path(x) for x in vals]
                 unit = "-"
             else:
                 holder = next((v for v in study.variants if p in v.values), study.variants[0])
@@ -534,6 +533,17 @@ def variant_columns(study: Study) -> dict[str, tuple[list, str]]:
     for a in study.axes:
         cols[f"levels/{a.name}"] = ([v.levels[a.name] for v in study.variants], "-")
     return cols
+
+
+def _display_path(x):
+    """A bundled file as ``data/...`` (checkout or installed), other paths as given."""
+    if not x:
+        return x
+    p = Path(x)
+    for root, name in ((DATA_DIR, "data"), (STUDY_DIR, "studies")):
+        if p.is_relative_to(root):
+            return (Path(name) / p.relative_to(root)).as_posix()
+    return p.relative_to(REPO_ROOT).as_posix() if p.is_relative_to(REPO_ROOT) else x
 
 
 def sleeper_passing_notes(study: Study) -> list[str]:
