@@ -11,3 +11,15 @@ def open(path):  # noqa: A001 - the API name the docs use: workbench.open(path)
 
     from .store import require_valid
     return xr.open_datatree(require_valid(path), engine="h5netcdf")
+
+
+_API = ("simulate", "run_study", "compare", "receptance")
+
+
+def __getattr__(name):
+    """workbench.simulate / run_study / compare / receptance (workbench.api), imported on first use
+    so that ``import workbench`` stays light."""
+    if name in _API:
+        from . import api
+        return getattr(api, name)
+    raise AttributeError(f"module 'workbench' has no attribute {name!r}")

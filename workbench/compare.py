@@ -22,6 +22,9 @@ Definitions (all inputs SI, signals sampled uniformly at fs [Hz]):
 
 from __future__ import annotations
 
+import sys
+import types
+
 import math
 
 import numpy as np
@@ -252,3 +255,15 @@ def format_table(table: dict, keys: list[str] | None = None) -> str:
         lines.append(f"{r['variant']:<{w}}" + "".join(f"{r[k]:>24.5g}" if isinstance(r[k], float) else f"{r[k]!s:>24}"
                                                      for k in keys))
     return "\n".join(lines)
+
+
+class _CallableModule(types.ModuleType):
+    """``workbench.compare(...)`` is the Python API call (workbench.api.compare), and
+    ``workbench.compare`` is also this module once imported: calling the module calls the API."""
+
+    def __call__(self, *args, **kwargs):
+        from .api import compare as api_call
+        return api_call(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

@@ -197,8 +197,11 @@ def _relabel(cfg: RunConfig, label: str) -> RunConfig:
 def load_config(path: str | Path) -> tuple[list[RunConfig], dict]:
     """Read a configuration file: returns the variants and the resolved, self-contained input."""
     path = Path(path)
+    if not path.is_file() and shipped(str(path)) is not None and shipped(str(path)).is_file():
+        path = shipped(str(path))                 # a bundled configuration named data/configs/...
     if not path.is_file():
-        raise RailbenchInputError("CONFIG", str(path), "must be an existing TOML file")
+        raise RailbenchInputError("CONFIG", str(path), "must be an existing TOML file (or a bundled one, "
+                                  "data/configs/...)")
     doc = resolve_document(_load_toml(path), path.parent.resolve())
     base = base_config(doc)
     variants = expand_variants(doc, base)

@@ -17,6 +17,9 @@ receptance| over the frequency grid (``end_ratio``; damping in pads and ballast 
 
 from __future__ import annotations
 
+import sys
+import types
+
 import math
 from dataclasses import dataclass
 
@@ -392,3 +395,15 @@ def receptance_study(rail: RailParams, track: TrackParams, vehicle: VehicleParam
     bands = third_octave_bands(float(freqs_Hz[0]), float(freqs_Hz[-1]))
     decay = np.array([decay_rate_dB_per_m(freqs_Hz, res.transfer_m_per_N, res.transfer_x_m, bands) for res in results])
     return results, resonances, bands, decay
+
+
+class _CallableModule(types.ModuleType):
+    """``workbench.receptance(...)`` is the Python API call (workbench.api.receptance), and
+    ``workbench.receptance`` is also this module once imported: calling the module calls the API."""
+
+    def __call__(self, *args, **kwargs):
+        from .api import receptance as api_call
+        return api_call(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

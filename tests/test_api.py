@@ -1,0 +1,47 @@
+"""Python API (issue 12, docs/api.md).
+
+Oracles: the HDF5 file the API wrote, read directly with h5py (the tree must hold the same
+numbers), and ``workbench.compare.compare_file`` (the table ``railbench compare`` prints): the
+Dataset must carry the same values under named dimensions. The example script of docs/api.md
+runs as a user would run it, from a folder outside the repository."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_docs_api_example_runs_outside_the_repository(tmp_path):
+    r = subprocess.run([sys.executable, str(REPO / "docs" / "api_example.py")], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    assert "kN peak" in r.stdout and "pinned-pinned peak" in r.stdout
+
+
+def test_simulate_and_compare_return_the_files_numbers(taichi_cpu, tmp_path):
+    import workbench
+    from helpers import config_text
+    from workbench.compare import compare_file
+    from workbench.results import load
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(config_text(duration=0.004, start=0.05) + '\n[[variants]]\nlabel = "a"\n\n[[variants]]\n'
+                   'label = "soft"\nset = { "track.pad_stiffness_N_per_m" = 3e7 }\n')
+    out = tmp_path / "r.h5"
+    tree = workbench.simulate(cfg, out)
+    with h5py.File(out) as h:
+        np.testing.assert_array_equal(tree["results/wheel_rail_force"].values, h["results/wheel_rail_force"][()])
+    assert tree["results/wheel_rail_force"].dims == ("variant", "time", "wheel")
+    assert tree["results/wheel_rail_force"].attrs["units"] == "N"
+    ds = workbench.compare(tree, baseline="a")
+    ref = compare_file(load(out), "wheel_rail_force", "a", None)
+    for i, row in enumerate(ref["rows"]):
+        assert ds["metric_value"].sel(variant=row["variant"], metric="peak_wheel_rail_force_N") == \
+            row["peak_wheel_rail_force_N"]
+        np.testing.assert_array_equal(ds["band_rms"].sel(variant=row["variant"], band="0-200 Hz"), row["rms 0-200 Hz"])
+        np.testing.assert_array_equal(ds["third_octave_level_dB"].values[i], ref["third_octave"]["level_dB"][i])
+    assert ds["band_rms"].attrs["units"] == "N" and ds["band_difference_dB"].attrs["units"] == "dB"
+    assert list(ds["baseline"].values) == ["a", "a"]

@@ -1,0 +1,171 @@
+"""Python API (docs/api.md): run, open and compare railbench results in-process, as xarray objects.
+
+    import workbench
+    tree = workbench.simulate("data/configs/seed_harmonic_single.toml")      # xarray.DataTree
+    table = workbench.compare(tree)                                           # xarray.Dataset
+    study = workbench.run_study("paper-harmonic", size="quick")               # xarray.DataTree
+    rec = workbench.receptance("data/configs/seed_harmonic_single.toml")      # xarray.Dataset
+
+Every variable carries its unit in ``attrs["units"]``. The trees are the HDF5 files the command
+line writes, opened with ``xarray.open_datatree(engine="h5netcdf")`` (docs/hdf5_schema.md); the
+path of the file behind a tree is ``tree.attrs["railbench_path"]``.
+"""
+
+from __future__ import annotations
+
+import atexit
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .errors import RailbenchInputError
+
+_TMP: list[Path] = []
+
+
+def _scratch() -> Path:
+    """A folder for result files of API calls that name no output (removed at exit)."""
+    if not _TMP:
+        d = Path(tempfile.mkdtemp(prefix="railbench-"))
+        _TMP.append(d)
+        atexit.register(shutil.rmtree, d, True)
+    return _TMP[0]
+
+
+def _tree(path: Path):
+    from . import open as open_tree
+    tree = open_tree(path)
+    tree.attrs["railbench_path"] = str(path)
+    return tree
+
+
+def simulate(config, out: str | Path | None = None, *, arch: str = "cpu", workers: int = 1,
+             overwrite: bool = False, allow_large: bool = False):
+    """Run every variant of a configuration (a TOML path, or a list of RunConfig) as one batch
+    and return the result as an ``xarray.DataTree``. ``out``: where to keep the HDF5 file (default
+    a scratch file removed when Python exits). Same checks and errors as ``railbench simulate``."""
+    from .config import dumps_toml, load_config
+    from .params import to_dict
+    from .runner import prepare, run_batch
+    from .store import check_target, write_result
+    if isinstance(config, (str, Path)):
+        variants, doc = load_config(config)
+    elif isinstance(config, list) and config:
+        variants = config
+        doc = {"variants": [{"label": v.label, **{s: to_dict(getattr(v, s)) for s in
+                                                   ("vehicle", "track", "rail", "contact", "excitation", "run")}}
+                            for v in variants]}
+    else:
+        raise RailbenchInputError("config", config, "must be a configuration file (path) or a list of RunConfig")
+    path = Path(out) if out is not None else _scratch() / f"simulate-{len(list(_scratch().iterdir()))}.h5"
+    check_target(path, overwrite)
+    result = run_batch(prepare(variants, allow_large=allow_large), arch=arch, workers=workers)
+    write_result(result, path, doc, dumps_toml(doc), overwrite=overwrite)
+    return _tree(path)
+
+
+def run_study(name_or_path, size: str = "quick", out: str | Path = "results", *, workers: int = 0,
+              overwrite: bool = False, allow_large: bool = False):
+    """Run (or resume) a study and return its file as an ``xarray.DataTree`` (``size``: 'quick'
+    for the reduced [size.quick] or 'full')."""
+    from .study import load_study
+    from .study_run import run_study as _run
+    res = _run(load_study(name_or_path, size), out, workers=workers, overwrite=overwrite, allow_large=allow_large)
+    return _tree(res.path)
+
+
+def _path_of(source) -> Path:
+    if isinstance(source, (str, Path)):
+        return Path(source)
+    p = getattr(source, "attrs", {}).get("railbench_path")
+    if p is None:
+        raise RailbenchInputError("source", type(source).__name__, "must be a result file path or a tree returned "
+                                  "by workbench.simulate / run_study / open")
+    return Path(p)
+
+
+def compare(source, baseline: str | None = None, output: str = "wheel_rail_force", wheel: int | None = None):
+    """The model comparison of ``railbench compare`` as an ``xarray.Dataset``:
+
+    * ``metric_value`` [variant, metric] time-domain metrics of the wheel (peak force, peak wheelset
+      displacement, peak frame acceleration, force attenuation time), ``metric_change_percent``
+      against each variant's baseline partner;
+    * ``band_rms`` [variant, band] (0-200 Hz, 200-1000 Hz, pinned-pinned, the study's bands),
+      ``band_difference_dB`` and ``band_change_percent`` against the baseline;
+    * ``third_octave_level_dB`` and ``third_octave_difference_dB`` [variant, third_octave]
+      (coordinate: nominal centre frequency, Hz).
+
+    Units in ``attrs["units"]``; the baseline of every variant in the ``baseline`` coordinate."""
+    import xarray as xr
+
+    from .compare import compare_file
+    from .results import load
+    table = compare_file(load(_path_of(source)), output, baseline, None if wheel is None else wheel - 1)
+    rows = table["rows"]
+    labels = [r["variant"] for r in rows]
+    metrics = [k for k in ("peak_wheel_rail_force_N", "peak_wheelset_displacement_m", "peak_frame_acceleration_g",
+                           "force_attenuation_time_s") if k in rows[0]]
+    bands = [k[4:] for k in rows[0] if k.startswith("rms ")]
+    col = lambda key: np.array([float(r.get(key, np.nan)) for r in rows])  # noqa: E731
+    unit = table["units"]
+    to = table["third_octave"]
+    ds = xr.Dataset(
+        {"metric_value": (("variant", "metric"), np.column_stack([col(m) for m in metrics]),
+                          {"units": "per metric: see the metric_units coordinate"}),
+         "metric_change_percent": (("variant", "metric"), np.column_stack([col(f"% {m}") for m in metrics]),
+                                   {"units": "%"}),
+         "band_rms": (("variant", "band"), np.column_stack([col(f"rms {b}") for b in bands]), {"units": unit}),
+         "band_difference_dB": (("variant", "band"), np.column_stack([col(f"dB {b}") for b in bands]),
+                                {"units": "dB"}),
+         "band_change_percent": (("variant", "band"), np.column_stack([col(f"% {b}") for b in bands]),
+                                 {"units": "%"}),
+         "third_octave_level_dB": (("variant", "third_octave"), to["level_dB"],
+                                   {"units": f"dB re {to['reference']:g} {to['reference_unit']}"}),
+         "third_octave_difference_dB": (("variant", "third_octave"), to["difference_dB"], {"units": "dB"}),
+         "pinned_pinned_Hz": (("variant",), col("pinned_pinned_Hz"), {"units": "Hz"})},
+        coords={"variant": labels, "metric": metrics, "band": bands,
+                "metric_units": ("metric", [m.rsplit("_", 1)[-1] if m.endswith(("_N", "_m", "_g", "_s")) else "-"
+                                            for m in metrics]),
+                "third_octave": ("third_octave", to["centre_Hz"], {"units": "Hz"}),
+                "third_octave_lower_Hz": ("third_octave", to["lower_Hz"], {"units": "Hz"}),
+                "third_octave_upper_Hz": ("third_octave", to["upper_Hz"], {"units": "Hz"}),
+                "model": ("variant", [r["model"] for r in rows]),
+                "baseline": ("variant", [r["baseline"] for r in rows])},
+        attrs={"output": table["output"], "units": unit, "wheel": table["wheel"], "baseline": table["baseline"],
+               "psd_window": table["psd_window"], "model_axis": table["model_axis"]})
+    return ds
+
+
+def receptance(config, models: str | list[str] = "all", fmin_Hz: float = 10.0, fmax_Hz: float = 2000.0,
+               df_Hz: float = 5.0, bays: int = 120):
+    """Point and transfer receptance of the track of a configuration's first variant for every
+    rail model, as an ``xarray.Dataset`` (complex, m/N): ``point`` [model, drive, frequency] with
+    drive = mid_span / above_sleeper, ``transfer`` [model, offset, frequency]; the detected
+    resonances as variables over ``model`` (Hz). Same checks as ``railbench receptance``."""
+    import xarray as xr
+
+    from .config import load_config
+    from .receptance import check_grid, models_for, receptance_study
+    check_grid(fmin_Hz, fmax_Hz, df_Hz, bays, ("fmin_Hz", "fmax_Hz", "df_Hz", "bays"))
+    variants, _ = load_config(config)
+    cfg = variants[0]
+    allowed = models_for(cfg.rail)
+    names = allowed if models == "all" else list(models)
+    for n in names:
+        if n not in allowed:
+            raise RailbenchInputError("models", n, "allowed for this rail: " + ", ".join(allowed))
+    freqs = np.arange(fmin_Hz, fmax_Hz + 0.5 * df_Hz, df_Hz)
+    results, resonances, _, _ = receptance_study(cfg.rail, cfg.track, cfg.vehicle, names, freqs, bays,
+                                                 residual=cfg.contact.residual_flexibility)
+    r0 = results[0]
+    data = {"point": (("model", "drive", "frequency"), np.stack([r.point_m_per_N for r in results]),
+                      {"units": "m/N", "description": "rail head point receptance"}),
+            "transfer": (("model", "offset", "frequency"), np.stack([r.transfer_m_per_N for r in results]),
+                         {"units": "m/N", "description": "head transfer receptance from the mid-span drive"})}
+    for key in resonances[0]:
+        data[key] = (("model",), np.array([float(res[key]) for res in resonances]), {"units": "Hz"})
+    return xr.Dataset(data, coords={"model": names, "drive": list(r0.drive_names),
+                                    "frequency": ("frequency", freqs, {"units": "Hz"}),
+                                    "offset": ("offset", r0.transfer_x_m, {"units": "m"})})
