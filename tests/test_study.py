@@ -166,8 +166,9 @@ def test_killed_run_resumes_with_only_the_missing_batches(tmp_path, reference):
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     t0 = time.time()
     first = part_path(s, out, batches(s)[0])
-    while not first.is_file() and time.time() - t0 < 240 and proc.poll() is None:
-        time.sleep(0.1)
+    from workbench.study_run import _seal_path, _sealed
+    while not _seal_path(first).is_file() and time.time() - t0 < 240 and proc.poll() is None:
+        time.sleep(0.1)             # a part is finished once sealed (its checksum written after it)
     psutil = pytest.importorskip("psutil")
     children = psutil.Process(proc.pid).children(recursive=True)
     assert children, "the study runs its batches in worker processes"
@@ -177,9 +178,9 @@ def test_killed_run_resumes_with_only_the_missing_batches(tmp_path, reference):
     for p_ in alive:
         p_.kill()
     assert not alive, f"workers outlived the killed parent: {alive}"
-    assert first.is_file(), "the first batch never finished"
+    assert _sealed(first), "the first batch never finished"
     assert not (out / "smoke.h5").exists()
-    n_done = sum(part_path(s, out, b).is_file() for b in batches(s))
+    n_done = sum(_sealed(part_path(s, out, b)) for b in batches(s))   # an unsealed part is recomputed
     assert 1 <= n_done < 4
     res = run_study(s, out, workers=2)
     assert not list(parts_dir(s, out).glob(".*.tmp-*"))         # a killed write's temp file is cleared
