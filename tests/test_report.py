@@ -210,13 +210,49 @@ def test_export_npz_round_trip(smoke_h5, tmp_path):
     assert units["receptance/point_receptance"] == "m/N" and units["variants/excitation.depth_m"] == "m"
 
 
+def test_export_mat_and_netcdf_round_trip(smoke_h5, tmp_path):
+    """Oracle: the HDF5 arrays read with h5py, bit for bit: MAT (scipy.io.loadmat) holds each
+    variant's results as a struct and the units as JSON; the netCDF copy (xarray) holds every
+    group with named dimensions and units, complex receptances as _real / _imag."""
+    import scipy.io
+    import xarray as xr
+
+    from workbench.export import _mat_key, export, safe_names
+    (m,) = export(smoke_h5, "mat", tmp_path)
+    assert m == tmp_path / "smoke.mat"
+    z = scipy.io.loadmat(m, simplify_cells=True)
+    units = json.loads(z["units"])
+    with h5py.File(smoke_h5, "r") as h:
+        rows = _study_rows(h)
+        for (lb, b, r), nm in zip(rows, safe_names([x for x, _, _ in rows])):
+            st = z[_mat_key(nm)]
+            np.testing.assert_array_equal(st["time_s"], h[f"batches/{b}/time"][()])
+            np.testing.assert_array_equal(st["wheel_rail_force"], h[f"batches/{b}/results/wheel_rail_force"][r])
+            assert units[f"{nm}/wheel_rail_force"] == "N"
+        np.testing.assert_array_equal(z["receptance"]["point_receptance"],
+                                      h["receptance_study/receptance/point_receptance"][()])
+        (nc,) = export(smoke_h5, "netcdf", tmp_path)
+        assert nc == tmp_path / "smoke.nc"
+        tree = xr.open_datatree(nc, engine="h5netcdf")
+        try:
+            b = sorted(h["batches"])[0]
+            f = tree[f"batches/{b}/results/wheel_rail_force"]
+            np.testing.assert_array_equal(f.values, h[f"batches/{b}/results/wheel_rail_force"][()])
+            assert f.dims == ("variant", "time", "wheel") and f.attrs["units"] == "N"
+            pr = h["receptance_study/receptance/point_receptance"][()]
+            np.testing.assert_array_equal(tree["receptance_study/receptance/point_receptance_real"].values, pr.real)
+            np.testing.assert_array_equal(tree["receptance_study/receptance/point_receptance_imag"].values, pr.imag)
+        finally:
+            tree.close()
+
+
 def test_export_bad_format(smoke_h5, tmp_path):
     """Oracle: the brief's message (field --format, allowed values); nothing is written."""
     from workbench.export import export
     with pytest.raises(RailbenchInputError) as exc:
         export(smoke_h5, "xlsx", tmp_path)
     assert exc.value.field == "--format"
-    assert str(exc.value) == "--format = 'xlsx': allowed: one of 'csv', 'npz'"
+    assert str(exc.value) == "--format = 'xlsx': allowed: one of 'csv', 'npz', 'mat', 'netcdf'"
     assert not list(tmp_path.iterdir())
 
 

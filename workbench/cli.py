@@ -24,6 +24,8 @@ class Arch(str, Enum):
 class ExportFormat(str, Enum):
     csv = "csv"
     npz = "npz"
+    mat = "mat"
+    netcdf = "netcdf"
 
 
 def _version(value: bool) -> None:
@@ -250,7 +252,8 @@ def export(
     out: Annotated[Path, typer.Option("--out", help="folder to write into")] = Path("results/export"),
     overwrite: Annotated[bool, typer.Option("--overwrite", help="replace existing exported files")] = False,
 ) -> None:
-    """Time histories, the variant table and receptances as CSV (header with units) or NPZ."""
+    """Time histories, the variant table and receptances as CSV (header with units), NPZ, MATLAB
+    (.mat) or netCDF-4 (.nc, every group with named dimensions and units)."""
     format = ExportFormat(format).value
     from .export import export as do_export
     try:

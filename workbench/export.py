@@ -1,5 +1,7 @@
 """Export a result file for post-processing elsewhere: CSV (one file per variant, header row with
-units) or one NPZ archive. Reads the HDF5 file only through ``workbench.results``.
+units), one NPZ archive, one MATLAB file (same arrays as structs) or a netCDF-4 copy (every group,
+named dimensions, units; complex values split into _real / _imag). Reads the HDF5 file through
+``workbench.results`` (netCDF: through xarray, after the same checker).
 
 CSV layout (``<out>/<stem>/``):
 
@@ -29,7 +31,7 @@ import numpy as np
 
 from .errors import RailbenchInputError
 
-FORMATS = ("csv", "npz")
+FORMATS = ("csv", "npz", "mat", "netcdf")
 OBSERVATION_POINTS = ("mid_span", "above_sleeper")   # order of /observation_point in every result file
 RESERVED = {"variants", "receptance", "units"}
 
@@ -194,6 +196,10 @@ def export(h5_path: str | Path, fmt: str, out_dir: str | Path, overwrite: bool =
     names = safe_names(rf.labels())
     if fmt == "csv":
         return _export_csv(rf, out_dir / stem, names, overwrite)
+    if fmt == "mat":
+        return [_export_mat(rf, out_dir / f"{stem}.mat", names, overwrite)]
+    if fmt == "netcdf":
+        return [_export_netcdf(Path(h5_path), out_dir / f"{stem}.nc", overwrite)]
     return [_export_npz(rf, out_dir / f"{stem}.npz", names, overwrite)]
 
 
@@ -242,12 +248,9 @@ def _export_csv(rf, folder: Path, names: list[str], overwrite: bool) -> list[Pat
     return targets
 
 
-def _export_npz(rf, path: Path, names: list[str], overwrite: bool) -> Path:
+def _flat_arrays(rf, names: list[str]) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """Every array of the file under a slash-separated key, and the unit of each key."""
     from .store import MODEL
-    from .store import check_writable_folder
-    _check_targets([path], overwrite)
-    check_writable_folder(path.parent, "--out", path.parent)
-    path.parent.mkdir(parents=True, exist_ok=True)
     arrays: dict[str, np.ndarray] = {}
     units: dict[str, str] = {}
 
@@ -285,8 +288,93 @@ def _export_npz(rf, path: Path, names: list[str], overwrite: bool) -> Path:
         put("receptance/decay_rate", rec.decay_dB_per_m, "dB/m")
         for k, a in rec.resonances.items():
             put(f"receptance/resonances/{k}", a, "Hz")
+    return arrays, units
+
+
+def _export_npz(rf, path: Path, names: list[str], overwrite: bool) -> Path:
+    from .store import check_writable_folder
+    _check_targets([path], overwrite)
+    check_writable_folder(path.parent, "--out", path.parent)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays, units = _flat_arrays(rf, names)
     arrays["units"] = np.array(json.dumps(units, sort_keys=True))
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     _atomic_write_bytes(path, buf.getvalue())
+    return path
+
+
+def _mat_key(k: str) -> str:
+    """A MATLAB field name: letters, digits and _, starting with a letter, <= 63 characters."""
+    k = re.sub(r"[^A-Za-z0-9_]", "_", k)
+    if not k or not k[0].isalpha():
+        k = "v_" + k
+    return k[:63]
+
+
+def _export_mat(rf, path: Path, names: list[str], overwrite: bool) -> Path:
+    """MATLAB file (scipy.io.savemat, format 5): one struct per variant (``time_s``, the result
+    arrays, ``model``), ``variants``, ``receptance``, and ``units`` (JSON text: unit of every
+    array by its slash-separated name, as in the NPZ export)."""
+    import scipy.io
+    from .store import check_writable_folder
+    _check_targets([path], overwrite)
+    check_writable_folder(path.parent, "--out", path.parent)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays, units = _flat_arrays(rf, names)
+    tree: dict = {}
+    for key, a in arrays.items():
+        parts = [_mat_key(p) for p in key.split("/")]
+        cur = tree
+        for p in parts[:-1]:
+            cur = cur.setdefault(p, {})
+        cur[parts[-1]] = a
+    tree["units"] = json.dumps(units, sort_keys=True)
+    buf = io.BytesIO()
+    scipy.io.savemat(buf, tree, do_compression=True, long_field_names=True)
+    _atomic_write_bytes(path, buf.getvalue())
+    return path
+
+
+def _export_netcdf(h5_path: Path, path: Path, overwrite: bool) -> Path:
+    """netCDF-4 copy of the whole file (every group, named dimensions, units), written through
+    xarray; complex receptances become ``<name>_real`` / ``<name>_imag`` (netCDF has no complex
+    type)."""
+    import tempfile
+    import warnings
+
+    import xarray as xr
+
+    from .store import check_writable_folder, durable_replace
+    _check_targets([path], overwrite)
+    check_writable_folder(path.parent, "--out", path.parent)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        src = xr.open_datatree(h5_path, engine="h5netcdf")
+    try:
+        nodes = {}
+        for node in src.subtree:
+            ds = node.to_dataset().load()
+            for name in list(ds.variables):
+                if np.iscomplexobj(ds[name].values):
+                    v = ds[name]
+                    ds[f"{name}_real"] = v.real.assign_attrs(v.attrs)
+                    ds[f"{name}_imag"] = v.imag.assign_attrs(v.attrs)
+                    ds = ds.drop_vars(name)
+            nodes[node.path] = ds
+    finally:
+        src.close()
+    out = xr.DataTree.from_dict(nodes)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.tmp-", dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        out.to_netcdf(tmp, engine="h5netcdf")
+        durable_replace(tmp, path)
+    except OSError as exc:
+        raise RailbenchInputError("--out", str(path), "allowed: a file in a folder you can write to",
+                                  f"writing failed: {exc.strerror or exc}") from None
+    finally:
+        tmp.unlink(missing_ok=True)
     return path
