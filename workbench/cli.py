@@ -91,8 +91,10 @@ def simulate(
         if quiet:
             result = run_batch(batch, arch=arch, workers=n_workers)
         else:
+            from rich.console import Console
             with Progress(TextColumn("[bold]simulate"), BarColumn(), TextColumn("{task.percentage:>5.1f} %"),
-                          TimeElapsedColumn(), TimeRemainingColumn(), transient=False) as prog:
+                          TimeElapsedColumn(), TimeRemainingColumn(), transient=False,
+                          console=Console(stderr=True)) as prog:
                 task = prog.add_task("steps", total=batch.n_steps)
                 result = run_batch(batch, arch=arch, workers=n_workers,
                                    progress=lambda c: prog.update(task, advance=c))
@@ -165,8 +167,18 @@ def receptance(
         _fail(str(exc))
     freqs = np.arange(fmin, fmax + 0.5 * df, df)
     typer.echo(f"{len(names)} model(s), {len(freqs)} frequencies, {bays} bays", err=True)
-    results, resonances, bands, decay = receptance_study(cfg.rail, cfg.track, cfg.vehicle, names, freqs, bays,
-                                                         residual=cfg.contact.residual_flexibility)
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    with Progress(TextColumn("[bold]receptance"), BarColumn(), TextColumn("{task.completed}/{task.total} models"),
+                  TextColumn("{task.description}"), TimeElapsedColumn(), console=Console(stderr=True)) as prog:
+        task = prog.add_task(names[0], total=len(names))
+
+        def step(name):
+            i = names.index(name)
+            prog.update(task, advance=1, description=names[i + 1] if i + 1 < len(names) else "done")
+        results, resonances, bands, decay = receptance_study(cfg.rail, cfg.track, cfg.vehicle, names, freqs, bays,
+                                                             residual=cfg.contact.residual_flexibility,
+                                                             progress=step)
     path = write_receptance(results, resonances, bands, decay, out, doc, dumps_toml(doc), overwrite=overwrite)
     for r, res in zip(results, resonances):
         typer.echo(f"{r.model:>24}: pinned-pinned {res['pinned_pinned_peak_Hz']:7.1f} Hz "
@@ -195,7 +207,9 @@ def compare(
     """Band levels (0-200 Hz, 200-1000 Hz, pinned-pinned, third octaves) and time-domain metrics per
     variant, differences to the baseline model in dB and %. Printed only; with --store also stored
     under /comparison in FILE, with --out in a copy of FILE (FILE is never changed unless --store)."""
-    from .compare import SIGNALS, compare_file, format_table
+    from rich.console import Console
+
+    from .compare import SIGNALS, compare_file, rich_tables
     from .results import load
     from .store import check_target, check_writable_folder, store_comparison
     try:
@@ -218,7 +232,10 @@ def compare(
         table = compare_file(load(file), output, baseline, None if wheel is None else wheel - 1)
     except RailbenchInputError as exc:
         _fail(str(exc))
-    typer.echo(format_table(table))
+    import shutil
+    console = Console(width=shutil.get_terminal_size((160, 24)).columns)   # piped: wide, never cut
+    for t in rich_tables(table):
+        console.print(t)
     if store or out is not None:
         try:
             path = store_comparison(file, table, out=out, overwrite=overwrite)
@@ -300,11 +317,20 @@ def study_show(
     typer.echo(f"study {s.name} ({s.kind}, size {s.size}): {s.title}")
     if s.description:
         typer.echo(f"  {s.description}")
+    import shutil
+
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
     cols = {k: v for k, v in variant_columns(s).items() if not k.startswith("levels/")}
-    head = f"{'#':>3}  {'label':<34}" + "".join(f"{k + ' [' + u + ']':>40}" for k, (_, u) in cols.items())
-    typer.echo(head)
+    table = Table(header_style="bold", show_edge=False, pad_edge=False)
+    table.add_column("#", justify="right")
+    table.add_column("label", overflow="fold")
+    for k, (_, u) in cols.items():          # one column per swept path, its unit in the header
+        table.add_column(escape(f"{k} [{u}]"), justify="right", overflow="fold")
     for i, v in enumerate(s.variants):
-        typer.echo(f"{i:>3}  {v.label:<34}" + "".join(f"{_short(c[0][i]):>40}" for c in cols.values()))
+        table.add_row(str(i), escape(v.label), *(escape(_short(c[0][i])) for c in cols.values()))
+    Console(width=shutil.get_terminal_size((160, 24)).columns).print(table)
     if s.kind == "receptance":
         typer.echo(f"receptance study: {len(s.variants)} rail definition(s); cost: seconds")
         return
@@ -403,8 +429,10 @@ class _BarReporter:
     def __enter__(self):
         if not self.quiet:
             from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+            from rich.console import Console
             self.prog = Progress(TextColumn("{task.description:<44}"), BarColumn(),
-                                 TextColumn("{task.percentage:>5.1f} %"), TimeElapsedColumn())
+                                 TextColumn("{task.percentage:>5.1f} %"), TimeElapsedColumn(),
+                                 console=Console(stderr=True))        # stdout stays for results
             self.prog.__enter__()
         return self
 

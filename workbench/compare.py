@@ -243,6 +243,49 @@ def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = No
             "level_reference": ref}
 
 
+# Display units of the printed comparison (values stay SI in files and in the API's Dataset)
+DISPLAY = {"peak_wheel_rail_force_N": ("peak force", "kN", 1e-3),
+           "peak_wheelset_displacement_m": ("peak wheelset displ.", "mm", 1e3),
+           "peak_frame_acceleration_g": ("peak frame accel.", "g", 1.0),
+           "force_attenuation_time_s": ("force attenuation", "ms", 1e3),
+           "pinned_pinned_Hz": ("pinned-pinned", "Hz", 1.0)}
+BAND_DISPLAY = {"N": ("kN", 1e-3), "m": ("µm", 1e6), "m/s^2": ("m/s²", 1.0), "m/s²": ("m/s²", 1.0)}
+
+
+def rich_tables(table: dict) -> list:
+    """The comparison as two rich Tables for the terminal, one row per variant: the time-domain
+    metrics in engineering units (kN, mm, g, ms) and the band RMS with the differences to the
+    baseline in dB; the unit is in every header."""
+    from rich.markup import escape
+    from rich.table import Table
+    rows = table["rows"]
+    bu, bs = BAND_DISPLAY.get(table["units"], (table["units"], 1.0))
+
+    def make(title, cols):
+        t = Table(title=escape(title), title_justify="left", header_style="bold")
+        t.add_column("variant", overflow="fold")
+        for head, *_ in cols:
+            t.add_column(escape(head), justify="right", no_wrap=True)     # "[kN]" is not markup
+        for r in rows:
+            cells = [escape(str(r["variant"]))]
+            for _, key, scale, fmt in cols:
+                x = r.get(key, float("nan"))
+                ok = isinstance(x, (int, float)) and np.isfinite(x)
+                cells.append(fmt.format(x * scale) if ok else "–")
+            t.add_row(*cells)
+        return t
+
+    metrics = [(f"{name} [{unit}]", key, scale, "{:.4g}") for key, (name, unit, scale) in DISPLAY.items()
+               if key in rows[0]]
+    band_cols = []
+    for key in [k for k in rows[0] if k.startswith("rms ")]:
+        band_cols.append((f"RMS {key[4:]} [{bu}]", key, bs, "{:.4g}"))
+    for key in [k for k in rows[0] if k.startswith("dB ")]:
+        band_cols.append((f"Δ {key[3:]} [dB]", key, 1.0, "{:+.2f}"))
+    head = f"{table['output']}, wheel {table['wheel']}, against {table['baseline']}"
+    return [make(f"{head}: time-domain metrics", metrics), make(f"{head}: bands", band_cols)]
+
+
 def format_table(table: dict, keys: list[str] | None = None) -> str:
     rows = table["rows"]
     keys = keys or [k for k in rows[0] if k not in ("variant", "model", "baseline") and not k.startswith("% ")

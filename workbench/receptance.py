@@ -377,11 +377,12 @@ def models_for(rail: RailParams) -> list[str]:
 
 
 def receptance_study(rail: RailParams, track: TrackParams, vehicle: VehicleParams, models: list[str],
-                     freqs_Hz: np.ndarray, n_bays: int = 120,
-                     residual: bool = True) -> tuple[list, list, np.ndarray, np.ndarray]:
+                     freqs_Hz: np.ndarray, n_bays: int = 120, residual: bool = True,
+                     progress=None) -> tuple[list, list, np.ndarray, np.ndarray]:
     """Receptance, resonances and decay rates of several models on one track (every rail field of
     ``rail`` is honoured: cutoff, mode count, condensation, damping, FE elements per bay;
-    ``residual`` = the configuration's contact.residual_flexibility)."""
+    ``residual`` = the configuration's contact.residual_flexibility). ``progress(name)`` is
+    called after each model."""
     results, resonances = [], []
     single = single_rail_of(rail)
     for name in models:
@@ -392,6 +393,8 @@ def receptance_study(rail: RailParams, track: TrackParams, vehicle: VehicleParam
         results.append(res)
         resonances.append(detect_resonances(res, single.layers[0] if r.n_layers == 1 else rail.head, track,
                                             euler=name == "fe-euler"))
+        if progress is not None:
+            progress(name)
     bands = third_octave_bands(float(freqs_Hz[0]), float(freqs_Hz[-1]))
     decay = np.array([decay_rate_dB_per_m(freqs_Hz, res.transfer_m_per_N, res.transfer_x_m, bands) for res in results])
     return results, resonances, bands, decay
