@@ -7,8 +7,11 @@ seed harmonic (0.1 m, 0.2 mm) at 300 km/h; V = 1, 8, 64 variants (pad stiffness 
 Prints variant-steps per second for each implementation, their ratio, and the floating-point
 rate reached (the folded algorithm's operation count per variant-step, divided by the time) as a
 share of this machine's dense matrix-multiply rate (NumPy/BLAS float64 GEMM, measured in the
-same run). Compilation is kept out of the clock (a warm-up launch first), ti.sync() is
-called before the clock is read, and every figure is the best of three runs. A last row runs V = 64 on spawned worker processes (one Taichi
+same run, on one core in a child process with single-threaded BLAS, and on all cores). The Taichi
+rows use the default output filter (box average); the first launch (compile + warm-up) is timed
+and reported separately; the two implementations' forces are compared after the same steps
+(last column); ti.sync() is called before the clock is read, and every figure is the best of
+three runs. A last row runs V = 64 on spawned worker processes (one Taichi
 runtime and one thread each); it includes process start-up and the (cached) compile.
 
     python benchmarks/bench_modal.py            # full
@@ -85,25 +88,58 @@ def flops_per_variant_step(b) -> float:
     return 6 * ns * ns + 116 * nm + 46 * ns + 400
 
 
-def gemm_rate(n: int = 1500) -> float:
+def gemm_rate(n: int = 2000, reps: int = 5) -> float:
+    """float64 GEMM rate of this process's BLAS (all its threads), best of ``reps``."""
     a = np.random.default_rng(0).standard_normal((n, n))
     a @ a
-    t = time.perf_counter()
-    reps = 3
+    best = np.inf
     for _ in range(reps):
+        t = time.perf_counter()
         a @ a
-    return reps * 2 * n**3 / (time.perf_counter() - t)
+        best = min(best, time.perf_counter() - t)
+    return 2 * n**3 / best
+
+
+def gemm_rate_one_core() -> float:
+    """The same on one core: a child process with every BLAS pool limited to one thread."""
+    import subprocess
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    code = (f"import sys; sys.path.insert(0, {str(ROOT / 'benchmarks')!r}); import bench_modal as b; "
+            "print(b.gemm_rate())")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def agreement(b, n_steps: int) -> float:
+    """Largest relative difference between the Taichi kernel and the NumPy twin after the same
+    n_steps on the same batch (wheel-rail forces, instantaneous samples), relative to the largest
+    force: the two implementations are compared, not only timed."""
+    kw = dict(n_layers=b.models[0].n_layers, web=b.web, n_steps=n_steps, decim=b.decim, dt=b.dt_s, psi=0.5,
+              phi=0.5, L=b.geom.length_m, dx=b.tables.dx_m, chunk=n_steps)
+    a_ti = {k: np.array(v, copy=True) for k, v in b.arrays.items()}
+    run_arrays(a_ti, **kw)
+    a_np = run_twin(b.arrays, b.models[0].n_layers, b.web, n_steps, b.decim, b.dt_s, 0.5, 0.5, b.geom.length_m,
+                    b.tables.dx_m, b.geom.sleeper_x_m)
+    n_out = n_steps // b.decim + 1
+    f_ti, f_np = a_ti["o_force"][:, :n_out], a_np["o_force"][:, :n_out]
+    return float(np.max(np.abs(f_ti - f_np)) / np.max(np.abs(f_np)))
 
 
 REPEATS = 3   # best of REPEATS for every timing: this machine shares its cores (run-to-run spread ~2x)
 
 
-def time_taichi(b, ti) -> float:
+def time_taichi(b, ti, output_mean: bool = True) -> tuple[float, float]:
+    """(best run time, first-launch time = compile + warm-up of a one-output-interval launch).
+    ``output_mean`` True: the default output filter (box average), as users run it."""
     kw = dict(n_layers=b.models[0].n_layers, web=b.web, n_steps=b.n_steps, decim=b.decim, dt=b.dt_s, psi=0.5, phi=0.5,
-              L=b.geom.length_m, dx=b.tables.dx_m, chunk=b.n_steps)
+              L=b.geom.length_m, dx=b.tables.dx_m, chunk=b.n_steps, output_mean=output_mean)
     warm = {k: np.array(v, copy=True) for k, v in b.arrays.items()}
-    run_arrays(warm, **{**kw, "n_steps": b.decim, "chunk": b.decim})    # compile + warm-up
-    return best_time(lambda arrays: run_arrays(arrays, **kw), b.arrays, ti)
+    ti.sync()
+    t0 = time.perf_counter()
+    run_arrays(warm, **{**kw, "n_steps": b.decim, "chunk": b.decim})    # compile + warm-up, reported
+    ti.sync()
+    first = time.perf_counter() - t0
+    return best_time(lambda arrays: run_arrays(arrays, **kw), b.arrays, ti), first
 
 
 def best_time(fn, arrays0: dict, ti) -> float:
@@ -137,17 +173,20 @@ def main() -> None:
     init_taichi("cpu")
     ti = import_taichi()
     gemm = gemm_rate()
-    rows = []
+    gemm1 = gemm_rate_one_core()
+    rows, firsts, agree = [], [], []
     for V, n_ti, n_np in ((1, 4000, 300), (8, 2000, 200), (64, 600, 60)):
         n_ti, n_np = max(20, int(n_ti * scale)), max(10, int(n_np * scale))
         bt = batch_for(V, n_ti)
         fl = flops_per_variant_step(bt)
         bn = dataclasses.replace(bt, n_steps=n_np)
         bn.arrays = {k: np.array(v, copy=True) for k, v in bt.arrays.items()}
-        t_ti = time_taichi(bt, ti)
+        t_ti, first = time_taichi(bt, ti)
         t_np = time_twin(bn)
         r_ti, r_np = V * n_ti / t_ti, V * n_np / t_np
-        rows.append((f"V={V}", r_ti, r_np, r_ti / r_np, r_ti * fl / gemm, r_np * fl / gemm))
+        rows.append((f"V={V}", r_ti, r_np, r_ti / r_np, r_ti * fl / gemm1, r_np * fl / gemm1))
+        firsts.append(first)
+        agree.append(agreement(bn, min(n_np, 60)))
     # V = 64 over worker processes (one thread each): marginal rate from two run lengths, so that
     # process start-up, Taichi init and the cached compile (paid once per run) drop out
     V = 64
@@ -191,12 +230,15 @@ def main() -> None:
     geom = bt.geom
     print(f"reference problem: double Timoshenko modal rail, L = {geom.length_m:.0f} m, {geom.n_sleepers} sleepers, "
           f"{geom.n_modes} modes per layer, dt = {bt.dt_s:g} s, 4 wheels")
-    print(f"operation count {fl:,.0f} flop per variant-step; dense GEMM rate here {gemm / 1e9:.1f} GFLOP/s "
-          f"(numpy/BLAS, float64, all cores)")
+    print(f"operation count {fl:,.0f} flop per variant-step; float64 GEMM here (numpy/BLAS, best of 5): "
+          f"{gemm1 / 1e9:.1f} GFLOP/s on one core, {gemm / 1e9:.1f} GFLOP/s on all {os.cpu_count()} cores")
+    print("Taichi rows: one thread, the default output filter (box average); NumPy rows: the NumPy twin, a "
+          "per-variant oracle (instantaneous samples), not a tuned baseline; % of one core's GEMM rate")
     print()
-    print(f"{'batch':<8} {'taichi vs/s':>12} {'numpy vs/s':>12} {'ratio':>7} {'taichi %GEMM':>13} {'numpy %GEMM':>12}")
-    for name, a, b_, r, fa, fb in rows:
-        print(f"{name:<8} {a:12.0f} {b_:12.0f} {r:7.1f} {100 * fa:12.1f}% {100 * fb:11.1f}%")
+    print(f"{'batch':<8} {'taichi vs/s':>12} {'numpy vs/s':>12} {'ratio':>7} {'taichi %GEMM1':>14} {'numpy %GEMM1':>13} "
+          f"{'compile+warm-up s':>18} {'max |diff| / max|P|':>20}")
+    for (name, a, b_, r, fa, fb), first, d in zip(rows, firsts, agree):
+        print(f"{name:<8} {a:12.0f} {b_:12.0f} {r:7.1f} {100 * fa:13.1f}% {100 * fb:12.1f}% {first:18.2f} {d:20.1e}")
     print(f"{'V=64':<8} {r_w:12.0f} {'':>12} {r_w / rows[-1][2]:7.1f}   taichi on {workers} spawned worker processes, "
           f"ratio vs numpy V=64")
     print(f"{'':<8} {'':>12} {'':>12} {r_w / rows[-1][1]:7.2f}   workers vs one in-process Taichi runtime "
