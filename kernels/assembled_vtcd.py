@@ -2,8 +2,10 @@
 
 M x'' = F_g - K x - C x' - sum_j P_j b_j(t): K and C in CSR (pattern shared by all variants,
 values per variant), M diagonal (HRZ-lumped FE rail), the vehicle and the supports inside K and
-C; b_j(t) = e_wheel_j - N(x_wj(t)) with the IIE shape functions of the head element under wheel
-j. Same Zhai integrator, contact law, excitation tables and outputs as kernels.modal_vtcd.
+C; b_j(t) = e_wheel_j - N(x_wj(t)) with the shape functions of the head element under wheel j: IIE
+(two-node Timoshenko) or Hermite (Euler) on (w1, psi1, w2, psi2), or the Lagrange basis on the
+5 GLL nodes of an order-4 spectral element (w of its nodes). Same Zhai integrator, contact law,
+excitation tables and outputs as kernels.modal_vtcd.
 
 Array layouts (f64 unless noted)::
 
@@ -12,9 +14,11 @@ Array layouts (f64 unless noted)::
     grav      [V, n]             gravity force, N
     kval/cval [V, nnz]           CSR values of K (N/m ..) and C (N s/m ..)
     indptr    [n + 1] int32, indices [nnz] int32   CSR pattern
-    cint      [V, n_i + 1]       interior compliance of the head element at xi = i / n_i, m/N
-    fsc       [V, 8]             G, (unused), speed, eta_x0, wheel_ds, element length le, Phi of the head
-                                 elements, first DOF of the head layer
+    cint      [V, n_eb (n_i + 1)]  load-point correction of element k of a bay (k = e mod n_eb) at
+                                 xi = i / n_i, in series with Hertz, m/N
+    fsc       [V, 9]             G, element kind (0 two-node, 1 spectral), speed, eta_x0, wheel_ds,
+                                 element length le, Phi of the head elements, first DOF of the head
+                                 layer, n_eb
     wheel_x0  [V, 4]             rail coordinate of each wheel at t = 0, m
     eta_r [V, n_x], eta_w [V, 4, n_w]   excitation tables (see workbench.excitation)
     obs_dof   [n_layers, n_obs] int32   w DOF of each layer at the observation points (nodes)
@@ -30,7 +34,7 @@ import taichi as ti
 from .contact import contact_force
 from .diagnostics import check_vehicle_state, output_weights
 from .integrator import zhai_predict
-from .layout import (DG_STATUS, FS_ETA_X0, FS_G, FS_HEAD0, FS_LE, FS_PHI, FS_SPEED,
+from .layout import (DG_STATUS, FS_ETA_X0, FS_G, FS_HEAD0, FS_KIND, FS_LE, FS_NEB, FS_PHI, FS_SPEED,
                      FS_WHEEL_DS, STATE_A, STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA,
                      WS_P, WS_X)
 from .modal_vtcd import F64_2, F64_3, F64_4, F64_5, I32_1, I32_2, table_1d, table_wheel
@@ -49,23 +53,60 @@ def iie_w_shape(xi: ti.f64, le: ti.f64, phi: ti.f64):
                       mu * le * (x3 - (1 - phi / 2) * x2 - (phi / 2) * xi)])
 
 
+# GLL nodes of the order-4 spectral element on [0, 1] (workbench.fe_rail.gll_nodes(4))
+_G1 = 0.5 * (1.0 - (3.0 / 7.0) ** 0.5)
+GLL4 = (0.0, _G1, 0.5, 1.0 - _G1, 1.0)
+N_SHAPE = 5            # shape values per element: 4 (two-node, the 5th is 0) or 5 (spectral)
+
+
+@ti.func
+def gll4_w_shape(xi: ti.f64):
+    """Lagrange basis on the 5 GLL nodes at xi in [0, 1] (workbench.fe_rail.lagrange_basis)."""
+    out = ti.Vector([1.0, 1.0, 1.0, 1.0, 1.0], dt=ti.f64)
+    for j in ti.static(range(5)):
+        for k in ti.static(range(5)):
+            if ti.static(k != j):
+                out[j] *= (xi - GLL4[k]) / (GLL4[j] - GLL4[k])
+    return out
+
+
 @ti.func
 def head_element(v: ti.i32, x: ti.f64, fsc: ti.template(), n_nodes: ti.i32):
-    """First DOF of the head element under rail coordinate x and its shape-function values."""
+    """(first DOF, DOF stride, shape values [5], xi, element index) of the head element under rail
+    coordinate x: two-node elements interpolate (w1, psi1, w2, psi2) (stride 1, 5th value 0),
+    spectral ones the w of their 5 nodes (stride 2)."""
     le = fsc[v, FS_LE]
-    e = ti.min(ti.max(ti.cast(ti.floor(x / le), ti.i32), 0), n_nodes - 2)
-    xi = x / le - e
-    return ti.cast(fsc[v, FS_HEAD0], ti.i32) + 2 * e, iie_w_shape(xi, le, fsc[v, FS_PHI]), xi
+    N = ti.Vector([0.0, 0.0, 0.0, 0.0, 0.0], dt=ti.f64)
+    d0 = 0
+    stride = 1
+    e = 0
+    xi = 0.0
+    if fsc[v, FS_KIND] > 0.5:
+        e = ti.min(ti.max(ti.cast(ti.floor(x / le), ti.i32), 0), (n_nodes - 1) // 4 - 1)
+        xi = x / le - e
+        N = gll4_w_shape(xi)
+        d0 = ti.cast(fsc[v, FS_HEAD0], ti.i32) + 8 * e
+        stride = 2
+    else:
+        e = ti.min(ti.max(ti.cast(ti.floor(x / le), ti.i32), 0), n_nodes - 2)
+        xi = x / le - e
+        n4 = iie_w_shape(xi, le, fsc[v, FS_PHI])
+        for a in ti.static(range(4)):
+            N[a] = n4[a]
+        d0 = ti.cast(fsc[v, FS_HEAD0], ti.i32) + 2 * e
+    return d0, stride, N, xi, e
 
 
 @ti.func
-def interior_compliance(v: ti.i32, cint: ti.template(), xi: ti.f64) -> ti.f64:
-    """Clamped-element compliance at xi (linear in the table), in series with Hertz."""
-    n = cint.shape[1] - 1
+def interior_compliance(v: ti.i32, cint: ti.template(), fsc: ti.template(), xi: ti.f64, e: ti.i32) -> ti.f64:
+    """Load-point correction of element e at xi (linear in its bay position's table), in series with Hertz."""
+    neb = ti.cast(fsc[v, FS_NEB], ti.i32)
+    n = cint.shape[1] // neb - 1
+    k = e % neb
     u = ti.min(ti.max(xi, 0.0), 1.0) * n
     i = ti.min(ti.cast(ti.floor(u), ti.i32), n - 1)
     fr = u - i
-    return cint[v, i] * (1.0 - fr) + cint[v, i + 1] * fr
+    return cint[v, k * (n + 1) + i] * (1.0 - fr) + cint[v, k * (n + 1) + i + 1] * fr
 
 
 @functools.cache
@@ -89,18 +130,21 @@ def build_kernels(n_layers: int):
         for j in ti.static(range(4)):
             xw = wheel_x0[v, j] + speed * t
             wheel_scr[v, WS_X, j] = xw
-            d0, N, xi = head_element(v, xw, fsc, n_nodes)
+            d0, stride, N, xi, e = head_element(v, xw, fsc, n_nodes)
+            na = 5 if stride == 2 else 4
             w = 0.0
-            for a in ti.static(range(4)):
-                w += N[a] * st[v, STATE_X, d0 + a]
+            for a in ti.static(range(N_SHAPE)):
+                if a < na:
+                    w += N[a] * st[v, STATE_X, d0 + a * stride]
             eta = table_1d(eta_r, v, xw, fsc[v, FS_ETA_X0], dx) + table_wheel(eta_w, v, j, s, fsc[v, FS_WHEEL_DS])
             delta = st[v, STATE_X, 6 + j] - w - eta
-            P = contact_force(delta, fsc[v, FS_G], interior_compliance(v, cint, xi))
+            P = contact_force(delta, fsc[v, FS_G], interior_compliance(v, cint, fsc, xi, e))
             wheel_scr[v, WS_DELTA, j] = delta
             wheel_scr[v, WS_P, j] = P
             st[v, STATE_A, 6 + j] -= P
-            for a in ti.static(range(4)):
-                st[v, STATE_A, d0 + a] += P * N[a]
+            for a in ti.static(range(N_SHAPE)):
+                if a < na:
+                    st[v, STATE_A, d0 + a * stride] += P * N[a]
         for i in range(n):
             st[v, STATE_A, i] *= inv_m[v, i]
 
@@ -113,15 +157,17 @@ def build_kernels(n_layers: int):
             o_veh[v, idx, 1, i] += w * (st[v, STATE_V, i])
             o_veh[v, idx, 2, i] += w * (st[v, STATE_A, i])
         for j in ti.static(range(4)):
-            d0, N, _ = head_element(v, wheel_scr[v, WS_X, j], fsc, n_nodes)
+            d0, stride, N, _, _ = head_element(v, wheel_scr[v, WS_X, j], fsc, n_nodes)
+            na = 5 if stride == 2 else 4
             wd = 0.0
             wa = 0.0
             wf = 0.0
-            for a in ti.static(range(4)):
-                wd += N[a] * st[v, STATE_X, d0 + a]
-                wa += N[a] * st[v, STATE_A, d0 + a]
-                if ti.static(n_layers == 2):
-                    wf += N[a] * st[v, STATE_X, d0 + 2 * n_nodes + a]
+            for a in ti.static(range(N_SHAPE)):
+                if a < na:
+                    wd += N[a] * st[v, STATE_X, d0 + a * stride]
+                    wa += N[a] * st[v, STATE_A, d0 + a * stride]
+                    if ti.static(n_layers == 2):
+                        wf += N[a] * st[v, STATE_X, d0 + 2 * n_nodes + a * stride]
             o_force[v, idx, j] += w * (wheel_scr[v, WS_P, j])
             o_wr[v, idx, WR_DISP, j] += w * (wd)
             o_wr[v, idx, WR_ACC, j] += w * (wa)

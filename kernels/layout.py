@@ -103,14 +103,15 @@ WR_REL = 2
 
 # fsc [V, N_FS]: per-variant scalars of the assembled-system (FE rail) kernel
 FS_G = 0          # Hertz constant G, m/N^(2/3)
-FS_UNUSED = 1     # (was a scalar compliance; the interior compliance is a table, cint)
+FS_KIND = 1       # head element: 0 = two-node (IIE / Hermite), 1 = order-4 spectral (5 GLL nodes)
 FS_SPEED = 2      # vehicle speed, m/s
 FS_ETA_X0 = 3     # rail coordinate of the first rail-irregularity sample, m
 FS_WHEEL_DS = 4   # rolled distance per wheel-table step, m
-FS_LE = 5         # element length, m
+FS_LE = 5         # element length, m (node spacing of two-node elements, 4 intervals of spectral ones)
 FS_PHI = 6        # IIE shear parameter Phi = 12 EI / (kGA l_e^2) of the head elements (0 for Euler)
 FS_HEAD0 = 7      # index of the first head DOF (w of node 0)
-N_FS = 8
+FS_NEB = 8        # elements per sleeper bay with their own correction table in cint (1 for two-node elements)
+N_FS = 9
 
 DIVERGENCE_FORCE_N = 1.0e8
 DIVERGENCE_DISP_M = 1.0

@@ -14,15 +14,21 @@ from workbench.runner import prepare, run_batch
 DISCRETE = '\n[rail.web]\nkind = "discrete"\nstiffness_N_per_m2 = 4.2857e9\ndamping_N_s_per_m2 = 5456.0\n'
 
 
+
 @pytest.mark.parametrize("model,rail,extra", [("fe-timoshenko", "single", ""), ("fe-euler", "single", ""),
                                               ("fe-double-timoshenko", "double", ""),
-                                              ("fe-double-timoshenko", "double", DISCRETE)])
+                                              ("fe-double-timoshenko", "double", DISCRETE),
+                                              ("fe-timoshenko", "single", "spectral4")])
 def test_fe_kernel_equals_assembled_integration(taichi_cpu, model, rail, extra):
     """Oracle: tests/numpy_twin.run_assembled, the plain NumPy Zhai integration of
     M x'' = F_g - K x - C x' - B(t)^T P with the same assembled matrices (dense, no CSR, no
     kernel packing) and the moving-load vectors rebuilt from workbench.fe_system. Contact forces
     agree within 1e-8 relative over 300 steps of the seed harmonic at 250 km/h."""
-    c = with_override(configs(rail=rail, duration=0.003, speed_kmh=250.0, start=0.02, extra=extra)[0], "rail.model", model)
+    spectral = extra == "spectral4"
+    c = with_override(configs(rail=rail, duration=0.003, speed_kmh=250.0, start=0.02,
+                              extra="" if spectral else extra)[0], "rail.model", model)
+    if spectral:              # order-4 spectral elements (5 GLL nodes, 2 per bay): Lagrange contact shapes
+        c = with_override(c, "rail.fe_element", "spectral4")
     b = prepare([c])
     m = b.models[0]
     M, K, C = fe_assemble_linear(m)

@@ -77,7 +77,7 @@ def test_modal_double_rail_matches_the_converged_fe_double_rail(name):
         assert err < tol + unc, (nm, err, unc)
 
 
-def _line_amplitudes(model, epb, speed_kmh, freqs_Hz, duration=0.2):
+def _line_amplitudes(model, epb, speed_kmh, freqs_Hz, duration=0.2, fe_element="iie"):
     """Least-squares amplitudes [N] of the leading wheel's contact force at exact frequencies, smooth
     track (the response is periodic in v / l_s, so lines at its multiples are exact)."""
     from workbench.runner import prepare, run_batch
@@ -85,7 +85,7 @@ def _line_amplitudes(model, epb, speed_kmh, freqs_Hz, duration=0.2):
                 cutoff=3000.0, margin=6.0, filt="mean")[0]
     c = with_override(c, "rail.model", model)
     if model.startswith("fe"):
-        c = with_override(c, "rail.elements_per_bay", epb)
+        c = with_override(with_override(c, "rail.elements_per_bay", epb), "rail.fe_element", fe_element)
     b = prepare([c])
     P = run_batch(b, workers=1).arrays["o_force"][0, :, 0]
     t = np.arange(len(P)) * b.dt_s * b.decim
@@ -158,3 +158,72 @@ def test_fe_element_passing_line_drops_with_the_interior_compliance(taichi_cpu, 
     monkeypatch.setattr(fs, "interior_compliance_m_per_N", lambda sec, le, kind, n=64: np.zeros(n + 1))
     without = _line_amplitudes("fe-timoshenko", 8, 300.0, f)[0]
     assert 20 * np.log10(without / with_c) > 20.0, (without, with_c)
+
+
+def test_spectral_fe_rail_statics_and_pinned_pinned_frequency():
+    """Oracles: (1) the Timoshenko closed form of one simply supported bay (Han, Benaroya & Wei
+    1999, hinged-hinged): the order-4 spectral element at 2 per bay (8 node intervals, as l_s/8)
+    gives the pinned-pinned frequency within 1e-5 (measured 1.4e-6; IIE at l_s/8: 2.2e-3, second
+    order in l_e because its elements are shear-dominated, docs/model.md); (2) statics: with its
+    load-point correction (workbench.fe_rail.spectral_correction_m_per_N, computed from the IIE
+    rail at l_s/32) the static compliance under a load anywhere in an element equals the IIE
+    rail's at l_s/64 (plus its clamped interior compliance: exact) within 1e-6."""
+    import dataclasses
+    import math
+
+    import scipy.sparse.linalg as spla
+
+    from workbench.fe_rail import spectral_correction_m_per_N
+    c = configs(rail="single")[0]
+    sec, ls = c.rail.section, c.track.sleeper_spacing_m
+    spec_rail = dataclasses.replace(c.rail, model="fe-timoshenko", fe_element="spectral4", elements_per_bay=8)
+    # (1) one simply supported bay, free of supports: K, M of the two elements
+    from workbench.fe_rail import spectral_element_matrices
+    Ke, Me = spectral_element_matrices(sec, ls / 2)
+    N = 9
+    K, M = np.zeros((2 * N, 2 * N)), np.zeros((2 * N, 2 * N))
+    for e in range(2):
+        idx = np.concatenate([4 * e + np.arange(5), N + 4 * e + np.arange(5)])
+        K[np.ix_(idx, idx)] += Ke
+        M[np.ix_(idx, idx)] += Me
+    keep = np.setdiff1d(np.arange(2 * N), [0, N - 1])
+    import scipy.linalg as sla
+    f = math.sqrt(sla.eigh(K[np.ix_(keep, keep)], M[np.ix_(keep, keep)], eigvals_only=True)[0]) / (2 * math.pi)
+    EI, kGA, m, rI = sec.bending_stiffness_N_m2, sec.shear_stiffness_N, sec.mass_per_length_kg_per_m, sec.rotary_inertia_kg_m
+    k = math.pi / ls
+    a, b, cc = rI * m, -(m * (EI * k**2 + kGA) + rI * kGA * k**2), EI * kGA * k**4
+    f_ex = math.sqrt((-b - math.sqrt(b * b - 4 * a * cc)) / (2 * a)) / (2 * math.pi)
+    assert abs(f / f_ex - 1) < 1e-5, (f, f_ex)
+    # (2) statics on the shipped track
+    spec = assemble_fe_track("fe-timoshenko", spec_rail, c.track, 24, 8)
+    fine = assemble_fe_track("fe-timoshenko", c.rail, c.track, 24, 64)
+    corr = spectral_correction_m_per_N("fe-timoshenko", spec_rail, c.track)
+    assert corr.shape == (2, 65) and np.all(corr >= 0) and np.all(corr[:, [0, -1]] == 0)
+    tab = interior_compliance_m_per_N(sec, ls / 64)
+    s_s, s_f = spla.splu(spec.K.tocsc()), spla.splu(fine.K.tocsc())
+    errs = []
+    for kk in range(2):
+        for xi in np.linspace(0, 1, 9):
+            x = 12 * ls + (kk + xi) * ls / 2
+            ws = spec.displacement_at(s_s.solve(spec.load_vector(0, x)), 0, x).real
+            ws += np.interp(xi * 64, np.arange(65), corr[kk])
+            wf = fine.displacement_at(s_f.solve(fine.load_vector(0, x)), 0, x).real
+            wf += np.interp((x / (ls / 64)) % 1.0 * 64, np.arange(65), tab)
+            errs.append(abs(ws / wf - 1))
+    assert max(errs) < 1e-6, max(errs)
+
+
+def test_spectral_fe_rail_has_no_element_passing_line(taichi_cpu):
+    """Oracle: mesh refinement, 8 against 16 node intervals per bay, on smooth track at 300 km/h
+    (the issue's criterion: no line at v/l_e or its harmonics more than 3 dB above the converged
+    rail). With order-4 spectral elements v/l_e is the 2nd sleeper-passing harmonic (278 Hz) and its
+    multiples; the 8th (1111 Hz), where the IIE rail at l_s/8 was +3.3 dB, is also checked.
+    Measured (dB against 16 per bay): 2nd +0.0, 7th +0.2, 8th +0.45, 9th +0.1, 16th -0.3; against
+    the IIE rail at l_s/32 (converged): 8th +0.56 dB, 7th +0.2 dB (IIE l_s/8: +3.3 and +3.7 dB)."""
+    v = 300.0 / 3.6
+    f = v / 0.6 * np.array([2, 4, 7, 8, 9, 16])
+    a8 = _line_amplitudes("fe-timoshenko", 8, 300.0, f, fe_element="spectral4")
+    a16 = _line_amplitudes("fe-timoshenko", 16, 300.0, f, fe_element="spectral4")
+    excess = 20 * np.log10(a8 / a16)
+    assert np.all(excess < 3.0), dict(zip(f.round(), excess.round(2)))
+    assert np.all(np.abs(excess[:5]) < 1.0), dict(zip(f.round(), excess.round(2)))

@@ -26,6 +26,7 @@ i.e. a consistent elastic layer) or discrete (springs k_web l_s at the sleeper n
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -87,6 +88,58 @@ def element_layer_matrix(l: float, phi: float, phi_other: float | None = None) -
     return np.einsum("q,qi,qj->ij", wq, Nw, No)
 
 
+SPECTRAL_ORDER = 4
+
+
+def gll_nodes(p: int = SPECTRAL_ORDER) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Lobatto-Legendre nodes on [0, 1] and their quadrature weights (sum 1)."""
+    c = np.zeros(p + 1)
+    c[-1] = 1.0
+    x = np.concatenate([[-1.0], np.sort(np.real(np.polynomial.legendre.legroots(np.polynomial.legendre.legder(c)))),
+                        [1.0]])
+    w = 2.0 / (p * (p + 1) * np.polynomial.legendre.legval(x, c) ** 2)
+    return 0.5 * (x + 1.0), 0.5 * w
+
+
+def lagrange_basis(xi: np.ndarray, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lagrange basis on ``nodes`` (in [0, 1]) at xi: values and d/dxi, each [len(xi), len(nodes)]."""
+    xi = np.atleast_1d(np.asarray(xi, dtype=float))
+    n = len(nodes)
+    V = np.ones((len(xi), n))
+    D = np.zeros((len(xi), n))
+    for j in range(n):
+        others = [k for k in range(n) if k != j]
+        for k in others:
+            V[:, j] *= (xi - nodes[k]) / (nodes[j] - nodes[k])
+        for a in others:
+            term = np.full(len(xi), 1.0 / (nodes[j] - nodes[a]))
+            for k in others:
+                if k != a:
+                    term *= (xi - nodes[k]) / (nodes[j] - nodes[k])
+            D[:, j] += term
+    return V, D
+
+
+def spectral_element_matrices(sec: BeamSection, le: float, p: int = SPECTRAL_ORDER) -> tuple[np.ndarray, np.ndarray]:
+    """(K, M) of an order-p spectral Timoshenko element, DOF order (w_0..w_p, psi_0..psi_p): w and
+    psi interpolated independently on the p + 1 GLL nodes, stiffness integrated exactly (Gauss,
+    p + 1 points), mass lumped by GLL quadrature (diagonal; spectral accuracy, so the explicit
+    scheme needs no solve). Frequency error of one simply supported bay at 2 elements per bay:
+    1.4e-6 against 2.2e-3 for 8 IIE elements (benchmarks/fe_element_passing.py)."""
+    EI, kGA, m, rI = sec.bending_stiffness_N_m2, sec.shear_stiffness_N, sec.mass_per_length_kg_per_m, sec.rotary_inertia_kg_m
+    nodes, wn = gll_nodes(p)
+    xg, wg = np.polynomial.legendre.leggauss(p + 1)
+    xg, wg = 0.5 * (xg + 1.0), 0.5 * wg * le
+    V, D = lagrange_basis(xg, nodes)
+    D = D / le
+    Kww = kGA * (D.T * wg) @ D
+    Kwp = -kGA * (D.T * wg) @ V
+    Kpp = EI * (D.T * wg) @ D + kGA * (V.T * wg) @ V
+    K = np.block([[Kww, Kwp], [Kwp.T, Kpp]])
+    M = np.diag(np.concatenate([m * wn * le, rI * wn * le]))
+    return K, M
+
+
 FE_MODELS = ("fe-timoshenko", "fe-double-timoshenko", "fe-euler")
 
 
@@ -104,30 +157,43 @@ class FETrack:
     free: np.ndarray              # [n_all] bool
     n_all: int
 
+    def element_at(self, layer: int, x_m: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """(full-vector DOF indices of the w values the element under x interpolates, their shape
+        values, xi in [0, 1]): IIE elements (w1, psi1, w2, psi2), spectral elements the w of their
+        p + 1 nodes."""
+        xs = self.node_x_m
+        nn = len(xs)
+        p = self.order
+        n_el = (nn - 1) // p
+        le = self.element_length_m
+        e = int(np.clip(np.floor(x_m / le), 0, n_el - 1))
+        xi = (x_m - xs[e * p]) / le
+        base = 2 * (layer * nn + e * p)
+        if self.kind == "spectral":
+            V, _ = lagrange_basis(np.array([xi]), gll_nodes(p)[0])
+            return base + 2 * np.arange(p + 1), V[0], xi
+        return base + np.arange(4), self._shape_w(np.array([xi]), le, layer)[0], xi
+
+    @property
+    def element_length_m(self) -> float:
+        return float(self.node_x_m[self.order] - self.node_x_m[0])
+
     def load_vector(self, layer: int, x_m: float) -> np.ndarray:
         """Consistent nodal load of a unit downward point force at x (element shape functions)."""
         F = np.zeros(self.n_all)
-        xs = self.node_x_m
-        e = int(np.clip(np.searchsorted(xs, x_m, side="right") - 1, 0, len(xs) - 2))
-        l = xs[e + 1] - xs[e]
-        xi = (x_m - xs[e]) / l
-        N = self._shape_w(np.array([xi]), l, layer)[0]
-        base = 2 * (layer * len(xs) + e)
-        F[base:base + 4] = N
+        idx, N, _ = self.element_at(layer, x_m)
+        F[idx] = N
         return F[self.free]
 
     def displacement_at(self, u_free: np.ndarray, layer: int, x_m: float) -> complex:
         full = np.zeros(self.n_all, dtype=u_free.dtype)
         full[self.free] = u_free
-        xs = self.node_x_m
-        e = int(np.clip(np.searchsorted(xs, x_m, side="right") - 1, 0, len(xs) - 2))
-        l = xs[e + 1] - xs[e]
-        N = self._shape_w(np.array([(x_m - xs[e]) / l]), l, layer)[0]
-        base = 2 * (layer * len(xs) + e)
-        return complex(N @ full[base:base + 4])
+        idx, N, _ = self.element_at(layer, x_m)
+        return complex(N @ full[idx])
 
     phis: tuple = ()               # Phi = 12 EI / (kGA l_e^2) per layer (uniform mesh)
-    kind: str = "timoshenko"
+    kind: str = "timoshenko"       # "timoshenko" (IIE), "euler" (Hermite) or "spectral" (order-p GLL)
+    order: int = 1                 # node intervals per element (1 for IIE / Hermite, p for spectral)
 
     def _shape_w(self, xi: np.ndarray, l: float, layer: int) -> np.ndarray:
         phi = self.phis[layer] if self.kind == "timoshenko" else 0.0
@@ -146,14 +212,20 @@ def assemble_fe_track(model: str, rail: RailParams, track: TrackParams, n_bays: 
     if model == "fe-double-timoshenko" and rail.n_layers != 2:
         raise ValueError("fe-double-timoshenko needs a double rail section (head, foot, web)")
     nl = len(layers)
-    ne = n_bays * elements_per_bay
-    le = ls / elements_per_bay
-    nodes = np.arange(ne + 1) * le
+    spectral = kind == "timoshenko" and rail.fe_element == "spectral4"
+    if elements_per_bay % (8 if spectral else 2):
+        raise ValueError("elements_per_bay must be even (sleepers at bay centres are nodes); a multiple of 8 "
+                         "for spectral4")
+    order = SPECTRAL_ORDER if spectral else 1
+    ne = n_bays * elements_per_bay // order           # elements
+    le = ls * order / elements_per_bay                # element length
+    if spectral:
+        g = gll_nodes(order)[0]
+        nodes = np.concatenate([e * le + g[:-1] * le for e in range(ne)] + [[ne * le]])
+    else:
+        nodes = np.arange(ne + 1) * le
     nn = len(nodes)
-    # sleepers at bay centres need a node: shift the mesh so that bay centres are nodes
-    if elements_per_bay % 2:
-        raise ValueError("elements_per_bay must be even (sleepers at bay centres are nodes)")
-    sleeper_nodes = np.arange(n_bays) * elements_per_bay + elements_per_bay // 2
+    sleeper_nodes = np.arange(n_bays) * elements_per_bay + elements_per_bay // 2   # bay centres are nodes
     ns = n_bays
     n_all = 2 * nn * nl + 2 * ns
     rows, cols, kv, mv, cv = [], [], [], [], []
@@ -167,18 +239,31 @@ def assemble_fe_track(model: str, rail: RailParams, track: TrackParams, n_bays: 
 
     phis = []
     for layer, sec in enumerate(layers):
-        Ke, Me = element_matrices(sec, le, kind)
-        if lumped:
-            Me = np.diag(np.diag(Me) * sec.mass_per_length_kg_per_m * le / (Me[0, 0] + Me[2, 2]))
-        phis.append(12 * sec.bending_stiffness_N_m2 / (sec.shear_stiffness_N * le * le))
+        if spectral:                       # GLL-lumped: the same (diagonal) mass either way
+            Ke, Me = spectral_element_matrices(sec, le, order)
+            local = np.concatenate([2 * np.arange(order + 1), 2 * np.arange(order + 1) + 1])   # (w.., psi..) -> interleaved
+            phis.append(0.0)
+        else:
+            Ke, Me = element_matrices(sec, le, kind)
+            if lumped:
+                Me = np.diag(np.diag(Me) * sec.mass_per_length_kg_per_m * le / (Me[0, 0] + Me[2, 2]))
+            local = np.arange(4)
+            phis.append(12 * sec.bending_stiffness_N_m2 / (sec.shear_stiffness_N * le * le))
         for e in range(ne):
-            idx = 2 * (layer * nn + e) + np.arange(4)
-            for a in range(4):
-                for b_ in range(4):
-                    add(idx[a], idx[b_], Ke[a, b_], Me[a, b_])
+            idx = 2 * (layer * nn + e * order) + local
+            for a in range(len(idx)):
+                for b_ in range(len(idx)):
+                    if Ke[a, b_] != 0.0 or Me[a, b_] != 0.0:
+                        add(idx[a], idx[b_], Ke[a, b_], Me[a, b_])
     if nl == 2:
         web = rail.web
-        if web.kind == "continuous":
+        if web.kind == "continuous" and spectral:
+            wn = gll_nodes(order)[1] * le            # GLL-lumped layer: a spring per node pair
+            kw, cw = web.stiffness_N_per_m2, web.damping_N_s_per_m2
+            for e in range(ne):
+                for a in range(order + 1):
+                    _spring(add, 2 * (e * order + a), 2 * (nn + e * order + a), kw * wn[a], cw * wn[a])
+        elif web.kind == "continuous":
             ph_h, ph_f = (phis[0], phis[1]) if kind == "timoshenko" else (0.0, 0.0)
             Lhh = element_layer_matrix(le, ph_h)
             Lff = element_layer_matrix(le, ph_f)
@@ -223,7 +308,7 @@ def assemble_fe_track(model: str, rail: RailParams, track: TrackParams, n_bays: 
     f = np.nonzero(free)[0] if not full else np.arange(n_all)
     sub = lambda A: A[f][:, f].tocsr()  # noqa: E731
     return FETrack(M=sub(M), K=sub(K), C=sub(C), node_x_m=nodes, n_layers=nl, sleeper_nodes=sleeper_nodes,
-                   free=free, n_all=n_all, phis=tuple(phis), kind=kind)
+                   free=free, n_all=n_all, phis=tuple(phis), kind="spectral" if spectral else kind, order=order)
 
 
 def _spring(add, a: int, b: int, k: float, c: float) -> None:
@@ -267,6 +352,41 @@ def interior_compliance_m_per_N(sec: BeamSection, le: float, kind: str = "timosh
         Kb, _ = element_matrices(sec, le - a, kind)
         J = Ka[2:, 2:] + Kb[:2, :2]
         out[i] = np.linalg.inv(J)[0, 0]
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def spectral_correction_m_per_N(model: str, rail: RailParams, track: TrackParams,
+                                n: int = INTERIOR_TABLE_POINTS, n_bays: int = 24) -> np.ndarray:
+    """[n_eb, n + 1] static correction of the spectral rail's load point, m/N, for each of the
+    n_eb elements of a bay at xi = i / n: c = exact - L^T K^-1 L, where L are the element's
+    Lagrange shapes (they cannot follow the kink of the deflection under a point load) and
+    "exact" is the two-node IIE rail at 32 elements per bay with its clamped interior compliance
+    (exact statically for a single rail: nodal values exact, test_reference_tracks). Galerkin
+    makes c >= 0; it is 0 at the element's end nodes. Computed on a track of n_bays bays of the
+    variant's own supports, in the middle bay (the correction is local to the loaded element)."""
+    import dataclasses
+
+    import scipy.sparse.linalg as spla
+    spec = assemble_fe_track(model, rail, track, n_bays, rail.elements_per_bay)
+    ref_rail = dataclasses.replace(rail, fe_element="iie")
+    ref = assemble_fe_track(model, ref_rail, track, n_bays, 32)
+    layers = rail.layers if model == "fe-double-timoshenko" else (rail.layers[0] if rail.n_layers == 1 else _combined(rail),)
+    ls = track.sleeper_spacing_m
+    tab = interior_compliance_m_per_N(layers[0], ls / 32, "timoshenko")
+    s_spec, s_ref = spla.splu(spec.K.tocsc()), spla.splu(ref.K.tocsc())
+    le = spec.element_length_m
+    n_eb = int(round(ls / le))
+    x0 = (n_bays // 2) * ls
+    out = np.zeros((n_eb, n + 1))
+    for k in range(n_eb):
+        for i in range(1, n):
+            x = x0 + (k + i / n) * le
+            xi_r = (x / (ls / 32)) % 1.0
+            exact = ref.displacement_at(s_ref.solve(ref.load_vector(0, x)), 0, x).real + \
+                np.interp(xi_r * (len(tab) - 1), np.arange(len(tab)), tab)
+            L = spec.load_vector(0, x)
+            out[k, i] = max(0.0, exact - float(L @ s_spec.solve(L)))
     return out
 
 

@@ -12,9 +12,12 @@ DOFs (full vector, fixed ones kept with zero inverse mass)::
 Mass: HRZ-lumped (diagonal) so the explicit scheme needs no solve; the frequency-domain FE uses
 the consistent mass. The wheel load enters through the element's own shape functions at the
 wheel position (moving load between nodes) and the rail displacement under the wheel is
-interpolated with the same functions. In series with Hertz: the element's clamped-clamped
-compliance at the load point (workbench.fe_rail.interior_compliance_m_per_N), so that the static
-load-point stiffness does not depend on where the wheel is inside an element.
+interpolated with the same functions. In series with Hertz: a load-point correction, so that the
+static load-point stiffness does not depend on where the wheel is inside an element: the
+element's clamped-clamped compliance for two-node elements
+(workbench.fe_rail.interior_compliance_m_per_N), the Galerkin defect of the Lagrange shapes for
+order-4 spectral elements (``rail.fe_element = "spectral4"``,
+workbench.fe_rail.spectral_correction_m_per_N; one table per element of a bay).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .fe_rail import FETrack, assemble_fe_track, iie_shape, interior_compliance_m_per_N
+from .fe_rail import FETrack, assemble_fe_track, interior_compliance_m_per_N, spectral_correction_m_per_N
 from .params import RunConfig
 from .rail_modal import TrackGeometry
 from .vehicle import N_DOF, VehicleMatrices, vehicle_matrices
@@ -38,7 +41,7 @@ class FEVariantModel:
     fe: FETrack
     wheel_x0_m: np.ndarray
     G_m_per_N2_3: float
-    interior_m_per_N: np.ndarray     # [n + 1] head element's interior compliance at xi = i / n, m/N
+    interior_m_per_N: np.ndarray     # [n_eb, n + 1] load-point correction of element k of a bay at xi = i / n, m/N
 
     @property
     def n_layers(self) -> int:
@@ -66,30 +69,30 @@ class FEVariantModel:
         m[~self.free_mask()] = 1.0
         return m
 
-    def element_shape(self, layer: int, x_m: float) -> tuple[int, np.ndarray]:
-        """(first DOF of the element holding x, its 4 w shape-function values)."""
-        xs = self.fe.node_x_m
-        le = xs[1] - xs[0]
-        e = int(np.clip(np.floor(x_m / le), 0, len(xs) - 2))
-        phi = self.fe.phis[layer] if self.fe.kind == "timoshenko" else 0.0
-        N = iie_shape(np.array([(x_m - xs[e]) / le]), le, phi)[0][0]
-        return self.w_dof(layer, e), N
+    def element_shape(self, layer: int, x_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """(system DOFs of the w values the element under x interpolates, their shape values)."""
+        idx, N, _ = self.fe.element_at(layer, x_m)
+        return N_DOF + idx, N
 
     def contact_compliance_m_per_N(self, x_wheels_m: np.ndarray | None = None) -> np.ndarray:
-        """[4] interior compliance of the head element under each wheel, m/N (linear in the table)."""
+        """[4] load-point correction of the head element under each wheel, m/N (linear in the
+        table of that element's place in the bay)."""
         xw = self.wheel_x0_m if x_wheels_m is None else np.asarray(x_wheels_m, dtype=float)
-        le = self.fe.node_x_m[1] - self.fe.node_x_m[0]
-        e = np.clip(np.floor(xw / le), 0, self.n_nodes - 2)
-        tab = self.interior_m_per_N
-        return np.interp((xw / le - e) * (len(tab) - 1), np.arange(len(tab)), tab)
+        tab = np.atleast_2d(self.interior_m_per_N)
+        le = self.fe.element_length_m
+        n_el = (self.n_nodes - 1) // self.fe.order
+        e = np.clip(np.floor(xw / le), 0, n_el - 1).astype(int)
+        k = e % tab.shape[0]
+        n = tab.shape[1] - 1
+        return np.array([np.interp((x / le - ee) * n, np.arange(n + 1), tab[kk]) for x, ee, kk in zip(xw, e, k)])
 
     def contact_vectors(self, x_wheels_m: np.ndarray | None = None) -> np.ndarray:
         xw = self.wheel_x0_m if x_wheels_m is None else x_wheels_m
         B = np.zeros((4, self.n_dof))
         for j in range(4):
             B[j, 6 + j] = 1.0
-            d0, N = self.element_shape(0, xw[j])
-            B[j, d0:d0 + 4] -= N
+            idx, N = self.element_shape(0, xw[j])
+            B[j, idx] -= N
         return B
 
     def sparse_matrices(self) -> tuple[np.ndarray, sp.csr_matrix, sp.csr_matrix]:
@@ -102,12 +105,15 @@ class FEVariantModel:
 def build_fe_model(cfg: RunConfig, geom: TrackGeometry, wheel_x0_m: np.ndarray) -> FEVariantModel:
     fe = assemble_fe_track(cfg.rail.model, cfg.rail, cfg.track, geom.n_sleepers, cfg.rail.elements_per_bay,
                            lumped=True, full=True)
-    le = fe.node_x_m[1] - fe.node_x_m[0]
-    head = cfg.rail.layers[0] if (cfg.rail.model == "fe-double-timoshenko" or cfg.rail.n_layers == 1) else None
-    if head is None:
-        from .fe_rail import _combined
-        head = _combined(cfg.rail)
-    interior = interior_compliance_m_per_N(head, le, fe.kind)
+    if fe.kind == "spectral":
+        interior = spectral_correction_m_per_N(cfg.rail.model, cfg.rail, cfg.track)
+    else:
+        le = fe.node_x_m[1] - fe.node_x_m[0]
+        head = cfg.rail.layers[0] if (cfg.rail.model == "fe-double-timoshenko" or cfg.rail.n_layers == 1) else None
+        if head is None:
+            from .fe_rail import _combined
+            head = _combined(cfg.rail)
+        interior = np.atleast_2d(interior_compliance_m_per_N(head, le, fe.kind))
     return FEVariantModel(cfg=cfg, geom=geom, veh=vehicle_matrices(cfg.vehicle), fe=fe,
                           wheel_x0_m=np.asarray(wheel_x0_m, dtype=float), G_m_per_N2_3=cfg.contact.G_m_per_N2_3,
                           interior_m_per_N=interior)

@@ -176,7 +176,11 @@ class RailParams:
     length_m: float = f("m", "rail length L (0 = chosen from the run distance)", 0.0, ge=0.0, le=20000.0)
     end_margin_m: float = f("m", "rail beyond the wheels at both ends when L is chosen (>= 3 m keeps the wheels "
                             "off the pinned rail ends)", 10.0, ge=3.0, le=1000.0)
-    elements_per_bay: int = f("-", "FE rails: elements per sleeper bay (even)", 8, ge=2, le=64)
+    elements_per_bay: int = f("-", "FE rails: node intervals per sleeper bay (even; 'spectral4': a multiple of 8, "
+                              "one order-4 element per 4 intervals)", 8, ge=2, le=64)
+    fe_element: str = f("-", "FE Timoshenko rails: 'iie' (two-node element with interdependent interpolation) or "
+                        "'spectral4' (order-4 spectral element on Gauss-Lobatto-Legendre nodes, diagonal mass; "
+                        "converges much faster in dynamics, docs/model.md)", "iie", choices=("iie", "spectral4"))
     rotation_condensation_factor: float = f(
         "-", "modes whose rotation (second-spectrum) frequency exceeds this times the cutoff "
         "have their rotary inertia dropped (rotation statically condensed)", 4.0, gt=1.0)
@@ -446,6 +450,15 @@ def _check_rail(rail: RailParams, path: str) -> None:
             if getattr(rail, part) is None:
                 raise RailbenchInputError(f"{path}.{part}", None,
                                           f"missing section: model {rail.model!r} needs [rail.{part}]")
+    if rail.fe_element == "spectral4":
+        if rail.model not in ("fe-timoshenko", "fe-double-timoshenko"):
+            raise RailbenchInputError(f"{path}.fe_element", rail.fe_element,
+                                      "allowed for fe-timoshenko and fe-double-timoshenko only (model "
+                                      f"{rail.model!r}: use 'iie')")
+        if rail.elements_per_bay % 8:
+            raise RailbenchInputError(f"{path}.elements_per_bay", rail.elements_per_bay,
+                                      "allowed with fe_element = 'spectral4': a multiple of 8 (an even number of "
+                                      "order-4 elements per bay, so that the sleeper at the bay centre is a node)")
 
 
 def to_dict(obj: Any) -> Any:

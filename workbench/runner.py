@@ -103,6 +103,7 @@ BATCH_SHARED: tuple[tuple[str, Callable[[RunConfig], object]], ...] = (
     ("rail.model", lambda c: c.rail.model),
     ("rail.web.kind", lambda c: c.rail.web.kind if c.rail.model == "modal-double-timoshenko" else "none"),
     ("rail.elements_per_bay", lambda c: c.rail.elements_per_bay if c.rail.is_fe else 0),
+    ("rail.fe_element", lambda c: c.rail.fe_element if c.rail.is_fe else "none"),
     ("track.sleeper_spacing_m", lambda c: c.track.sleeper_spacing_m),
     ("run.duration_s", lambda c: c.run.duration_s),
     ("run.output_rate_Hz", lambda c: c.run.output_rate_Hz),
@@ -351,7 +352,8 @@ def make_arrays(b: PreparedBatch) -> dict:
 
 def fe_kernel_arrays(b: PreparedBatch) -> dict:
     """Arrays of the assembled-system kernel (layouts in kernels.assembled_vtcd)."""
-    from kernels.layout import FS_ETA_X0, FS_G, FS_HEAD0, FS_LE, FS_PHI, FS_SPEED, FS_WHEEL_DS, N_FS
+    from kernels.layout import (FS_ETA_X0, FS_G, FS_HEAD0, FS_KIND, FS_LE, FS_NEB, FS_PHI, FS_SPEED, FS_WHEEL_DS,
+                                N_FS)
     V = b.V
     m0 = b.models[0]
     n = m0.n_dof
@@ -386,14 +388,15 @@ def fe_kernel_arrays(b: PreparedBatch) -> dict:
         fsc[v, FS_SPEED] = m.cfg.run.speed_m_per_s
         fsc[v, FS_ETA_X0] = b.tables.rail_x0_m[v]
         fsc[v, FS_WHEEL_DS] = b.tables.wheel_ds_m[v]
-        fsc[v, FS_LE] = m.fe.node_x_m[1] - m.fe.node_x_m[0]
+        fsc[v, FS_LE] = m.fe.element_length_m
         fsc[v, FS_PHI] = m.fe.phis[0] if m.fe.kind == "timoshenko" else 0.0
         fsc[v, FS_HEAD0] = m.w_dof(0, 0)
+        fsc[v, FS_KIND] = 1.0 if m.fe.kind == "spectral" else 0.0
+        fsc[v, FS_NEB] = np.atleast_2d(m.interior_m_per_N).shape[0]
         pad_kc[v] = (m.cfg.track.pad_stiffness_N_per_m, m.cfg.track.pad_damping_N_s_per_m)
     kval = np.array([on_pattern(K) for K in Ks])
     cval = np.array([on_pattern(C) for C in Cs])
-    le = m0.fe.node_x_m[1] - m0.fe.node_x_m[0]
-    obs_nodes = np.rint(b.obs_x_m / le).astype(int)
+    obs_nodes = np.array([int(np.argmin(np.abs(m0.fe.node_x_m - x))) for x in b.obs_x_m])   # both are nodes
     obs_dof = np.array([[m0.w_dof(layer, k) for k in obs_nodes] for layer in range(m0.n_layers)], dtype=np.int32)
     p = m0.n_layers - 1
     pad_dof = np.array([[m0.w_dof(p, m0.fe.sleeper_nodes[i]), m0.sleeper_dof(i)] for i in b.obs_sleepers],
@@ -408,7 +411,7 @@ def fe_kernel_arrays(b: PreparedBatch) -> dict:
                 obs_dof=obs_dof, pad_dof=pad_dof, pad_kc=pad_kc, wheel_scr=np.zeros((V, LY.N_WS, 4)), diag=diag,
                 o_force=np.zeros((V, n_out, 4)), o_veh=np.zeros((V, n_out, 3, 10)), o_wr=np.zeros((V, n_out, 3, 4)),
                 o_obs=np.zeros((V, n_out, 2, nl, len(b.obs_x_m))), o_pad=np.zeros((V, n_out, len(b.obs_sleepers))),
-                cint=np.array([m.interior_m_per_N for m in b.models]))
+                cint=np.array([np.atleast_2d(m.interior_m_per_N).ravel() for m in b.models]))
 
 
 FE_ORDER = ("st", "inv_m", "grav", "kval", "cval", "indptr", "indices", "fsc", "wheel_x0", "eta_r", "eta_w",
