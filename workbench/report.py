@@ -272,35 +272,64 @@ def _spectrum_figure(rf, case, vs, style, idx: int) -> Fig:
                "lines: the 0-200 / 200-1000 Hz band edges; dotted lines: each variant's pinned-pinned frequency.")
 
 
+def _model_style(model: str, i: int) -> tuple[str, str]:
+    """(colour, line style) of a rail model: hue by beam (single: reds, double: blues, Euler:
+    green, the Green's-function reference: black), line style by discretisation (modal solid, FE
+    dashed, reference dotted); i varies the shade within a family."""
+    fam = ("#000000",) if model == "reference" else ("#2a9d3f",) if "euler" in model else \
+        ("#1f4e9c", "#4a7fd0", "#7fa8e6") if "double" in model else ("#b2182b", "#e0604a", "#f29d7e")
+    ls = ":" if model == "reference" else "--" if model.startswith("fe-") else "-"
+    return fam[i % len(fam)], ls
+
+
 def _receptance_figures(rec) -> list[Fig]:
     cols = _colors()
     from matplotlib.lines import Line2D
-    fig = _new_figure(11, 5.2)
-    axes = fig.subplots(1, len(rec.drive_names), sharey=True, squeeze=False)[0]
-    for d, ax in enumerate(axes):
+    fig = _new_figure(11, 7.4)
+    grid = fig.subplots(2, len(rec.drive_names), sharex=True, squeeze=False, height_ratios=[2.2, 1])
+    models = list(getattr(rec, "model_names", None) or rec.labels)
+    seen: dict[tuple, int] = {}
+    styles = []
+    for i, mname in enumerate(models):
+        key = ("double" in mname, mname.startswith("fe-"), mname == "reference")
+        styles.append(_model_style(str(mname), seen.get(key, 0)))
+        seen[key] = seen.get(key, 0) + 1
+    for d in range(len(rec.drive_names)):
+        ax, axp = grid[0, d], grid[1, d]
         for i, lb in enumerate(rec.labels):
-            col = cols[i % len(cols)]
-            mag = np.abs(rec.point_m_per_N[i, d])
-            ax.loglog(rec.freqs_Hz, mag, color=col, lw=1.1, label=lb)
+            col, ls = styles[i] if i < len(styles) else (cols[i % len(cols)], "-")
+            alpha = rec.point_m_per_N[i, d]
+            mag_dB = 20 * np.log10(np.maximum(np.abs(alpha), 1e-300) / 1.0)       # dB re 1 m/N
+            ax.semilogx(rec.freqs_Hz, mag_dB, color=col, ls=ls, lw=1.1, label=lb)
+            axp.semilogx(rec.freqs_Hz, np.degrees(np.angle(alpha)), color=col, ls=ls, lw=0.9)
             for key, _, mk in RESONANCE_KEYS:
                 if key == "pinned_pinned_peak_Hz" and d != 0 or key == "pinned_pinned_antiresonance_Hz" and d == 0:
                     continue
                 fr = rec.resonances.get(key)
                 if fr is None or not np.isfinite(fr[i]):
                     continue
-                ax.plot([fr[i]], [np.interp(fr[i], rec.freqs_Hz, mag)], mk, color=col, ms=6, mfc="none", mew=1.3)
+                ax.plot([fr[i]], [np.interp(fr[i], rec.freqs_Hz, mag_dB)], mk, color=col, ms=6, mfc="none", mew=1.3)
         name = rec.drive_names[d].replace("_", " ")
         ax.set_title(f"Point receptance, driven {'at ' if 'mid' in name else ''}{name}", fontsize=10)
-        _log_freq_axis(ax)
-        ax.set_xlabel("frequency [Hz]")
-        ax.grid(True, which="both", alpha=0.25)
-    axes[0].set_ylabel("|receptance| [m/N]")
+        for a in (ax, axp):
+            _log_freq_axis(a)
+            a.grid(True, which="both", alpha=0.25)
+        axp.set_xlabel("frequency [Hz]")
+        axp.set_ylim(-180, 180)
+        axp.set_yticks([-180, -90, 0, 90, 180])
+    grid[0, 0].set_ylabel("|receptance| [dB re 1 m/N]")
+    grid[1, 0].set_ylabel("phase [°]")
+    axes = grid[0]
     h, lab = axes[0].get_legend_handles_labels()
     marks = [Line2D([], [], ls="", marker=mk, color="k", mfc="none", label=t) for _, t, mk in RESONANCE_KEYS]
     fig.legend(h + marks, lab + [m.get_label() for m in marks], loc="outside right center", fontsize=8, frameon=False)
-    figs = [Fig("receptance-point", fig, "Point receptance magnitude of the track (no vehicle) per model, driven at "
-                "mid-span and above a sleeper; markers: detected resonances (pinned-pinned peak at mid-span, "
-                "pinned-pinned anti-resonance above the sleeper, rail on pad, sleeper on ballast).")]
+    figs = [Fig("receptance-point", fig, "Point receptance of the track (no vehicle) per model, driven at mid-span "
+                "and above a sleeper: magnitude in dB re 1 m/N and phase (displacement against force, deg). "
+                "Colour by beam (reds: single, blues: double, green: Euler, black: the Green's-function "
+                "reference of the single Timoshenko rail on the same discrete supports), line style by "
+                "discretisation (solid: modal, dashed: FE, dotted: reference); markers: detected resonances "
+                "(pinned-pinned peak at mid-span, pinned-pinned anti-resonance above the sleeper, rail on pad, "
+                "sleeper on ballast).")]
     if rec.decay_dB_per_m.size:
         fig = _new_figure(9, 4.8)
         ax = fig.subplots()
