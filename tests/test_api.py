@@ -45,3 +45,22 @@ def test_simulate_and_compare_return_the_files_numbers(taichi_cpu, tmp_path):
         np.testing.assert_array_equal(ds["third_octave_level_dB"].values[i], ref["third_octave"]["level_dB"][i])
     assert ds["band_rms"].attrs["units"] == "N" and ds["band_difference_dB"].attrs["units"] == "dB"
     assert list(ds["baseline"].values) == ["a", "a"]
+
+
+def test_run_study_returns_the_study_file_as_a_tree(tmp_path):
+    """docs/api.md: workbench.run_study runs a study and returns its file as a DataTree. Oracle:
+    the study file read with h5py (same force array in its only batch)."""
+    import workbench
+    study = tmp_path / "tiny.toml"
+    study.write_text(
+        '[study]\nname = "tiny"\nconfig = "data/configs/seed_harmonic_single.toml"\nbatch_size = 1\n'
+        '[set]\n"run.duration_s" = 0.004\n"run.output_rate_Hz" = 10000.0\n"rail.end_margin_m" = 3.0\n'
+        '"rail.cutoff_frequency_Hz" = 1500.0\n"excitation.start_m" = 0.05\n'
+        '[axes.rail]\nsingle = { "rail.file" = "data/rail/seed_table2_single.toml" }\n')
+    tree = workbench.run_study(study, size="full", out=tmp_path / "out", workers=1)
+    path = tmp_path / "out" / "tiny.h5"
+    assert tree.attrs["railbench_path"] == str(path)
+    with h5py.File(path) as h:
+        (b,) = list(h["batches"])
+        np.testing.assert_array_equal(tree[f"batches/{b}/results/wheel_rail_force"].values,
+                                      h[f"batches/{b}/results/wheel_rail_force"][()])

@@ -10,6 +10,7 @@ bounded time per document (hypothesis deadline) and bounded memory, and it write
 from __future__ import annotations
 
 import copy
+import importlib
 import resource
 import tomllib
 from pathlib import Path
@@ -23,10 +24,9 @@ from hypothesis import strategies as st  # noqa: E402
 from helpers import config_text  # noqa: E402
 from workbench.config import REPO_ROOT, dumps_toml, load_config  # noqa: E402
 from workbench.errors import RailbenchInputError  # noqa: E402
-import workbench.compare  # noqa: E402,F401 - imports happen outside the deadline
-import workbench.receptance  # noqa: E402,F401
-import workbench.runner  # noqa: E402,F401
-import workbench.study_run  # noqa: E402,F401
+
+for _module in ("compare", "receptance", "runner", "study", "study_run"):    # imported outside the deadline
+    importlib.import_module(f"workbench.{_module}")
 
 BASE_DOC = tomllib.loads(config_text(rail="single", duration=0.05))
 BASE_DOC["rail"]["file"] = str(REPO_ROOT / BASE_DOC["rail"]["file"])
@@ -62,6 +62,11 @@ keys = st.one_of(st.sampled_from([f"{s}.{f}" for s, fs in FIELDS.items() for f i
 
 
 def _apply(doc: dict, path: str, value) -> None:
+    """Set a dotted path in a document; ``set.<dotted path>`` is one key of the [set] table."""
+    if path.startswith("set."):
+        if isinstance(doc.setdefault("set", {}), dict):
+            doc["set"][path[4:]] = value
+        return
     parts = path.split(".")
     cur = doc
     for p in parts[:-1]:
@@ -143,21 +148,6 @@ study_keys = st.sampled_from(["study.name", "study.config", "study.kind", "study
                               "paper.claims", "paper.claimz"])
 
 
-def _apply_study(doc: dict, path: str, value) -> None:
-    if path.startswith("set."):
-        doc.setdefault("set", {})
-        if isinstance(doc["set"], dict):
-            doc["set"][path[4:]] = value
-        return
-    parts = path.split(".")
-    cur = doc
-    for p in parts[:-1]:
-        if not isinstance(cur.get(p), dict):
-            cur[p] = {}
-        cur = cur[p]
-    cur[parts[-1]] = value
-
-
 @FUZZ
 @given(muts=st.lists(st.tuples(study_keys, values), min_size=1, max_size=3))
 def test_study_documents_are_accepted_or_refused_with_the_field_named(tmp_path_factory, muts):
@@ -166,7 +156,7 @@ def test_study_documents_are_accepted_or_refused_with_the_field_named(tmp_path_f
     folder = tmp_path_factory.mktemp("study")
     doc = copy.deepcopy(STUDY_BASE)
     for path, value in muts:
-        _apply_study(doc, path, value)
+        _apply(doc, path, value)
     path = folder / "fz.toml"
     data = _encode(doc)
     path.write_bytes(data)

@@ -286,20 +286,6 @@ def rich_tables(table: dict) -> list:
     return [make(f"{head}: time-domain metrics", metrics), make(f"{head}: bands", band_cols)]
 
 
-def format_table(table: dict, keys: list[str] | None = None) -> str:
-    rows = table["rows"]
-    keys = keys or [k for k in rows[0] if k not in ("variant", "model", "baseline") and not k.startswith("% ")
-                    or k in ("% peak_wheel_rail_force_N", "% peak_wheelset_displacement_m")]
-    w = max(12, max(len(r["variant"]) for r in rows) + 2)
-    head = f"{'variant':<{w}}" + "".join(f"{k[:22]:>24}" for k in keys)
-    lines = [f"comparison of {table['output']} [{table['units']}], wheel {table['wheel']}, against baseline "
-             f"{table['baseline']}", head]
-    for r in rows:
-        lines.append(f"{r['variant']:<{w}}" + "".join(f"{r[k]:>24.5g}" if isinstance(r[k], float) else f"{r[k]!s:>24}"
-                                                     for k in keys))
-    return "\n".join(lines)
-
-
 class _CallableModule(types.ModuleType):
     """``workbench.compare(...)`` is the Python API call (workbench.api.compare), and
     ``workbench.compare`` is also this module once imported: calling the module calls the API."""

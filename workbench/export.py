@@ -23,13 +23,13 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
 import re
 from pathlib import Path
 
 import numpy as np
 
 from .errors import RailbenchInputError
+from .store import atomic_write_bytes, staged_files, temp_name
 
 FORMATS = ("csv", "npz", "mat", "netcdf")
 OBSERVATION_POINTS = ("mid_span", "above_sleeper")   # order of /observation_point in every result file
@@ -100,23 +100,6 @@ def variant_table_rows(rf) -> tuple[list[str], list[str], list[list]]:
 
 def _with_unit(name: str, unit: str) -> str:
     return f"{name} [{unit}]" if unit and unit != "-" else name
-
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file beside ``path``, fsync it, rename it over ``path`` and
-    fsync the folder (workbench.store.durable_replace): never half-written, durable once returned."""
-    from .store import durable_replace
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-        durable_replace(tmp, path)
-    except OSError as exc:
-        raise RailbenchInputError("--out", str(path), "allowed: a file in a folder you can write to",
-                                  f"writing failed: {exc.strerror or exc}") from None
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def _check_targets(paths: list[Path], overwrite: bool) -> None:
@@ -204,7 +187,7 @@ def export(h5_path: str | Path, fmt: str, out_dir: str | Path, overwrite: bool =
 
 
 def _export_csv(rf, folder: Path, names: list[str], overwrite: bool) -> list[Path]:
-    from .store import check_writable_folder, fsync_path
+    from .store import check_writable_folder
     files: dict[Path, object] = {}
     for v, nm in zip(rf.variants, names):
         files[folder / f"{nm}.csv"] = v
@@ -218,8 +201,7 @@ def _export_csv(rf, folder: Path, names: list[str], overwrite: bool) -> list[Pat
     _check_targets(targets, overwrite)
     check_writable_folder(folder, "--out", folder)
     folder.mkdir(parents=True, exist_ok=True)
-    written: list[tuple[Path, Path]] = []        # (temporary, final): renamed only when all are written
-    try:
+    with staged_files("--out", folder) as written:     # renamed only when all are written
         for p, what in files.items():
             if what == "variants":
                 header, units, rows = variant_table_rows(rf)
@@ -229,22 +211,9 @@ def _export_csv(rf, folder: Path, names: list[str], overwrite: bool) -> list[Pat
             else:
                 header, arr = variant_columns(what)
                 data = _csv_bytes(header, arr)
-            tmp = p.with_name(f".{p.name}.tmp-{os.getpid()}")
+            tmp = temp_name(p)
             written.append((tmp, p))
-            with open(tmp, "wb") as fh:
-                fh.write(data)
-                fh.flush()
-                os.fsync(fh.fileno())
-        for tmp, p in written:
-            os.replace(tmp, p)
-        fsync_path(folder, folder=True)
-    except OSError as exc:
-        raise RailbenchInputError("--out", str(folder), "allowed: a folder you can write to",
-                                  f"writing failed: {exc.strerror or exc}") from None
-    finally:
-        for tmp, _ in written:
-            if tmp.exists():
-                tmp.unlink()
+            tmp.write_bytes(data)
     return targets
 
 
@@ -300,7 +269,7 @@ def _export_npz(rf, path: Path, names: list[str], overwrite: bool) -> Path:
     arrays["units"] = np.array(json.dumps(units, sort_keys=True))
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
-    _atomic_write_bytes(path, buf.getvalue())
+    atomic_write_bytes(path, buf.getvalue())
     return path
 
 
@@ -332,7 +301,7 @@ def _export_mat(rf, path: Path, names: list[str], overwrite: bool) -> Path:
     tree["units"] = json.dumps(units, sort_keys=True)
     buf = io.BytesIO()
     scipy.io.savemat(buf, tree, do_compression=True, long_field_names=True)
-    _atomic_write_bytes(path, buf.getvalue())
+    atomic_write_bytes(path, buf.getvalue())
     return path
 
 
@@ -340,12 +309,11 @@ def _export_netcdf(h5_path: Path, path: Path, overwrite: bool) -> Path:
     """netCDF-4 copy of the whole file (every group, named dimensions, units), written through
     xarray; complex receptances become ``<name>_real`` / ``<name>_imag`` (netCDF has no complex
     type)."""
-    import tempfile
     import warnings
 
     import xarray as xr
 
-    from .store import check_writable_folder, durable_replace
+    from .store import check_writable_folder
     _check_targets([path], overwrite)
     check_writable_folder(path.parent, "--out", path.parent)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -366,15 +334,8 @@ def _export_netcdf(h5_path: Path, path: Path, overwrite: bool) -> Path:
     finally:
         src.close()
     out = xr.DataTree.from_dict(nodes)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.tmp-", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
+    with staged_files("--out", path) as written:
+        tmp = temp_name(path)
+        written.append((tmp, path))
         out.to_netcdf(tmp, engine="h5netcdf")
-        durable_replace(tmp, path)
-    except OSError as exc:
-        raise RailbenchInputError("--out", str(path), "allowed: a file in a folder you can write to",
-                                  f"writing failed: {exc.strerror or exc}") from None
-    finally:
-        tmp.unlink(missing_ok=True)
     return path

@@ -124,8 +124,10 @@ def spectral_element_matrices(sec: BeamSection, le: float, p: int = SPECTRAL_ORD
     """(K, M) of an order-p spectral Timoshenko element, DOF order (w_0..w_p, psi_0..psi_p): w and
     psi interpolated independently on the p + 1 GLL nodes, stiffness integrated exactly (Gauss,
     p + 1 points), mass lumped by GLL quadrature (diagonal; spectral accuracy, so the explicit
-    scheme needs no solve). Frequency error of one simply supported bay at 2 elements per bay:
-    1.4e-6 against 2.2e-3 for 8 IIE elements (benchmarks/fe_element_passing.py)."""
+    scheme needs no solve). The spectral element method: Patera (1984), J. Comput. Phys. 54,
+    468-488; GLL nodes with GLL-quadrature (diagonal) mass: Komatitsch & Tromp (1999), Geophys. J.
+    Int. 139, 806-822. Frequency error of one simply supported bay at 2 elements per bay: 1.4e-6
+    against 2.2e-3 for 8 IIE elements (test_reference_tracks, benchmarks/fe_element_passing.py)."""
     EI, kGA, m, rI = sec.bending_stiffness_N_m2, sec.shear_stiffness_N, sec.mass_per_length_kg_per_m, sec.rotary_inertia_kg_m
     nodes, wn = gll_nodes(p)
     xg, wg = np.polynomial.legendre.leggauss(p + 1)

@@ -17,7 +17,6 @@ import html
 import io
 import json
 import math
-import os
 import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -849,17 +848,13 @@ def write_pdf(rf, sections: list[Section], path: Path) -> int:
 # ------------------------------------------------------------------------------------------
 # Entry point
 # ------------------------------------------------------------------------------------------
-def _tmp(path: Path) -> Path:
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
-
-
 def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = False) -> dict:
     """Write ``<out_dir>/<stem>.html``, ``<out_dir>/<stem>.pdf`` and the figures as PNG under
     ``<out_dir>/<stem>_figures/``; returns {"html": Path, "pdf": Path, "figures": [Path, ...]}.
     Refuses to replace existing outputs unless ``overwrite``; every file is written under a
     temporary name in its folder and renamed."""
     from .results import load
-    from .store import check_writable_folder, fsync_path
+    from .store import check_writable_folder, staged_files, temp_name
     h5_path = Path(h5_path)
     out_dir = Path(out_dir)
     stem = h5_path.stem
@@ -888,36 +883,22 @@ def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = Fal
         f.figure.savefig(buf, format="png", dpi=DPI)
         f.png = buf.getvalue()
         f.figure.set_layout_engine("none")      # keep the computed layout for the PDF (saves a re-layout)
-    written: list[tuple[Path, Path]] = []
-    try:
+    fig_paths = []
+    with staged_files("--out", out_dir) as written:    # all renamed together, data on disk first
         out_dir.mkdir(parents=True, exist_ok=True)
         fig_dir.mkdir(exist_ok=True)
-        fig_paths = []
         for f in figs:
             p = fig_dir / f"{f.name}.png"
-            t = _tmp(p)
+            t = temp_name(p)
             written.append((t, p))
             t.write_bytes(f.png)
             fig_paths.append(p)
-        t = _tmp(html_path)
+        t = temp_name(html_path)
         written.append((t, html_path))
         t.write_text(render_html(rf, sections), encoding="utf-8")
-        t = _tmp(pdf_path)
+        t = temp_name(pdf_path)
         written.append((t, pdf_path))
         write_pdf(rf, sections, t)
-        for t, _ in written:                     # durable: data on disk before any name changes
-            fsync_path(t)
-        for t, p in written:
-            os.replace(t, p)
-        fsync_path(fig_dir, folder=True)
-        fsync_path(out_dir, folder=True)
-    except OSError as exc:
-        raise RailbenchInputError("--out", str(out_dir), "allowed: a folder you can write to",
-                                  f"writing the report failed: {exc.strerror or exc}") from None
-    finally:
-        for t, _ in written:
-            if t.exists():
-                t.unlink()
     keep = set(fig_paths)
     for old in fig_dir.glob("*.png"):            # stale figures of an earlier report (overwrite only)
         if old not in keep:

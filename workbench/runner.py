@@ -164,6 +164,7 @@ class Preflight:
     steps: int | None           # None: automatic time step, known after the stability analysis
     output_samples: int
     output_bytes: int
+    shared: dict                # the BATCH_SHARED values, checked equal across the batch
 
 
 def preflight(variants: list[RunConfig], allow_large: bool = False) -> Preflight:
@@ -226,7 +227,8 @@ def preflight(variants: list[RunConfig], allow_large: bool = False) -> Preflight
                                       f"{MAX_OUTPUT_BYTES / 2**30:g} GiB per batch (lower the rate or the duration, "
                                       "or pass --allow-large)")
     return Preflight(length_m=L, n_sleepers=n_s, n_modes=nm, n_dof=n_dof, min_length_m=min_len,
-                     run_distance_m=run_dist, steps=steps, output_samples=n_out, output_bytes=out_bytes)
+                     run_distance_m=run_dist, steps=steps, output_samples=n_out, output_bytes=out_bytes,
+                     shared=shared)
 
 
 def check_steps(n_steps: int, dt_s: float, duration_s: float, allow_large: bool) -> None:
@@ -240,7 +242,7 @@ def check_steps(n_steps: int, dt_s: float, duration_s: float, allow_large: bool)
 def prepare(variants: list[RunConfig], allow_large: bool = False) -> PreparedBatch:
     """Everything the kernel needs, computed in Python (no Taichi). :func:`preflight` first."""
     pre = preflight(variants, allow_large)
-    shared = {name: _same(variants, get, name) for name, get in BATCH_SHARED}
+    shared = pre.shared
     web = shared["rail.web.kind"]
     ls = shared["track.sleeper_spacing_m"]
     duration = shared["run.duration_s"]

@@ -183,6 +183,51 @@ def durable_replace(tmp: str | Path, path: str | Path) -> None:
     fsync_path(Path(path).parent, folder=True)
 
 
+def temp_name(path: Path) -> Path:
+    """The temporary name a file is written under before its rename (``.<name>.tmp-<pid>``; stale
+    ones of dead processes are removed by workbench.study_run._remove_stale_temps)."""
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+
+
+def atomic_write_bytes(path: str | Path, data: bytes, field: str = "--out") -> None:
+    """``data`` to ``path`` under a temporary name, fsynced, renamed, folder fsynced (durable
+    once returned, never half-written); an OSError becomes RailbenchInputError naming ``field``."""
+    path = Path(path)
+    tmp = temp_name(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_bytes(data)
+        durable_replace(tmp, path)
+    except OSError as exc:
+        raise RailbenchInputError(field, str(path), "allowed: a file in a folder you can write to",
+                                  f"writing failed: {exc.strerror or exc}") from None
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def staged_files(field: str, where: Path):
+    """Several files committed together: the block writes each to ``temp_name(final)`` and appends
+    ``(tmp, final)`` to the yielded list; on success every temporary is fsynced, then all are
+    renamed and their folders fsynced (no name changes before every file's data is on disk); on
+    failure none is renamed and the temporaries are removed. OSError -> RailbenchInputError."""
+    written: list[tuple[Path, Path]] = []
+    try:
+        yield written
+        for tmp, _ in written:
+            fsync_path(tmp)
+        for tmp, final in written:
+            os.replace(tmp, final)
+        for folder in sorted({final.parent for _, final in written}):
+            fsync_path(folder, folder=True)
+    except OSError as exc:
+        raise RailbenchInputError(field, str(where), "allowed: a folder you can write to",
+                                  f"writing failed: {exc.strerror or exc}") from None
+    finally:
+        for tmp, _ in written:
+            tmp.unlink(missing_ok=True)
+
+
 def _create(grp: h5py.Group, name: str, data: np.ndarray, dims: tuple[str, ...], units: str, desc: str,
             compress: bool = True) -> h5py.Dataset:
     data = np.asarray(data)
@@ -783,6 +828,14 @@ class _Checker:
             self.finite.add(where)
         return ds
 
+    def names(self, grp, damaged: bool = True) -> list[str]:
+        """The member names of a group, or [] with the problem recorded if it cannot be listed."""
+        try:
+            return list(grp)
+        except Exception as exc:
+            self.bad(grp.name, f"cannot be listed ({_exc(exc)})" + ("; the file is damaged" if damaged else ""))
+            return []
+
     def group(self, grp, name: str, required: bool = True):
         return self.get(grp, name, kind="group", required=required)
 
@@ -955,12 +1008,7 @@ class _Checker:
                 self.dataset(grp, name, NUM_KINDS, shape=want, units=units, dims=dims, finite=True)
         vt = self.group(g, "variant_table")
         if vt is not None:
-            try:
-                names = list(vt)
-            except Exception as exc:
-                self.bad(vt.name, f"cannot be listed ({_exc(exc)}); the file is damaged")
-                names = []
-            for name in names:
+            for name in self.names(vt):
                 if name == "_config_json":
                     continue
                 ds = self.dataset(vt, name, NUM_KINDS + STRING_KINDS + "b", shape=(sizes["variant"],))
@@ -1010,12 +1058,7 @@ class _Checker:
         if res is not None:
             for name in RESONANCE_KEYS:
                 self.dataset(res, name, "f", shape=(sizes["model"],))
-            try:
-                extra = [k for k in res if k not in RESONANCE_KEYS]
-            except Exception as exc:
-                self.bad(res.name, f"cannot be listed ({_exc(exc)}); the file is damaged")
-                extra = []
-            for name in extra:
+            for name in [k for k in self.names(res) if k not in RESONANCE_KEYS]:
                 self.dataset(res, name, "f", shape=(sizes["model"],))
         mds = self.get(g, "model", required=False)
         if isinstance(mds, h5py.Dataset):
@@ -1062,12 +1105,7 @@ class _Checker:
             self.bad(vt.name, f"cannot be walked ({_exc(exc)}); the file is damaged")
         lv = self.group(vt, "levels", required=False)
         if lv is not None:
-            try:
-                axes_names = list(lv)
-            except Exception as exc:
-                self.bad(lv.name, f"cannot be listed ({_exc(exc)})")
-                axes_names = []
-            for a in axes_names:
+            for a in self.names(lv, damaged=False):
                 self.strings(self.dataset(lv, a, STRING_KINDS, shape=(n,)))
         self.dataset(vt, "rail.model", STRING_KINDS, shape=(n,))
         batch = self.strings(self.dataset(vt, "batch", STRING_KINDS, shape=(n,)))

@@ -88,8 +88,8 @@ def _write_part(study: Study, b: Batch, result, path: Path) -> None:
     with h5py.File(path, "a") as h:          # the rename already happened: mark what it belongs to
         h.attrs["batch_key"] = b.key
         h.attrs["setup_time_s"] = float(getattr(result, "setup_s", 0.0))
-    with open(path, "rb+") as fh:             # the attributes are durable before the seal exists
-        os.fsync(fh.fileno())
+    from .store import fsync_path
+    fsync_path(path)                         # the attributes are durable before the seal exists
     _write_seal(path)                        # only now does the part count as finished
 
 
@@ -108,27 +108,9 @@ def _file_sha256(path: Path) -> str:
 def _write_seal(path: Path) -> None:
     """A part counts as finished only with its seal: the file's size and sha256, written
     atomically after the part (a part without a matching seal is recomputed)."""
-    _atomic_write_bytes(_seal_path(path), json.dumps({"size_bytes": path.stat().st_size,
-                                                      "sha256": _file_sha256(path)}).encode())
-
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Temporary file, fsync, rename, fsync of the folder: atomic and durable."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-        fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-    finally:
-        tmp.unlink(missing_ok=True)
+    from .store import atomic_write_bytes
+    atomic_write_bytes(_seal_path(path), json.dumps({"size_bytes": path.stat().st_size,
+                                                     "sha256": _file_sha256(path)}).encode())
 
 
 def _sealed(path: Path) -> bool:
@@ -333,7 +315,8 @@ def _save_receptance_job(path: Path, out: tuple) -> None:
                   res_keys=np.array(list(res)), res_values=np.array([float(v) for v in res.values()]))
     buf = io.BytesIO()
     np.savez(buf, **arrays)
-    _atomic_write_bytes(path, buf.getvalue())
+    from .store import atomic_write_bytes
+    atomic_write_bytes(path, buf.getvalue())
 
 
 def _load_receptance_job(path: Path) -> tuple | None:
