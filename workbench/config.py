@@ -106,9 +106,7 @@ def resolve_document(doc: dict, base: Path) -> dict:
         if isinstance(kmh, bool) or not isinstance(kmh, (int, float)):
             raise RailbenchInputError("run.speed_km_per_h", kmh, "must be a number (>= 0 [km/h])", "not numeric")
         from .params import RunParams
-        import dataclasses as _dc
-        meta = next(fl.metadata for fl in _dc.fields(RunParams) if fl.name == "speed_m_per_s")
-        hi_kmh = meta["le"] * 3.6
+        hi_kmh = RunParams.__dataclass_fields__["speed_m_per_s"].metadata["le"] * 3.6
         if not (math.isfinite(kmh) and 0.0 <= kmh <= hi_kmh):   # echo the unit the user typed
             raise RailbenchInputError("run.speed_km_per_h", kmh, f"allowed: >= 0 and <= {hi_kmh:g} [km/h]")
         run["speed_m_per_s"] = float(kmh) / 3.6
@@ -197,8 +195,9 @@ def _relabel(cfg: RunConfig, label: str) -> RunConfig:
 def load_config(path: str | Path) -> tuple[list[RunConfig], dict]:
     """Read a configuration file: returns the variants and the resolved, self-contained input."""
     path = Path(path)
-    if not path.is_file() and shipped(str(path)) is not None and shipped(str(path)).is_file():
-        path = shipped(str(path))                 # a bundled configuration named data/configs/...
+    bundled = shipped(str(path))
+    if not path.is_file() and bundled is not None and bundled.is_file():
+        path = bundled                            # a bundled configuration named data/configs/...
     if not path.is_file():
         raise RailbenchInputError("CONFIG", str(path), "must be an existing TOML file (or a bundled one, "
                                   "data/configs/...)")
