@@ -1,8 +1,9 @@
 """Python API (issue 12, docs/api.md).
 
 Oracles: the HDF5 file the API wrote, read directly with h5py (the tree must hold the same
-numbers), and ``workbench.compare.compare_file`` (the table ``railbench compare`` prints): the
-Dataset must carry the same values under named dimensions. The example script of docs/api.md
+numbers), and the comparison's definitions applied by hand to the file's own force array (peak
+force, band RMS of the Welch PSD, change to the baseline in %): the Dataset must carry those
+values under named dimensions. The example script of docs/api.md
 runs as a user would run it, from a folder outside the repository."""
 
 import subprocess
@@ -25,26 +26,31 @@ def test_docs_api_example_runs_outside_the_repository(tmp_path):
 def test_simulate_and_compare_return_the_files_numbers(taichi_cpu, tmp_path):
     import workbench
     from helpers import config_text
-    from workbench.compare import compare_file
-    from workbench.results import load
+    from workbench.compare import band_rms, psd
     cfg = tmp_path / "c.toml"
     cfg.write_text(config_text(duration=0.004, start=0.05) + '\n[[variants]]\nlabel = "a"\n\n[[variants]]\n'
                    'label = "soft"\nset = { "track.pad_stiffness_N_per_m" = 3e7 }\n')
     out = tmp_path / "r.h5"
     tree = workbench.simulate(cfg, out)
     with h5py.File(out) as h:
-        np.testing.assert_array_equal(tree["results/wheel_rail_force"].values, h["results/wheel_rail_force"][()])
+        F = h["results/wheel_rail_force"][()]
+        t = h["time"][()]
+        np.testing.assert_array_equal(tree["results/wheel_rail_force"].values, F)
     assert tree["results/wheel_rail_force"].dims == ("variant", "time", "wheel")
     assert tree["results/wheel_rail_force"].attrs["units"] == "N"
     ds = workbench.compare(tree, baseline="a")
-    ref = compare_file(load(out), "wheel_rail_force", "a", None)
-    for i, row in enumerate(ref["rows"]):
-        assert ds["metric_value"].sel(variant=row["variant"], metric="peak_wheel_rail_force_N") == \
-            row["peak_wheel_rail_force_N"]
-        np.testing.assert_array_equal(ds["band_rms"].sel(variant=row["variant"], band="0-200 Hz"), row["rms 0-200 Hz"])
-        np.testing.assert_array_equal(ds["third_octave_level_dB"].values[i], ref["third_octave"]["level_dB"][i])
+    fs = 1.0 / (t[1] - t[0])
+    for i, label in enumerate(["a", "soft"]):
+        assert ds["metric_value"].sel(variant=label, metric="peak_wheel_rail_force_N") == F[i, :, 0].max()
+        f, p = psd(F[i, :, 0], fs)
+        np.testing.assert_allclose(ds["band_rms"].sel(variant=label, band="0-200 Hz"), band_rms(f, p, 0.0, 200.0),
+                                   rtol=1e-12)
+    np.testing.assert_allclose(ds["metric_change_percent"].sel(variant="soft", metric="peak_wheel_rail_force_N"),
+                               100.0 * (F[1, :, 0].max() / F[0, :, 0].max() - 1.0), rtol=1e-12)
     assert ds["band_rms"].attrs["units"] == "N" and ds["band_difference_dB"].attrs["units"] == "dB"
+    assert ds["band_difference_dB"].sel(variant="a").values.tolist() == [0.0] * ds.sizes["band"]
     assert list(ds["baseline"].values) == ["a", "a"]
+    assert ds["third_octave_level_dB"].dims == ("variant", "third_octave")
 
 
 def test_run_study_returns_the_study_file_as_a_tree(tmp_path):

@@ -164,15 +164,15 @@ def test_receptance_command_writes_file_and_plot(tmp_path):
 
 def test_receptance_command_honours_the_rail_fields(tmp_path):
     """`railbench receptance` builds every model from the configuration's own rail fields: two
-    configurations that differ only in rail.elements_per_bay (4 and 8) give FE receptances equal
+    configurations that differ only in rail.elements_per_bay (8 and 16) give FE receptances equal
     to workbench.receptance.track_receptance with those meshes (1e-12) and different from each
-    other (the coarse mesh is stiffer near the pinned-pinned frequency); rail.n_modes reaches the
+    other (the meshes differ by ~1e-4 near the pinned-pinned frequency); rail.n_modes reaches the
     modal rail the same way."""
     from workbench.config import load_config
     from workbench.receptance import track_receptance
     freqs = np.arange(800.0, 1200.1, 100.0)
     got = {}
-    for epb, nm in ((4, 120), (8, 160)):
+    for epb, nm in ((8, 120), (16, 160)):
         text = config_text(rail="single", kind="smooth").replace(
             "cutoff_frequency_Hz = 1500.0", f"cutoff_frequency_Hz = 1500.0\nelements_per_bay = {epb}\nn_modes = {nm}")
         cfg = write_config(tmp_path, text, name=f"c{epb}.toml")
@@ -186,8 +186,8 @@ def test_receptance_command_honours_the_rail_fields(tmp_path):
         for i, model in enumerate(("fe-timoshenko", "modal-timoshenko")):
             ref = track_receptance(model, c.rail, c.track, c.vehicle, freqs, n_bays=40).point_m_per_N
             np.testing.assert_allclose(got[epb][i], ref, rtol=1e-12)
-    assert np.max(np.abs(got[4][0] / got[8][0] - 1)) > 1e-3
-    assert np.max(np.abs(got[4][1] / got[8][1] - 1)) > 1e-6
+    assert np.max(np.abs(got[8][0] / got[16][0] - 1)) > 1e-5
+    assert np.max(np.abs(got[8][1] / got[16][1] - 1)) > 1e-6
 
 
 def test_simulate_fe_rail(taichi_cpu, tmp_path):

@@ -62,10 +62,16 @@ def test_compare_command_prints_and_stores(taichi_cpu, tmp_path):
     res = runner.invoke(app, ["compare", str(out), "--baseline", "a", "--store"])
     assert res.exit_code == 0, res.output
     assert "200-1000 Hz" in res.output and "soft" in res.output
+    import xarray as xr
     with h5py.File(out) as h:
-        g = h["comparison/wheel_rail_force"]
-        assert g.attrs["baseline"] == "variant 'a'"
-        assert g["dB 200-1000 Hz"][0] == 0.0 and g["peak_wheel_rail_force_N"].attrs["units"] == "N"
+        assert h["comparison/wheel_rail_force"].attrs["baseline"] == "variant 'a'"
+    with xr.open_dataset(out, group="comparison/wheel_rail_force", engine="h5netcdf") as g:
+        assert float(g["band_difference_dB"].sel(variant="a", band="200-1000 Hz")) == 0.0
+        assert g["metric_units"].sel(metric="peak_wheel_rail_force_N").item() == "N"
+        assert g["band_rms"].attrs["units"] == "N"
+        from workbench.compare import compare_file
+        from workbench.results import load
+        xr.testing.assert_identical(g.drop_attrs(), compare_file(load(out), baseline="a").drop_attrs())
     assert runner.invoke(app, ["inspect", str(out)]).exit_code == 0
     bad = runner.invoke(app, ["compare", str(out), "--baseline", "nope"])
     assert bad.exit_code == 2 and "--baseline" in bad.output

@@ -64,7 +64,7 @@ def test_mean_filter_fe_kernel(taichi_cpu, d):
     base = dict(duration=0.002, dt=dt, cutoff=1500.0, start=0.05)
     text = lambda rate, filt: config_text(**base, rate=rate, filt=filt).replace(
         'file = "data/rail/seed_table2_single.toml"',
-        'file = "data/rail/seed_table2_single.toml"\nmodel = "fe-timoshenko"\nelements_per_bay = 4')
+        'file = "data/rail/seed_table2_single.toml"\nmodel = "fe-timoshenko"\nelements_per_bay = 4\nfe_element = \"iie\"')
     every = _run(text(1 / dt, "sample"))
     mean = _run(text(1 / (d * dt), "mean"))
     for k in KEYS:

@@ -52,9 +52,10 @@ def test_reference_converges_with_the_number_of_supports(single):
 
 
 def test_fe_converges_to_the_reference(single):
-    """Oracle: the semi-analytical infinite rail. The FE rail (IIE, l_s/8, 120 bays, driven in the
-    middle) must match |receptance| within 1 % below 900 Hz at mid-span and above a sleeper and
-    put the pinned-pinned peak within 0.5 %; coarser meshes (l_s/2, l_s/4) must be worse."""
+    """Oracle: the semi-analytical infinite rail. The default FE rail (order-4 spectral elements,
+    8 node intervals per bay, 120 bays, driven in the middle) must match |receptance| within 1 %
+    below 900 Hz at mid-span and above a sleeper and put the pinned-pinned peak within 0.5 %; for
+    the IIE element, coarser meshes (l_s/2, l_s/4) must be worse than l_s/8 (convergence)."""
     ref, fe = single["reference"], single["fe-timoshenko"]
     low = FREQS < 900
     for d in range(2):
@@ -67,8 +68,9 @@ def test_fe_converges_to_the_reference(single):
     assert fe.end_ratio < 0.05
     f_chk = FREQS[(FREQS > 400) & (FREQS < 900)][::4]
     errs = []
+    iie = dataclasses.replace(c.rail, fe_element="iie")
     for epb in (2, 4, 8):
-        r = track_receptance("fe-timoshenko", c.rail, c.track, c.vehicle, f_chk, elements_per_bay=epb)
+        r = track_receptance("fe-timoshenko", iie, c.track, c.vehicle, f_chk, elements_per_bay=epb)
         errs.append(np.max(np.abs(np.abs(r.point_m_per_N[0]) / np.abs(track_receptance(
             "reference", c.rail, c.track, c.vehicle, f_chk).point_m_per_N[0]) - 1)))
     assert errs[0] > errs[1] > errs[2], errs

@@ -60,32 +60,37 @@ def test_modal_single_rail_matches_the_green_function_reference(name):
 
 @pytest.mark.parametrize("name", ["zhai-3-layer", "A-stiff-pad-2-layer", "C-1000MN-3-layer"])
 def test_modal_double_rail_matches_the_converged_fe_double_rail(name):
-    """Oracle: the FE double rail (IIE elements, a different discretisation of the same double
-    beam), Richardson-extrapolated from l_s/32 and l_s/64 with its fitted order 2; the
-    extrapolation's own uncertainty is taken as |FE(l_s/64) - extrapolated|. The modal double rail
+    """Oracle: the FE double rail, a different discretisation of the same double beam: order-4
+    spectral elements at 32 node intervals per bay, with its own uncertainty taken as
+    |FE(32) / FE(16) - 1| (6e-5 to 7e-4 on these tracks). Cross-checked once against a third
+    discretisation, the IIE double rail Richardson-extrapolated from l_s/32 and l_s/64 with its
+    fitted order 2: they agree within 7.5e-7 (zhai) and 1.3e-5 (A), measured. The modal double rail
     at the default settings must match the point receptance within 1 % + that uncertainty at
     50-900 Hz, and at 960 modes within 0.3 % + it."""
     c = configs(rail="double", cutoff=3000.0)[0]
     tr = tracks(c.track)[name]
-    f32 = track_receptance("fe-double-timoshenko", c.rail, tr, c.vehicle, FREQS, elements_per_bay=32).point_m_per_N
-    f64 = track_receptance("fe-double-timoshenko", c.rail, tr, c.vehicle, FREQS, elements_per_bay=64).point_m_per_N
-    ext = np.abs(f64) + (np.abs(f64) - np.abs(f32)) / 3.0
-    unc = float(np.max(np.abs(np.abs(f64) / ext - 1)))
+    f16 = track_receptance("fe-double-timoshenko", c.rail, tr, c.vehicle, FREQS, elements_per_bay=16).point_m_per_N
+    ext = track_receptance("fe-double-timoshenko", c.rail, tr, c.vehicle, FREQS, elements_per_bay=32).point_m_per_N
+    ext = np.abs(ext)
+    unc = float(np.max(np.abs(np.abs(f16) / ext - 1)))
     for nm, tol in ((0, 0.01), (960, 3e-3)):
         m = track_receptance("modal-double-timoshenko", dataclasses.replace(c.rail, n_modes=nm), tr, c.vehicle, FREQS)
         err = float(np.max(np.abs(np.abs(m.point_m_per_N) / ext - 1)))
         assert err < tol + unc, (nm, err, unc)
 
 
-def _line_amplitudes(model, epb, speed_kmh, freqs_Hz, duration=0.2, fe_element="iie"):
+def _line_amplitudes(model, epb, speed_kmh, freqs_Hz, duration=0.2, fe_element=None):
     """Least-squares amplitudes [N] of the leading wheel's contact force at exact frequencies, smooth
-    track (the response is periodic in v / l_s, so lines at its multiples are exact)."""
+    track (the response is periodic in v / l_s, so lines at its multiples are exact). ``fe_element``:
+    None keeps the configuration's default element."""
     from workbench.runner import prepare, run_batch
     c = configs(rail="single", kind="smooth", speed_kmh=speed_kmh, duration=duration, rate=20000.0,
                 cutoff=3000.0, margin=6.0, filt="mean")[0]
     c = with_override(c, "rail.model", model)
     if model.startswith("fe"):
-        c = with_override(with_override(c, "rail.elements_per_bay", epb), "rail.fe_element", fe_element)
+        c = with_override(c, "rail.elements_per_bay", epb)
+        if fe_element is not None:
+            c = with_override(c, "rail.fe_element", fe_element)
     b = prepare([c])
     P = run_batch(b, workers=1).arrays["o_force"][0, :, 0]
     t = np.arange(len(P)) * b.dt_s * b.decim
@@ -106,8 +111,8 @@ def test_sleeper_passing_force_of_the_default_modal_rail(taichi_cpu):
     15 % (measured <= 10 %; they were 24 / 4 / 1 N against 226 / 153 / 189 N at the 3rd-5th)."""
     v = 300.0 / 3.6
     f = v / 0.6 * np.arange(1, 6)
-    fe16 = _line_amplitudes("fe-timoshenko", 16, 300.0, f)
-    fe8 = _line_amplitudes("fe-timoshenko", 8, 300.0, f[:1])
+    fe16 = _line_amplitudes("fe-timoshenko", 16, 300.0, f, fe_element="iie")
+    fe8 = _line_amplitudes("fe-timoshenko", 8, 300.0, f[:1], fe_element="iie")
     assert abs(fe8[0] / fe16[0] - 1) < 0.01
     modal = _line_amplitudes("modal-timoshenko", 0, 300.0, f)
     assert abs(modal[0] / fe16[0] - 1) < 0.05, (modal, fe16)
@@ -115,7 +120,7 @@ def test_sleeper_passing_force_of_the_default_modal_rail(taichi_cpu):
 
 
 def test_fe_load_point_compliance_is_independent_of_the_position_in_the_element():
-    """Oracle: the same FE track meshed 8 times finer (l_s/64), statically. With the element's
+    """Oracle: the same IIE FE track meshed 8 times finer (l_s/64), statically. With the element's
     clamped-clamped interior compliance in series (workbench.fe_rail.interior_compliance_m_per_N),
     the static compliance under a load anywhere inside an l_s/8 element must equal the fine mesh's
     within 1e-4 (without it the interpolated compliance mid-element is too low: the cause of the
@@ -123,8 +128,9 @@ def test_fe_load_point_compliance_is_independent_of_the_position_in_the_element(
     c = configs(rail="single")[0]
     sec = c.rail.section
     import scipy.sparse.linalg as spla
-    coarse = assemble_fe_track("fe-timoshenko", c.rail, c.track, 40, 8)
-    fine = assemble_fe_track("fe-timoshenko", c.rail, c.track, 40, 64)
+    iie = dataclasses.replace(c.rail, fe_element="iie")
+    coarse = assemble_fe_track("fe-timoshenko", iie, c.track, 40, 8)
+    fine = assemble_fe_track("fe-timoshenko", iie, c.track, 40, 64)
     le = coarse.node_x_m[1]
     tab = interior_compliance_m_per_N(sec, le)
     sc, sf = spla.splu(coarse.K.tocsc()), spla.splu(fine.K.tocsc())
@@ -153,10 +159,10 @@ def test_fe_element_passing_line_drops_with_the_interior_compliance(taichi_cpu, 
     1111 Hz, second order in l_e), which c_int does not cancel (docs/model.md; issue 9 open)."""
     v = 300.0 / 3.6
     f = np.array([v / (0.6 / 8)])
-    with_c = _line_amplitudes("fe-timoshenko", 8, 300.0, f)[0]
+    with_c = _line_amplitudes("fe-timoshenko", 8, 300.0, f, fe_element="iie")[0]
     import workbench.fe_system as fs
     monkeypatch.setattr(fs, "interior_compliance_m_per_N", lambda sec, le, kind, n=64: np.zeros(n + 1))
-    without = _line_amplitudes("fe-timoshenko", 8, 300.0, f)[0]
+    without = _line_amplitudes("fe-timoshenko", 8, 300.0, f, fe_element="iie")[0]
     assert 20 * np.log10(without / with_c) > 20.0, (without, with_c)
 
 
@@ -196,7 +202,7 @@ def test_spectral_fe_rail_statics_and_pinned_pinned_frequency():
     assert abs(f / f_ex - 1) < 1e-5, (f, f_ex)
     # (2) statics on the shipped track
     spec = assemble_fe_track("fe-timoshenko", spec_rail, c.track, 24, 8)
-    fine = assemble_fe_track("fe-timoshenko", c.rail, c.track, 24, 64)
+    fine = assemble_fe_track("fe-timoshenko", dataclasses.replace(c.rail, fe_element="iie"), c.track, 24, 64)
     corr = spectral_correction_m_per_N("fe-timoshenko", spec_rail, c.track)
     assert corr.shape == (2, 65) and np.all(corr >= 0) and np.all(corr[:, [0, -1]] == 0)
     tab = interior_compliance_m_per_N(sec, ls / 64)
@@ -214,7 +220,8 @@ def test_spectral_fe_rail_statics_and_pinned_pinned_frequency():
 
 
 def test_spectral_fe_rail_has_no_element_passing_line(taichi_cpu):
-    """Oracle: mesh refinement, 8 against 16 node intervals per bay, on smooth track at 300 km/h
+    """Oracle: mesh refinement of the default FE rail (order-4 spectral elements), 8 against 16
+    node intervals per bay, on smooth track at 300 km/h
     (the issue's criterion: no line at v/l_e or its harmonics more than 3 dB above the converged
     rail). With order-4 spectral elements v/l_e is the 2nd sleeper-passing harmonic (278 Hz) and its
     multiples; the 8th (1111 Hz), where the IIE rail at l_s/8 was +3.3 dB, is also checked.
@@ -222,8 +229,8 @@ def test_spectral_fe_rail_has_no_element_passing_line(taichi_cpu):
     the IIE rail at l_s/32 (converged): 8th +0.56 dB, 7th +0.2 dB (IIE l_s/8: +3.3 and +3.7 dB)."""
     v = 300.0 / 3.6
     f = v / 0.6 * np.array([2, 4, 7, 8, 9, 16])
-    a8 = _line_amplitudes("fe-timoshenko", 8, 300.0, f, fe_element="spectral4")
-    a16 = _line_amplitudes("fe-timoshenko", 16, 300.0, f, fe_element="spectral4")
+    a8 = _line_amplitudes("fe-timoshenko", 8, 300.0, f)      # the default element (spectral4)
+    a16 = _line_amplitudes("fe-timoshenko", 16, 300.0, f)
     excess = 20 * np.log10(a8 / a16)
     assert np.all(excess < 3.0), dict(zip(f.round(), excess.round(2)))
     assert np.all(np.abs(excess[:5]) < 1.0), dict(zip(f.round(), excess.round(2)))

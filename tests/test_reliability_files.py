@@ -405,7 +405,7 @@ def _assert_durable(log: list[tuple], final: Path) -> None:
 
 def test_item17_atomic_h5_fsyncs_file_and_folder(tmp_path, sync_log):
     p = tmp_path / "sub" / "x.h5"
-    with store._atomic_h5(p, overwrite=False) as h:
+    with store.atomic_h5(p, overwrite=False) as h:
         h["x"] = np.arange(3)
     _assert_durable(sync_log, p)
 
@@ -436,7 +436,7 @@ def test_item17_report_is_durable(sim, tmp_path, sync_log, monkeypatch):
 
     from workbench import report
     fig = plt.figure(figsize=(2, 1))
-    monkeypatch.setattr(report, "build_sections", lambda rf: [report.Section(
+    monkeypatch.setattr(report, "build_sections", lambda rf, fit_doc=None: [report.Section(
         "summary", [report.Para("x"), report.Fig("one", fig, "a figure")])])
     paths = report.write_report(sim, tmp_path / "rep")
     plt.close(fig)

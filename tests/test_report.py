@@ -63,8 +63,10 @@ def test_report_html_sections_and_embedded_figures(smoke_report):
     html_text = smoke_report["html"].read_text(encoding="utf-8")
     assert _section_ids(html_text) == STUDY_SECTIONS
     figs = smoke_report["figures"]
-    # 2 cases x (time histories, spectra) + receptance magnitude + decay rate + third-octave difference
-    assert len(figs) == 7
+    # 2 cases x (time histories, impact zoom and difference, spectra) + receptance magnitude + decay
+    # rate + third-octave difference
+    assert len(figs) == 9
+    assert sum(p.name.startswith("zoom-difference-") for p in figs) == 2
     assert all(p.is_file() and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in figs)
     assert {p.parent.name for p in figs} == {"smoke_figures"}
     assert html_text.count('src="data:image/png;base64,') == len(figs)
@@ -105,19 +107,21 @@ def test_report_refuses_to_overwrite(smoke_h5, smoke_report):
 
 
 def test_report_summary_names_largest_difference(smoke_h5):
-    """Oracle: compare_file's own table: the summary bullet for the 200-1000 Hz force band names
+    """Oracle: compare_file's own Dataset: the summary bullet for the 200-1000 Hz force band names
     the variant with the largest |dB| difference and its value."""
     from workbench.compare import compare_file
     from workbench.report import build_sections
     from workbench.results import load
     rf = load(smoke_h5)
-    rows = [r for r in compare_file(rf, output="wheel_rail_force")["rows"] if r["baseline"] != r["variant"]]
-    worst = max(rows, key=lambda r: abs(r["dB 200-1000 Hz"]))
+    ds = compare_file(rf, output="wheel_rail_force")
+    d = ds["band_difference_dB"].sel(band="200-1000 Hz")
+    keep = [str(v) for v, b in zip(ds["variant"].values, ds["baseline"].values) if b and b != v]
+    worst = max(keep, key=lambda v: abs(float(d.sel(variant=v))))
     secs = build_sections(rf)
     summary = secs[0]
     bullets = [x for b in summary.blocks if hasattr(b, "items") for x in b.items]
-    want = (f"wheel_rail_force, 200-1000 Hz: largest difference {worst['variant']} vs {worst['baseline']}: "
-            f"{worst['dB 200-1000 Hz']:+.2f} dB")
+    want = (f"wheel_rail_force, 200-1000 Hz: largest difference {worst} vs "
+            f"{ds['baseline'].sel(variant=worst).item()}: {float(d.sel(variant=worst)):+.2f} dB")
     assert any(x.startswith(want) for x in bullets), bullets
 
 
@@ -286,8 +290,9 @@ def test_report_and_export_of_simulate_file(taichi_cpu, tmp_path):
     paths = write_report(h5p, tmp_path / "report")
     text = paths["html"].read_text(encoding="utf-8")
     assert _section_ids(text) == [s for s in STUDY_SECTIONS if s != "receptance"]
-    assert len(paths["figures"]) == 3          # time histories, spectra, third-octave difference
-    assert text.count("data:image/png;base64,") == 3
+    # time histories, impact zoom and difference, spectra, third-octave difference
+    assert len(paths["figures"]) == 4
+    assert text.count("data:image/png;base64,") == 4
     assert "variant &#x27;deep&#x27;" in text        # the baseline: first variant
     assert _pdf_pages(paths["pdf"]) >= 4
     files = export(h5p, "csv", tmp_path / "csv")
@@ -319,3 +324,49 @@ def test_report_of_receptance_file(tmp_path):
         for f in h["resonances/pinned_pinned_peak_Hz"][()]:
             assert f"{f:.1f}" in text
     shutil.rmtree(tmp_path / "report")
+
+
+RENDER_CHECK = """<script>
+window.addEventListener('load', () => {
+  const de = document.documentElement, vw = de.clientWidth, bad = [];
+  Array.from(document.images).forEach((im, i) => {
+    if (!im.complete || im.naturalWidth === 0) bad.push('figure ' + i + ' did not load');
+    if (im.getBoundingClientRect().right > vw + 1) bad.push('figure ' + i + ' is cut at the page edge');
+  });
+  document.querySelectorAll('table').forEach((t, i) => {
+    const box = t.parentElement.getBoundingClientRect();
+    if (box.right > vw + 1) bad.push('table ' + i + ' runs off the page');
+  });
+  if (de.scrollWidth > vw + 1) bad.push('the page scrolls sideways: ' + de.scrollWidth + ' > ' + vw);
+  const out = document.createElement('pre');
+  out.id = 'render-check';
+  out.textContent = 'RENDER ' + JSON.stringify({images: document.images.length,
+    sections: document.querySelectorAll('section').length, bad: bad});
+  document.body.appendChild(out);
+});
+</script>"""
+
+
+def test_report_renders_in_headless_chromium(smoke_report, tmp_path):
+    """Oracle: the browser's own layout (headless Chromium at a 1000 px wide window, narrower than
+    the page's max width): every embedded figure decodes (naturalWidth > 0), no figure or table
+    runs off the page and the page never scrolls sideways (wide tables scroll inside their own
+    box), and every section is there. Skips where no Chromium is installed
+    (Debian: apt-get install chromium)."""
+    import json
+    import shutil
+    import subprocess
+    exe = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome") if shutil.which(n)), None)
+    if exe is None:
+        pytest.skip("no headless Chromium installed")
+    page = tmp_path / "page.html"
+    page.write_text(smoke_report["html"].read_text().replace("</body>", RENDER_CHECK + "</body>"))
+    r = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--window-size=1000,1400",
+                        "--virtual-time-budget=10000", "--dump-dom", page.as_uri()],
+                       capture_output=True, text=True, timeout=180)
+    m = re.search(r"RENDER (\{.*?\})</pre>", r.stdout)
+    assert m, (r.returncode, r.stderr[-2000:])
+    res = json.loads(m.group(1).replace("&quot;", '"'))
+    n_png = len(smoke_report["figures"])
+    assert res["images"] == n_png and res["sections"] == len(_section_ids(smoke_report["html"].read_text()))
+    assert res["bad"] == [], res["bad"]

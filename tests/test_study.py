@@ -247,7 +247,7 @@ def test_cli_study_end_to_end(tmp_path):
         g = h["comparison/wheel_rail_force"]
         assert g.attrs["baseline"] == "model 'single'"
         assert list(g["baseline"].asstr()[()]) == ["single, depth=0.0001", "single, depth=0.0002"] * 2
-        assert g["third_octave/difference_dB"].shape[0] == 4
+        assert g["third_octave_difference_dB"].shape[0] == 4
     r = runner.invoke(app, ["compare", str(h5), "--baseline", "quad"])
     assert r.exit_code == 2 and "--baseline" in r.output
     r = runner.invoke(app, ["report", str(h5), "--out", str(tmp_path / "rep")])

@@ -98,48 +98,13 @@ def compare(source, baseline: str | None = None, output: str = "wheel_rail_force
       (coordinate: nominal centre frequency, Hz).
 
     Units in ``attrs["units"]``; the baseline of every variant in the ``baseline`` coordinate."""
-    import xarray as xr
-
     from .compare import compare_file
     from .results import load
-    table = compare_file(load(_path_of(source)), output, baseline, None if wheel is None else wheel - 1)
-    rows = table["rows"]
-    labels = [r["variant"] for r in rows]
-    metrics = [k for k in ("peak_wheel_rail_force_N", "peak_wheelset_displacement_m", "peak_frame_acceleration_g",
-                           "force_attenuation_time_s") if k in rows[0]]
-    bands = [k[4:] for k in rows[0] if k.startswith("rms ")]
-    col = lambda key: np.array([float(r.get(key, np.nan)) for r in rows])  # noqa: E731
-    unit = table["units"]
-    to = table["third_octave"]
-    ds = xr.Dataset(
-        {"metric_value": (("variant", "metric"), np.column_stack([col(m) for m in metrics]),
-                          {"units": "per metric: see the metric_units coordinate"}),
-         "metric_change_percent": (("variant", "metric"), np.column_stack([col(f"% {m}") for m in metrics]),
-                                   {"units": "%"}),
-         "band_rms": (("variant", "band"), np.column_stack([col(f"rms {b}") for b in bands]), {"units": unit}),
-         "band_difference_dB": (("variant", "band"), np.column_stack([col(f"dB {b}") for b in bands]),
-                                {"units": "dB"}),
-         "band_change_percent": (("variant", "band"), np.column_stack([col(f"% {b}") for b in bands]),
-                                 {"units": "%"}),
-         "third_octave_level_dB": (("variant", "third_octave"), to["level_dB"],
-                                   {"units": f"dB re {to['reference']:g} {to['reference_unit']}"}),
-         "third_octave_difference_dB": (("variant", "third_octave"), to["difference_dB"], {"units": "dB"}),
-         "pinned_pinned_Hz": (("variant",), col("pinned_pinned_Hz"), {"units": "Hz"})},
-        coords={"variant": labels, "metric": metrics, "band": bands,
-                "metric_units": ("metric", [m.rsplit("_", 1)[-1] if m.endswith(("_N", "_m", "_g", "_s")) else "-"
-                                            for m in metrics]),
-                "third_octave": ("third_octave", to["centre_Hz"], {"units": "Hz"}),
-                "third_octave_lower_Hz": ("third_octave", to["lower_Hz"], {"units": "Hz"}),
-                "third_octave_upper_Hz": ("third_octave", to["upper_Hz"], {"units": "Hz"}),
-                "model": ("variant", [r["model"] for r in rows]),
-                "baseline": ("variant", [r["baseline"] for r in rows])},
-        attrs={"output": table["output"], "units": unit, "wheel": table["wheel"], "baseline": table["baseline"],
-               "psd_window": table["psd_window"], "model_axis": table["model_axis"]})
-    return ds
+    return compare_file(load(_path_of(source)), output, baseline, None if wheel is None else wheel - 1)
 
 
 def receptance(config, models: str | list[str] = "all", fmin_Hz: float = 10.0, fmax_Hz: float = 2000.0,
-               df_Hz: float = 5.0, bays: int = 120):
+               df_Hz: float = 5.0, bays: int = 120, points_per_decade: int = 0):
     """Point and transfer receptance of the track of a configuration's first variant for every
     rail model, as an ``xarray.Dataset`` (complex, m/N): ``point`` [model, drive, frequency] with
     drive = mid_span / above_sleeper, ``transfer`` [model, offset, frequency]; the detected
@@ -147,8 +112,9 @@ def receptance(config, models: str | list[str] = "all", fmin_Hz: float = 10.0, f
     import xarray as xr
 
     from .config import load_config
-    from .receptance import check_grid, models_for, receptance_study
-    check_grid(fmin_Hz, fmax_Hz, df_Hz, bays, ("fmin_Hz", "fmax_Hz", "df_Hz", "bays"))
+    from .receptance import check_grid, frequency_grid, models_for, receptance_study
+    check_grid(fmin_Hz, fmax_Hz, df_Hz, bays, ("fmin_Hz", "fmax_Hz", "df_Hz", "bays", "points_per_decade"),
+               points_per_decade)
     variants, _ = load_config(config)
     cfg = variants[0]
     allowed = models_for(cfg.rail)
@@ -156,7 +122,7 @@ def receptance(config, models: str | list[str] = "all", fmin_Hz: float = 10.0, f
     for n in names:
         if n not in allowed:
             raise RailbenchInputError("models", n, "allowed for this rail: " + ", ".join(allowed))
-    freqs = np.arange(fmin_Hz, fmax_Hz + 0.5 * df_Hz, df_Hz)
+    freqs = frequency_grid(fmin_Hz, fmax_Hz, df_Hz, points_per_decade)
     results, resonances, _, _ = receptance_study(cfg.rail, cfg.track, cfg.vehicle, names, freqs, bays,
                                                  residual=cfg.contact.residual_flexibility)
     r0 = results[0]

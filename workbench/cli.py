@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from enum import Enum
 from pathlib import Path
@@ -46,17 +47,14 @@ def _fail(msg: str, code: int = 2) -> None:
     raise typer.Exit(code)
 
 
-def default_workers(n_variants: int) -> int:
-    return max(1, min(os.cpu_count() or 1, n_variants))
-
-
 @app.command()
 def simulate(
     config: Annotated[Path, typer.Argument(help="run configuration (TOML)")],
     out: Annotated[Path, typer.Option("--out", help="result file (HDF5) to write")],
     arch: Annotated[Arch, typer.Option(help="Taichi backend")] = Arch.cpu,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="replace an existing result file")] = False,
-    workers: Annotated[int, typer.Option(help="worker processes (0 = one per core, at most one per variant)")] = 0,
+    workers: Annotated[int, typer.Option(help="worker processes (0 = one per core, at most one per variant; one "
+                                         "when the run is too short to pay for starting workers)")] = 0,
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress bar")] = False,
     allow_large: Annotated[bool, typer.Option("--allow-large", help="lift the step-count and output-memory limits "
                                               "(docs/reliability.md)")] = False,
@@ -81,7 +79,8 @@ def simulate(
         _fail(str(exc))
     except (RuntimeError, ValueError, ArithmeticError) as exc:    # model set-up failed: say so, no traceback
         _fail(f"could not set up the model: {exc}", code=1)
-    n_workers = workers if workers > 0 else default_workers(batch.V)
+    from .runner import suggested_workers
+    n_workers = workers if workers > 0 else suggested_workers(batch)
     rail = batch.variants[0].rail
     disc = (f"{rail.elements_per_bay} elements per bay" if rail.is_fe else f"{batch.geom.n_modes} modes")
     typer.echo(f"{batch.V} variant(s), {rail.model}, L = {batch.geom.length_m:.1f} m, "
@@ -137,7 +136,9 @@ def receptance(
     out: Annotated[Path, typer.Option("--out", help="receptance file (HDF5) to write")],
     fmin: Annotated[float, typer.Option("--fmin", help="lowest frequency [Hz]")] = 10.0,
     fmax: Annotated[float, typer.Option("--fmax", help="highest frequency [Hz]")] = 2000.0,
-    df: Annotated[float, typer.Option("--df", help="frequency step [Hz]")] = 5.0,
+    df: Annotated[float, typer.Option("--df", help="frequency step [Hz] of the linear grid")] = 5.0,
+    per_decade: Annotated[int, typer.Option("--per-decade", help="log-spaced grid with this many points per "
+                                            "decade (0: the linear grid of --df)")] = 0,
     models: Annotated[str, typer.Option(help="comma-separated rail models, or 'all'")] = "all",
     bays: Annotated[int, typer.Option(help="sleeper bays of the finite tracks (driven in the middle)")] = 120,
     plot: Annotated[Path | None, typer.Option("--plot", help="also draw magnitude and phase (PNG)")] = None,
@@ -145,14 +146,12 @@ def receptance(
 ) -> None:
     """Point and transfer receptance of the track (no vehicle) for every rail model, with the
     pinned-pinned, rail-on-pad and sleeper-on-ballast resonances and the EN 15461 decay rate."""
-    import numpy as np
-
     from .config import dumps_toml, load_config
     from .receptance import models_for, receptance_study
     from .store import check_target, write_receptance
     try:
         from .receptance import check_grid
-        check_grid(fmin, fmax, df, bays, ("--fmin", "--fmax", "--df", "--bays"))
+        check_grid(fmin, fmax, df, bays, ("--fmin", "--fmax", "--df", "--bays", "--per-decade"), per_decade)
         check_target(out, overwrite)
         if plot is not None and plot.exists() and not overwrite:
             raise RailbenchInputError("--plot", str(plot), "file exists; pass --overwrite to replace it")
@@ -165,7 +164,8 @@ def receptance(
                 raise RailbenchInputError("--models", n, "allowed for this rail: " + ", ".join(allowed))
     except RailbenchInputError as exc:
         _fail(str(exc))
-    freqs = np.arange(fmin, fmax + 0.5 * df, df)
+    from .receptance import frequency_grid
+    freqs = frequency_grid(fmin, fmax, df, per_decade)
     typer.echo(f"{len(names)} model(s), {len(freqs)} frequencies, {bays} bays", err=True)
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -229,16 +229,16 @@ def compare(
                                           "/comparison to FILE itself)")
         if store:
             check_writable_folder(file.parent, "--store", file)
-        table = compare_file(load(file), output, baseline, None if wheel is None else wheel - 1)
+        ds = compare_file(load(file), output, baseline, None if wheel is None else wheel - 1)
     except RailbenchInputError as exc:
         _fail(str(exc))
     import shutil
     console = Console(width=shutil.get_terminal_size((160, 24)).columns)   # piped: wide, never cut
-    for t in rich_tables(table):
+    for t in rich_tables(ds):
         console.print(t)
     if store or out is not None:
         try:
-            path = store_comparison(file, table, out=out, overwrite=overwrite)
+            path = store_comparison(file, ds, out=out, overwrite=overwrite)
         except RailbenchInputError as exc:
             _fail(str(exc))
         typer.echo(f"stored /comparison/{output} in {path}")
@@ -469,6 +469,87 @@ class _BarReporter:
 PAPER_STUDIES = ("paper-harmonic", "paper-polygon", "paper-random", "receptance-models")
 
 
+def _fit_tables(doc: dict) -> list:
+    """The fit document (workbench.fit_run) as rich Tables: sensitivity, web scans, best fit."""
+    from rich.markup import escape
+    from rich.table import Table
+    out = []
+    t = Table(title="Sensitivity: each claim's change per decade of each parameter (others at the range centre)",
+              title_justify="left", header_style="bold")
+    for c in ("parameter", "claim", "per decade", "span across range", "paper"):
+        t.add_column(c, justify="left" if c in ("parameter", "claim") else "right")
+    for r in doc["sensitivity"]:
+        t.add_row(escape(f"{r['parameter']} [{r['unit']}]"), escape(r["target"]),
+                  escape(f"{r['per_decade']:+.3g} {r['slope_unit']}"), f"{r['span']:.3g} {r['target_unit']}",
+                  f"{r['paper']:+g} {r['target_unit']}")
+    out.append(t)
+    names = [x["name"] for x in doc["targets"]]
+    for sc in doc["scans"]:
+        t = Table(title=f"Web scan, {sc['web_kind']} web: the claims against the web stiffness", title_justify="left",
+                  header_style="bold")
+        t.add_column("k_web [N/m²]", justify="right")
+        t.add_column("cut-on [Hz]", justify="right")
+        for n in names:
+            t.add_column(escape(n), justify="right")
+        t.add_column("misfit", justify="right")
+        for k, f, ours, m in zip(sc["stiffness_N_per_m2"], sc["web_cut_on_Hz"], sc["ours"], sc["misfit"]):
+            t.add_row(f"{k:.3g}", f"{f:.0f}", *[f"{y:+.2f} %" if math.isfinite(y) else "–" for y in ours], f"{m:.3g}")
+        out.append(t)
+    fit = doc.get("fit")
+    if fit:
+        t = Table(title=f"Best fit after {fit['generations']} generation(s) ({fit['n_evaluations']} members): "
+                        f"misfit {fit['misfit']:.3g}", title_justify="left", header_style="bold")
+        for c in ("claim", "paper", "ours", "residual [tolerances]"):
+            t.add_column(c, justify="left" if c == "claim" else "right")
+        for x in fit["targets"]:
+            t.add_row(escape(x["claim"]), f"{x['paper']:+g} {x['unit']}", f"{x['ours']:+.3g} {x['unit']}",
+                      f"{x['residual']:+.2f}")
+        out.append(t)
+        t = Table(title="Best-fit parameters against the cited ranges", title_justify="left", header_style="bold")
+        for c in ("quantity", "model", "value", "range", "verdict"):
+            t.add_column(c, justify="left" if c in ("quantity", "model", "verdict") else "right")
+        for x in fit["plausibility"]:
+            rng = f"{x['lower']:.3g} .. {x['upper']:.3g}" if x["lower"] is not None else "–"
+            t.add_row(escape(x["quantity"]), escape(x["model"]), f"{x['value']:.3g} {x['unit']}", rng, x["verdict"])
+        out.append(t)
+    return out
+
+
+@app.command()
+def fit(
+    study: Annotated[str, typer.Argument(help="study name (railbench study list) or file with a [fit] table")],
+    out: Annotated[Path, typer.Option("--out", help="folder for the fit document (JSON)")] = Path("results"),
+    quick: Annotated[bool, typer.Option("--quick", help="the reduced size (\\[size.quick])")] = False,
+    sensitivity_only: Annotated[bool, typer.Option("--sensitivity-only", help="the sensitivity table and web "
+                                                   "scans only, no optimiser")] = False,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="replace a fit document of other settings")] = False,
+) -> None:
+    """What the paper's numbers imply: the sensitivity of each claim to the parameters the paper
+    does not print, misfit scans against the web stiffness for both web kinds, and a
+    differential-evolution fit (one batch of variants per generation) with the best set, the
+    residual of each claim, the implied physical quantities and a plausibility verdict per
+    parameter (docs/fit.md)."""
+    from rich.console import Console
+
+    from .fit_run import run_fit_study
+    from .study import load_study
+    try:
+        s = load_study(study, "quick" if quick else "full")
+        if s.fit is None:
+            raise RailbenchInputError("STUDY", study, "has no [fit] table (docs/fit.md)")
+        path, doc = run_fit_study(s, out, overwrite=overwrite, sensitivity_only=sensitivity_only,
+                                  progress=lambda m: typer.echo(m, err=True))
+    except RailbenchInputError as exc:
+        _fail(str(exc))
+    import shutil
+    console = Console(width=shutil.get_terminal_size((160, 24)).columns)
+    for t in _fit_tables(doc):
+        console.print(t)
+    for c in doc["conflicts"]:
+        typer.echo(f"conflict: {c}")
+    typer.echo(f"wrote {path}")
+
+
 @app.command()
 def paper(
     out: Annotated[Path, typer.Option("--out", help="folder for the study files and reports")] = Path("results"),
@@ -492,6 +573,12 @@ def paper(
         typer.echo(f"== {name} ({size})", err=True)
         path = _run_study_cli(name, out, "cpu", workers, None, None, not full, overwrite, quiet)
         try:
+            from .study import load_study
+            st = load_study(name, size)
+            if st.fit is not None:                # quick: sensitivity and web scans; full: the fit as well
+                from .fit_run import run_fit_study
+                run_fit_study(st, out, overwrite=overwrite, sensitivity_only=not full,
+                              progress=None if quiet else (lambda m: typer.echo(f"fit: {m}", err=True)))
             reports.append((name, path, write_report(path, out / "report", overwrite=overwrite)))
         except RailbenchInputError as exc:
             _fail(str(exc))

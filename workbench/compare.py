@@ -175,12 +175,30 @@ def resolve_baseline(rf, baseline: str | None) -> tuple[str, list[int | None]]:
                               + ", ".join(labels) + ")")
 
 
+TIME_METRICS = {"peak_wheel_rail_force_N": "N", "peak_wheelset_displacement_m": "m",
+                "peak_frame_acceleration_g": "g", "force_attenuation_time_s": "s"}   # name: unit
+
+
 def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = None, wheel: int | None = None,
-                 bands: dict | None = None, third_octave_Hz: tuple[float, float] | None = None) -> dict:
-    """Comparison table of a result file (workbench.results.load): per variant the time-domain
-    metrics of the chosen wheel, RMS and level of ``output`` in the named bands (0-200 Hz,
-    200-1000 Hz, the pinned-pinned band of that variant's track, plus ``bands``) and in third
-    octaves, and the differences to its baseline partner in dB and %."""
+                 bands: dict | None = None, third_octave_Hz: tuple[float, float] | None = None):
+    """The comparison of a result file (workbench.results.load) as an ``xarray.Dataset``: per
+    variant the time-domain metrics of the chosen wheel, RMS and level of ``output`` in the named
+    bands (0-200 Hz, 200-1000 Hz, the pinned-pinned band of that variant's track, plus ``bands``)
+    and in third octaves, and the differences to its baseline partner in dB and %.
+
+    * ``metric_value`` [variant, metric] (unit per metric: coordinate ``metric_units``),
+      ``metric_change_percent`` [variant, metric] against the baseline partner;
+    * ``band_rms`` [variant, band] (unit: ``attrs["units"]``), ``band_difference_dB``,
+      ``band_change_percent``;
+    * ``third_octave_level_dB`` [variant, third_octave] (dB re ``attrs["level_reference"]``;
+      coordinate: nominal ISO 266 centre frequency, exact centre and edges beside it) and
+      ``third_octave_difference_dB``;
+    * ``pinned_pinned_Hz`` [variant]; coordinates ``model`` and ``baseline`` (the partner's
+      label, "" where none) over ``variant``.
+
+    NaN where a quantity is undefined (no partner, band above Nyquist, too short a record)."""
+    import xarray as xr
+
     from .errors import RailbenchInputError
     from .receptance import third_octave_bands
     if wheel is None:
@@ -192,55 +210,117 @@ def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = No
     if not rf.variants:
         raise RailbenchInputError("FILE", str(rf.path), "holds no time-domain results to compare")
     cs = rf.compare_settings
-    bands = dict(bands if bands is not None else cs.get("bands", {}))
+    extra = dict(bands if bands is not None else cs.get("bands", {}))
     lo, hi = third_octave_Hz or tuple(cs.get("third_octave_Hz", (20.0, 2000.0)))
     desc, partners = resolve_baseline(rf, baseline)
     window = cs.get("window", "hann")
     ma = rf.model_axis
-    rows, levels3 = [], []
     fs_min = min(v.fs_Hz for v in rf.variants)
     tob = third_octave_bands(lo, min(hi, 0.5 * fs_min))
     unit = signal(rf.variants[0], output, wheel)[1]
     ref = LEVEL_REFERENCE.get(unit, 1.0)
-    for v in rf.variants:
-        t = v.time_s
+    band_names = list(dict.fromkeys(k for v in rf.variants for k in {**named_bands(v.pinned_pinned_Hz), **extra}))
+    nv, nb = len(rf.variants), len(band_names)
+    metric = np.full((nv, len(TIME_METRICS)), np.nan)
+    rms = np.full((nv, nb), np.nan)
+    levels3 = np.full((nv, len(tob)), np.nan)
+    pp = np.full(nv, np.nan)
+    for i, v in enumerate(rf.variants):
         x, _ = signal(v, output, wheel)
         fs = v.fs_Hz
         f, p = psd(x, fs, window=window)
-        row = {"variant": v.label, "model": v.group_label(ma)}
         F = v.results["wheel_rail_force"][:, wheel]
-        row.update(time_metrics(t, F, v.results["vehicle_displacement"][:, 6 + wheel],
-                                v.results["vehicle_acceleration"][:, 2], float(v.model["static_wheel_load"][wheel]),
-                                window_s=next_wheel_delay_s(v, wheel)))
-        row["pinned_pinned_Hz"] = v.pinned_pinned_Hz
-        for name, (f1, f2) in {**named_bands(v.pinned_pinned_Hz), **bands}.items():
-            row[f"rms {name}"] = band_rms(f, p, f1, min(f2, fs / 2)) if f1 < fs / 2 else float("nan")
-        rows.append(row)
+        tm = time_metrics(v.time_s, F, v.results["vehicle_displacement"][:, 6 + wheel],
+                          v.results["vehicle_acceleration"][:, 2], float(v.model["static_wheel_load"][wheel]),
+                          window_s=next_wheel_delay_s(v, wheel))
+        metric[i] = [tm[k] for k in TIME_METRICS]
+        pp[i] = np.nan if v.pinned_pinned_Hz is None else v.pinned_pinned_Hz
+        edges = {**named_bands(v.pinned_pinned_Hz), **extra}
+        for j, name in enumerate(band_names):
+            if name in edges and edges[name][0] < fs / 2:
+                rms[i, j] = band_rms(f, p, edges[name][0], min(edges[name][1], fs / 2))
         df = f[1] - f[0]                  # bands narrower than two PSD bins are not resolved: NaN
-        levels3.append([band_level_dB(band_rms(f, p, b[0], b[2]), ref) if b[2] - b[0] >= 2 * df else float("nan")
-                        for b in tob])
-    levels3 = np.array(levels3)
-    diff3 = np.full_like(levels3, np.nan)
-    metric_keys = ["peak_wheel_rail_force_N", "peak_wheelset_displacement_m", "peak_frame_acceleration_g",
-                   "force_attenuation_time_s"]
-    for i, (row, j) in enumerate(zip(rows, partners)):
-        row["baseline"] = rows[j]["variant"] if j is not None else ""
-        for key in [k for k in list(row) if k.startswith("rms ")]:
-            b = rows[j][key] if j is not None else float("nan")
-            ok = j is not None and b > 0 and np.isfinite(b)
-            row[key.replace("rms ", "dB ")] = band_level_dB(row[key], b) if ok else float("nan")
-            row[key.replace("rms ", "% ")] = 100.0 * (row[key] / b - 1) if ok else float("nan")
-        for key in metric_keys:
-            b = rows[j][key] if j is not None else float("nan")
-            row[f"% {key}"] = 100.0 * (row[key] / b - 1) if j is not None and b and np.isfinite(b) else float("nan")
-        if j is not None:
-            diff3[i] = levels3[i] - levels3[j]
-    return {"output": output, "units": unit, "baseline": desc, "wheel": wheel + 1, "model_axis": ma or "",
-            "psd_window": window,
-            "rows": rows, "third_octave": {"lower_Hz": tob[:, 0], "centre_Hz": tob[:, 1], "upper_Hz": tob[:, 2],
-                                           "level_dB": levels3, "difference_dB": diff3, "reference": ref,
-                                           "reference_unit": unit},
-            "level_reference": ref}
+        levels3[i] = [band_level_dB(band_rms(f, p, b[0], b[2]), ref) if b[2] - b[0] >= 2 * df else np.nan
+                      for b in tob]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        idx = np.array([j if j is not None else -1 for j in partners])
+        has = idx >= 0
+
+        def partner(a):
+            out = np.full_like(a, np.nan)
+            out[has] = a[idx[has]]
+            return out
+
+        bm, br = partner(metric), partner(rms)
+        ok_m = np.isfinite(bm) & (bm != 0)
+        change_m = np.where(ok_m, 100.0 * (metric / np.where(ok_m, bm, 1.0) - 1.0), np.nan)
+        ok_b = np.isfinite(br) & (br > 0)
+        diff_b = np.where(ok_b, 20.0 * np.log10(np.maximum(rms, 0.0) / np.where(ok_b, br, 1.0)), np.nan)
+        diff_b[ok_b & (rms <= 0)] = -np.inf
+        change_b = np.where(ok_b, 100.0 * (rms / np.where(ok_b, br, 1.0) - 1.0), np.nan)
+        diff3 = levels3 - partner(levels3)
+    labels = [v.label for v in rf.variants]
+    nominal = nominal_third_octave_Hz(tob[:, 1])
+    lvl_unit = f"dB re {ref:g} {unit}"
+    return xr.Dataset(
+        {"metric_value": (("variant", "metric"), metric,
+                          {"units": "per metric: see the metric_units coordinate",
+                           "long_name": "time-domain metric of the compared wheel"}),
+         "metric_change_percent": (("variant", "metric"), change_m,
+                                   {"units": "%", "long_name": "relative difference to the baseline partner"}),
+         "band_rms": (("variant", "band"), rms, {"units": unit, "long_name": f"RMS of {output} in the band"}),
+         "band_difference_dB": (("variant", "band"), diff_b,
+                                {"units": "dB", "long_name": "20 log10 of the band RMS ratio to the baseline partner"}),
+         "band_change_percent": (("variant", "band"), change_b,
+                                 {"units": "%", "long_name": "relative band RMS difference to the baseline partner"}),
+         "third_octave_level_dB": (("variant", "third_octave"), levels3,
+                                   {"units": lvl_unit, "long_name": f"third-octave band level of {output}"}),
+         "third_octave_difference_dB": (("variant", "third_octave"), diff3,
+                                        {"units": "dB", "long_name": "third-octave level minus the baseline partner's"}),
+         "pinned_pinned_Hz": (("variant",), pp, {"units": "Hz", "long_name": "pinned-pinned frequency of the "
+                                                 "variant's rail (its pp band: (1 +- 0.1) times this)"})},
+        coords={"variant": ("variant", labels, {"units": "-"}),
+                "metric": ("metric", list(TIME_METRICS), {"units": "-"}),
+                "metric_units": ("metric", list(TIME_METRICS.values()), {"units": "-"}),
+                "band": ("band", band_names, {"units": "-"}),
+                "third_octave": ("third_octave", nominal,
+                                 {"units": "Hz", "long_name": "nominal ISO 266 centre frequency"}),
+                "third_octave_centre_Hz": ("third_octave", tob[:, 1], {"units": "Hz", "long_name": "exact centre"}),
+                "third_octave_lower_Hz": ("third_octave", tob[:, 0], {"units": "Hz"}),
+                "third_octave_upper_Hz": ("third_octave", tob[:, 2], {"units": "Hz"}),
+                "model": ("variant", [v.group_label(ma) for v in rf.variants], {"units": "-"}),
+                "baseline": ("variant", [labels[j] if j is not None else "" for j in partners], {"units": "-"})},
+        attrs={"output": output, "units": unit, "wheel": wheel + 1, "baseline": desc, "psd_window": window,
+               "model_axis": ma or "", "level_reference": ref, "level_reference_unit": unit})
+
+
+# ISO 266:1997 preferred (nominal) centre frequencies of the third-octave bands, one decade (R10 series)
+ISO_266_R10 = (1.0, 1.25, 1.6, 2.0, 2.5, 3.15, 4.0, 5.0, 6.3, 8.0)
+
+
+def nominal_third_octave_Hz(exact_Hz) -> np.ndarray:
+    """Nominal ISO 266 centre frequency [Hz] of third-octave bands given their exact (base-10,
+    10^(n/10)) centres: the R10 preferred number of the same band (e.g. 31.62 -> 31.5,
+    1995 -> 2000)."""
+    exact = np.asarray(exact_Hz, dtype=float)
+    n = np.round(10.0 * np.log10(exact)).astype(int)          # band index, 10^(n/10)
+    return np.array([ISO_266_R10[k % 10] * 10.0 ** (k // 10) for k in n])
+
+
+def compared(ds, variant: str) -> bool:
+    """Whether ``variant`` of a comparison Dataset has a baseline partner other than itself."""
+    b = str(ds["baseline"].sel(variant=variant).item())
+    return bool(b) and b != variant
+
+
+def claim_value(ds, variant: str, metric: str) -> float:
+    """The value of a metric as study files name it (``[[paper.claims]] metric``): a time-domain
+    metric (``TIME_METRICS``) or ``"rms <band>"`` (a band of ``band_rms``)."""
+    if metric in TIME_METRICS:
+        return float(ds["metric_value"].sel(variant=variant, metric=metric))
+    if metric.startswith("rms ") and metric[4:] in list(ds["band"].values):
+        return float(ds["band_rms"].sel(variant=variant, band=metric[4:]))
+    raise KeyError(metric)
 
 
 # Display units of the printed comparison (values stay SI in files and in the API's Dataset)
@@ -252,37 +332,35 @@ DISPLAY = {"peak_wheel_rail_force_N": ("peak force", "kN", 1e-3),
 BAND_DISPLAY = {"N": ("kN", 1e-3), "m": ("µm", 1e6), "m/s^2": ("m/s²", 1.0), "m/s²": ("m/s²", 1.0)}
 
 
-def rich_tables(table: dict) -> list:
-    """The comparison as two rich Tables for the terminal, one row per variant: the time-domain
-    metrics in engineering units (kN, mm, g, ms) and the band RMS with the differences to the
-    baseline in dB; the unit is in every header."""
+def rich_tables(ds) -> list:
+    """The comparison Dataset (``compare_file``) as two rich Tables for the terminal, one row per
+    variant: the time-domain metrics in engineering units (kN, mm, g, ms) and the band RMS with the
+    differences to the baseline in dB; the unit is in every header."""
     from rich.markup import escape
     from rich.table import Table
-    rows = table["rows"]
-    bu, bs = BAND_DISPLAY.get(table["units"], (table["units"], 1.0))
+    bu, bs = BAND_DISPLAY.get(ds.attrs["units"], (ds.attrs["units"], 1.0))
+    labels = [str(x) for x in ds["variant"].values]
 
     def make(title, cols):
         t = Table(title=escape(title), title_justify="left", header_style="bold")
         t.add_column("variant", overflow="fold")
         for head, *_ in cols:
             t.add_column(escape(head), justify="right", no_wrap=True)     # "[kN]" is not markup
-        for r in rows:
-            cells = [escape(str(r["variant"]))]
-            for _, key, scale, fmt in cols:
-                x = r.get(key, float("nan"))
-                ok = isinstance(x, (int, float)) and np.isfinite(x)
-                cells.append(fmt.format(x * scale) if ok else "–")
+        for i, lb in enumerate(labels):
+            cells = [escape(lb)]
+            for _, values, scale, fmt in cols:
+                x = float(values[i])
+                cells.append(fmt.format(x * scale) if np.isfinite(x) else "–")
             t.add_row(*cells)
         return t
 
-    metrics = [(f"{name} [{unit}]", key, scale, "{:.4g}") for key, (name, unit, scale) in DISPLAY.items()
-               if key in rows[0]]
-    band_cols = []
-    for key in [k for k in rows[0] if k.startswith("rms ")]:
-        band_cols.append((f"RMS {key[4:]} [{bu}]", key, bs, "{:.4g}"))
-    for key in [k for k in rows[0] if k.startswith("dB ")]:
-        band_cols.append((f"Δ {key[3:]} [dB]", key, 1.0, "{:+.2f}"))
-    head = f"{table['output']}, wheel {table['wheel']}, against {table['baseline']}"
+    metrics = [(f"{DISPLAY[m][0]} [{DISPLAY[m][1]}]", ds["metric_value"].sel(metric=m).values, DISPLAY[m][2], "{:.4g}")
+               for m in ds["metric"].values if m in DISPLAY]
+    metrics.append((f"{DISPLAY['pinned_pinned_Hz'][0]} [Hz]", ds["pinned_pinned_Hz"].values, 1.0, "{:.4g}"))
+    bands = [str(b) for b in ds["band"].values]
+    band_cols = [(f"RMS {b} [{bu}]", ds["band_rms"].sel(band=b).values, bs, "{:.4g}") for b in bands]
+    band_cols += [(f"Δ {b} [dB]", ds["band_difference_dB"].sel(band=b).values, 1.0, "{:+.2f}") for b in bands]
+    head = f"{ds.attrs['output']}, wheel {ds.attrs['wheel']}, against {ds.attrs['baseline']}"
     return [make(f"{head}: time-domain metrics", metrics), make(f"{head}: bands", band_cols)]
 
 

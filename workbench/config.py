@@ -53,7 +53,7 @@ def _merge(dst: dict, src: dict) -> dict:
     return dst
 
 
-def _load_toml(path: Path) -> dict:
+def load_toml(path: Path) -> dict:
     try:
         with open(path, "rb") as fh:
             data = fh.read()
@@ -75,7 +75,7 @@ def _expand_files(table: dict, base: Path, where: str) -> dict:
     out: dict = {}
     if "file" in table:
         fpath = _resolve(table["file"], base, f"{where}.file")
-        content = _load_toml(fpath)
+        content = load_toml(fpath)
         out = _expand_files(content, fpath.parent, where)
     for k, v in table.items():
         if k == "file":
@@ -201,7 +201,7 @@ def load_config(path: str | Path) -> tuple[list[RunConfig], dict]:
     if not path.is_file():
         raise RailbenchInputError("CONFIG", str(path), "must be an existing TOML file (or a bundled one, "
                                   "data/configs/...)")
-    doc = resolve_document(_load_toml(path), path.parent.resolve())
+    doc = resolve_document(load_toml(path), path.parent.resolve())
     base = base_config(doc)
     variants = expand_variants(doc, base)
     labels = [v.label for v in variants]

@@ -210,7 +210,7 @@ def assemble_fe_track(model: str, rail: RailParams, track: TrackParams, n_bays: 
     (rows/columns present, ``free`` marks the moving ones)."""
     ls = track.sleeper_spacing_m
     kind = "euler" if model == "fe-euler" else "timoshenko"
-    layers = rail.layers if model == "fe-double-timoshenko" else (rail.layers[0] if rail.n_layers == 1 else _combined(rail),)
+    layers = rail.layers if model == "fe-double-timoshenko" else (rail.layers[0] if rail.n_layers == 1 else combined_section(rail),)
     if model == "fe-double-timoshenko" and rail.n_layers != 2:
         raise ValueError("fe-double-timoshenko needs a double rail section (head, foot, web)")
     nl = len(layers)
@@ -320,7 +320,7 @@ def _spring(add, a: int, b: int, k: float, c: float) -> None:
     add(b, a, -k, 0, -c)
 
 
-def _combined(rail: RailParams) -> BeamSection:
+def combined_section(rail: RailParams) -> BeamSection:
     """Single beam of a double rail's combined section (areas, second moments, kGA summed)."""
     import dataclasses
     h, f = rail.head, rail.foot
@@ -373,7 +373,7 @@ def spectral_correction_m_per_N(model: str, rail: RailParams, track: TrackParams
     spec = assemble_fe_track(model, rail, track, n_bays, rail.elements_per_bay)
     ref_rail = dataclasses.replace(rail, fe_element="iie")
     ref = assemble_fe_track(model, ref_rail, track, n_bays, 32)
-    layers = rail.layers if model == "fe-double-timoshenko" else (rail.layers[0] if rail.n_layers == 1 else _combined(rail),)
+    layers = rail.layers if model == "fe-double-timoshenko" else (rail.layers[0] if rail.n_layers == 1 else combined_section(rail),)
     ls = track.sleeper_spacing_m
     tab = interior_compliance_m_per_N(layers[0], ls / 32, "timoshenko")
     s_spec, s_ref = spla.splu(spec.K.tocsc()), spla.splu(ref.K.tocsc())

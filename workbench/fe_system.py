@@ -111,8 +111,8 @@ def build_fe_model(cfg: RunConfig, geom: TrackGeometry, wheel_x0_m: np.ndarray) 
         le = fe.node_x_m[1] - fe.node_x_m[0]
         head = cfg.rail.layers[0] if (cfg.rail.model == "fe-double-timoshenko" or cfg.rail.n_layers == 1) else None
         if head is None:
-            from .fe_rail import _combined
-            head = _combined(cfg.rail)
+            from .fe_rail import combined_section
+            head = combined_section(cfg.rail)
         interior = np.atleast_2d(interior_compliance_m_per_N(head, le, fe.kind))
     return FEVariantModel(cfg=cfg, geom=geom, veh=vehicle_matrices(cfg.vehicle), fe=fe,
                           wheel_x0_m=np.asarray(wheel_x0_m, dtype=float), G_m_per_N2_3=cfg.contact.G_m_per_N2_3,

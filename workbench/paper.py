@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from .compare import amplitude_spectrum, compare_file
+from .compare import amplitude_spectrum, claim_value, compare_file
 
 CLOSE_PP = 5.0
 
@@ -46,11 +46,11 @@ def force_amplitude_N(v, f_Hz: float, wheel: int = 0, window: float = 0.05) -> f
     return float(a[sel].max()) if sel.any() else float("nan")
 
 
-def _metric(rows: dict, v, claim: dict) -> float:
+def _metric(ds, v, claim: dict) -> float:
     m = claim["metric"]
     if m == "force_amplitude_N":
         return force_amplitude_N(v, float(claim["frequency_Hz"]))
-    return float(rows[v.label][m])
+    return claim_value(ds, v.label, m)
 
 
 def _fmt(x: float, unit: str) -> str:
@@ -73,7 +73,7 @@ def evaluate_claims(rf) -> list[dict]:
     if not claims or not rf.variants:
         return []
     note = rf.paper.get("note", "")
-    rows = {r["variant"]: r for r in compare_file(rf)["rows"]}
+    ds = compare_file(rf)
     ma = rf.model_axis
     out = []
     for c in claims:
@@ -85,12 +85,12 @@ def evaluate_claims(rf) -> list[dict]:
             continue
         ours_vals = []
         for v in sel:
-            val = _metric(rows, v, c)
+            val = _metric(ds, v, c)
             if kind == "change":
                 base = [w for w in rf.variants if w.group_label(ma) == c.get("baseline") and w.case(ma) == v.case(ma)]
                 if not base:
                     continue
-                b = _metric(rows, base[0], c)
+                b = _metric(ds, base[0], c)
                 val = 100.0 * (val / b - 1.0) if b else float("nan")
             ours_vals.append(val)
         unit = "%" if kind == "change" else c.get("unit", _unit_of(c["metric"]))

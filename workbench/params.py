@@ -180,7 +180,7 @@ class RailParams:
                               "one order-4 element per 4 intervals)", 8, ge=2, le=64)
     fe_element: str = f("-", "FE Timoshenko rails: 'iie' (two-node element with interdependent interpolation) or "
                         "'spectral4' (order-4 spectral element on Gauss-Lobatto-Legendre nodes, diagonal mass; "
-                        "converges much faster in dynamics, docs/model.md)", "iie", choices=("iie", "spectral4"))
+                        "converges much faster in dynamics, docs/model.md)", "spectral4", choices=("iie", "spectral4"))
     rotation_condensation_factor: float = f(
         "-", "modes whose rotation (second-spectrum) frequency exceeds this times the cutoff "
         "have their rotary inertia dropped (rotation statically condensed)", 4.0, gt=1.0)
@@ -450,15 +450,13 @@ def _check_rail(rail: RailParams, path: str) -> None:
             if getattr(rail, part) is None:
                 raise RailbenchInputError(f"{path}.{part}", None,
                                           f"missing section: model {rail.model!r} needs [rail.{part}]")
-    if rail.fe_element == "spectral4":
-        if rail.model not in ("fe-timoshenko", "fe-double-timoshenko"):
-            raise RailbenchInputError(f"{path}.fe_element", rail.fe_element,
-                                      "allowed for fe-timoshenko and fe-double-timoshenko only (model "
-                                      f"{rail.model!r}: use 'iie')")
+    if rail.fe_element == "spectral4" and rail.model != "fe-euler":
+        # also for modal rails: `railbench receptance` builds FE Timoshenko rails from their fields
         if rail.elements_per_bay % 8:
             raise RailbenchInputError(f"{path}.elements_per_bay", rail.elements_per_bay,
                                       "allowed with fe_element = 'spectral4': a multiple of 8 (an even number of "
-                                      "order-4 elements per bay, so that the sleeper at the bay centre is a node)")
+                                      "order-4 elements per bay, so that the sleeper at the bay centre is a node; "
+                                      "fe_element = 'iie' takes any even number)")
 
 
 def to_dict(obj: Any) -> Any:

@@ -137,10 +137,25 @@ MAX_FREQUENCIES = 20001
 MAX_BAYS = 2000
 
 
-def check_grid(fmin_Hz, fmax_Hz, df_Hz, bays, names: tuple[str, str, str, str]) -> None:
+def frequency_grid(fmin_Hz: float, fmax_Hz: float, df_Hz: float, points_per_decade: int = 0) -> np.ndarray:
+    """Receptance frequencies [Hz]: ``points_per_decade`` > 0 gives a log-spaced grid from fmin to
+    fmax inclusive (ceil(N log10(fmax/fmin)) + 1 points, equal ratio between neighbours), else the
+    linear grid fmin, fmin + df, ... <= fmax."""
+    if points_per_decade:
+        n = int(math.ceil(points_per_decade * math.log10(fmax_Hz / fmin_Hz) - 1e-9)) + 1
+        return np.geomspace(fmin_Hz, fmax_Hz, n)
+    return np.arange(fmin_Hz, fmax_Hz + 0.5 * df_Hz, df_Hz)
+
+
+MAX_POINTS_PER_DECADE = 2000
+
+
+def check_grid(fmin_Hz, fmax_Hz, df_Hz, bays, names: tuple[str, ...], points_per_decade=0) -> None:
     """Refuse a receptance grid before any work: finite numbers, 0 < fmin < fmax <= MAX_FREQ_HZ,
-    0 < df <= (fmax - fmin) / 4, at most MAX_FREQUENCIES points, 20 <= bays <= MAX_BAYS. ``names``:
-    how the four settings are called where they were given (option or study field)."""
+    0 < df <= (fmax - fmin) / 4 (linear grid) or an integer 4 <= points_per_decade <=
+    MAX_POINTS_PER_DECADE (log grid, then df is not used), at most MAX_FREQUENCIES points,
+    20 <= bays <= MAX_BAYS. ``names``: how the settings (fmin, fmax, df, bays and, optionally,
+    points per decade) are called where they were given (option or study field)."""
     import math
     for name, x in zip(names[:3], (fmin_Hz, fmax_Hz, df_Hz)):
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
@@ -149,6 +164,18 @@ def check_grid(fmin_Hz, fmax_Hz, df_Hz, bays, names: tuple[str, str, str, str]) 
         raise RailbenchInputError(names[0], fmin_Hz, f"allowed: 0 < fmin < fmax = {fmax_Hz:g} [Hz]")
     if fmax_Hz > MAX_FREQ_HZ:
         raise RailbenchInputError(names[1], fmax_Hz, f"allowed: <= {MAX_FREQ_HZ:g} Hz")
+    if points_per_decade:
+        pname = names[4] if len(names) > 4 else "points_per_decade"
+        if isinstance(points_per_decade, bool) or not isinstance(points_per_decade, int) \
+                or not 4 <= points_per_decade <= MAX_POINTS_PER_DECADE:
+            raise RailbenchInputError(pname, points_per_decade, "allowed: an integer 4 <= points per decade <= "
+                                      f"{MAX_POINTS_PER_DECADE} (0: the linear grid of df)")
+        n = len(frequency_grid(fmin_Hz, fmax_Hz, 0.0, points_per_decade))
+        if n > MAX_FREQUENCIES:
+            raise RailbenchInputError(pname, points_per_decade, f"gives {n} frequencies; allowed: <= {MAX_FREQUENCIES}")
+        if isinstance(bays, bool) or not isinstance(bays, int) or not 20 <= bays <= MAX_BAYS:
+            raise RailbenchInputError(names[3], bays, f"allowed: an integer 20 <= bays <= {MAX_BAYS}")
+        return
     if not 0 < df_Hz <= (fmax_Hz - fmin_Hz) / 4:
         raise RailbenchInputError(names[2], df_Hz, f"allowed: 0 < df <= {(fmax_Hz - fmin_Hz) / 4:g} [Hz]")
     n = int((fmax_Hz - fmin_Hz) / df_Hz) + 1
@@ -271,7 +298,8 @@ def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: 
 
 def local_extremum(freqs: np.ndarray, mag: np.ndarray, f_lo: float, f_hi: float, kind: str = "max") -> float:
     """Frequency of the largest (or smallest) |.| in [f_lo, f_hi], refined by a parabola through
-    the three samples around it (log magnitude)."""
+    the three samples around it (log magnitude against frequency on a linear grid, against log
+    frequency on a log-spaced grid, where the samples are equally spaced in log f)."""
     sel = np.nonzero((freqs >= f_lo) & (freqs <= f_hi))[0]
     if sel.size < 3:
         return float("nan")
@@ -281,8 +309,10 @@ def local_extremum(freqs: np.ndarray, mag: np.ndarray, f_lo: float, f_hi: float,
         y0, y1, y2 = y[i - 1], y[i], y[i + 1]
         den = y0 - 2 * y1 + y2
         shift = 0.5 * (y0 - y2) / den if den != 0 else 0.0
-        df = freqs[sel[1]] - freqs[sel[0]]
-        return float(freqs[sel[i]] + shift * df)
+        if np.allclose(np.diff(freqs), freqs[1] - freqs[0], rtol=1e-6):
+            return float(freqs[sel[i]] + shift * (freqs[sel[1]] - freqs[sel[0]]))
+        step = math.log(freqs[sel[1]] / freqs[sel[0]])
+        return float(freqs[sel[i]] * math.exp(shift * step))
     return float(freqs[sel[i]])
 
 
@@ -337,19 +367,23 @@ def decay_rate_dB_per_m(freqs_Hz: np.ndarray, transfer: np.ndarray, x_m: np.ndar
     [dB/m], |A|^2 the band mean of the squared transfer magnitude at position x_n (x_0 the drive
     point, row 0 of ``transfer``), dx_n the distance between the midpoints to the neighbouring
     positions (dx_0 = (x_1 - x_0)/2, last interval = last spacing). Receptance is used for A; the
-    band ratio differs from mobility's only through the variation of w over a third octave."""
+    band ratio differs from mobility's only through the variation of w over a third octave. The
+    band mean weighs each frequency by its share of the axis (uniform on a linear grid, ~f on a
+    log grid)."""
     x = np.asarray(x_m, dtype=float)
     dx = np.empty(len(x))
     dx[0] = 0.5 * (x[1] - x[0])
     dx[1:-1] = 0.5 * (x[2:] - x[:-2])
     dx[-1] = x[-1] - x[-2]
     out = np.zeros(len(bands))
+    f = np.asarray(freqs_Hz, dtype=float)
+    w = np.gradient(f) if len(f) > 1 else np.ones(1)      # each point's share of the frequency axis [Hz]
     for b, (lo, _, hi) in enumerate(bands):
         m = (freqs_Hz >= lo) & (freqs_Hz < hi)
         if not np.any(m):
             out[b] = np.nan
             continue
-        p = np.mean(np.abs(transfer[:, m]) ** 2, axis=1)
+        p = np.average(np.abs(transfer[:, m]) ** 2, axis=1, weights=w[m])   # mean over frequency
         out[b] = 4.343 / np.sum(p / p[0] * dx)
     return out
 
@@ -357,10 +391,10 @@ def decay_rate_dB_per_m(freqs_Hz: np.ndarray, transfer: np.ndarray, x_m: np.ndar
 def single_rail_of(rail: RailParams) -> RailParams:
     """The single Timoshenko rail of a rail definition (the combined section for a double rail)."""
     import dataclasses
-    from .fe_rail import _combined
+    from .fe_rail import combined_section
     if rail.n_layers == 1:
         return rail
-    return dataclasses.replace(rail, model="modal-timoshenko", section=_combined(rail), head=None, foot=None, web=None)
+    return dataclasses.replace(rail, model="modal-timoshenko", section=combined_section(rail), head=None, foot=None, web=None)
 
 
 RECEPTANCE_MODELS = ("modal-timoshenko", "modal-double-timoshenko", "fe-timoshenko", "fe-double-timoshenko",

@@ -23,11 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .compare import G_M_PER_S2
 from .errors import RailbenchInputError
 
 SECTION_TITLES = {
     "summary": "Summary",
     "paper": "The seed paper beside ours",
+    "implications": "What the paper's numbers imply",
     "time-histories": "Time histories",
     "spectra": "Amplitude spectra",
     "receptance": "Track receptance",
@@ -45,8 +47,9 @@ BAND_EDGES_HZ = (200.0, 1000.0)
 # Quantities of the time-history and spectrum figures: (key, title, display unit (matplotlib), scale from SI)
 QUANTITIES = (
     ("wheel_rail_force", "Wheel-rail force, wheel 1", "force", "kN", 1e-3),
-    ("wheelset_acceleration", "Wheelset 1 acceleration", "acceleration", "m/s$^2$", 1.0),
-    ("frame_acceleration", "Front bogie frame acceleration", "acceleration", "m/s$^2$", 1.0),
+    # vehicle accelerations in g (9.80665 m/s^2), as in the metrics tables and the paper's claims
+    ("wheelset_acceleration", "Wheelset 1 acceleration", "acceleration", "g", 1.0 / G_M_PER_S2),
+    ("frame_acceleration", "Front bogie frame acceleration", "acceleration", "g", 1.0 / G_M_PER_S2),
     ("rail_displacement_under_wheel", "Rail displacement under wheel 1 (positive down)", "displacement", "mm", 1e3),
 )
 RESONANCE_KEYS = (
@@ -180,18 +183,30 @@ def _models(rf) -> list[str]:
 
 
 def _style_of(rf):
-    """Colour per model when the figures overlay models of one case, else per variant."""
+    """(colour, line style, name) of a variant. When the figures overlay the models of one case:
+    the colour families of the receptance figures (hue by beam: reds single, blues double, green
+    Euler; shade per model within a family; line style by discretisation: modal solid, FE dashed).
+    Otherwise one colour per variant, solid."""
     cols = _colors()
     models = _models(rf)
     one_per_model = all(len({v.group_label(rf.model_axis) for v in vs}) == len(vs) for _, vs in _cases(rf))
     labels = rf.labels()
+    family: dict[str, tuple[str, str]] = {}
+    if one_per_model and len(models) > 1:
+        rail_of = {v.group_label(rf.model_axis): v.rail_model for v in rf.variants}
+        seen: dict[tuple, int] = {}
+        for m in models:
+            rm = rail_of[m]
+            key = ("double" in rm, "euler" in rm)
+            family[m] = _model_style(rm, seen.get(key, 0))
+            seen[key] = seen.get(key, 0) + 1
 
     def style(v):
-        if one_per_model and len(models) > 1:
-            return cols[models.index(v.group_label(rf.model_axis)) % len(cols)], v.group_label(rf.model_axis)
-        name = v.label if v.label == v.group_label(rf.model_axis) or not rf.model_axis else \
-            f"{v.label} ({v.group_label(rf.model_axis)})"
-        return cols[labels.index(v.label) % len(cols)], name
+        m = v.group_label(rf.model_axis)
+        if family:
+            return family[m][0], family[m][1], m
+        name = v.label if v.label == m or not rf.model_axis else f"{v.label} ({m})"
+        return cols[labels.index(v.label) % len(cols)], "-", name
     return style
 
 
@@ -215,8 +230,8 @@ def _time_figure(rf, case, vs, style, idx: int) -> Fig:
     axes = fig.subplots(2, 2, sharex=True).ravel()
     for ax, (key, title, what, unit, scale) in zip(axes, QUANTITIES):
         for v in vs:
-            col, name = style(v)
-            ax.plot(v.time_s, _quantity(v, key, scale), color=col, lw=1.0, label=name)
+            col, ls, name = style(v)
+            ax.plot(v.time_s, _quantity(v, key, scale), color=col, ls=ls, lw=1.0, label=name)
         ax.set_title(title, fontsize=10)
         ax.set_ylabel(f"{what} [{unit}]")
         ax.grid(True, alpha=0.3)
@@ -225,10 +240,60 @@ def _time_figure(rf, case, vs, style, idx: int) -> Fig:
         ax.set_xlabel("time [s]")
     fig.suptitle(f"Time histories: {_case_title(case)}", fontsize=11)
     _legend(fig, axes)
-    models = ", ".join(style(v)[1] for v in vs)
+    models = ", ".join(style(v)[2] for v in vs)
     return Fig(f"time-histories-{idx + 1:02d}", fig,
                f"Time histories, {_case_title(case)}: {models}. Wheel-rail force and rail displacement under "
                "the leading wheel, leading wheelset and front bogie frame bounce acceleration.")
+
+
+ZOOM_BEFORE_S, ZOOM_AFTER_S = 0.005, 0.020       # impact zoom window around the largest force excursion
+
+
+def _zoom_figure(rf, case, vs, style, idx: int) -> Fig | None:
+    """Wheel-rail force of the leading wheel zoomed on the largest excursion from the static load
+    (the impact of a local defect; 5 ms before to 20 ms after it, in the baseline variant), and
+    every variant's force minus its baseline partner's over the whole record."""
+    from .compare import resolve_baseline
+    try:
+        _, partners = resolve_baseline(rf, None)
+    except RailbenchInputError:
+        return None
+    j0 = partners[[v.label for v in rf.variants].index(vs[0].label)]
+    base = rf.variants[j0] if j0 is not None else vs[0]
+    if len(vs) < 2 and base.label == vs[0].label:
+        return None
+    F0 = _quantity(base, "wheel_rail_force", 1e-3)
+    t0 = base.time_s
+    static = float(base.model["static_wheel_load"][0]) * 1e-3
+    k = int(np.argmax(np.abs(F0 - static)))
+    lo, hi = t0[k] - ZOOM_BEFORE_S, t0[k] + ZOOM_AFTER_S
+    fig = _new_figure(11, 6.4)
+    ax, axd = fig.subplots(2, 1)
+    for v in vs:
+        col, ls, name = style(v)
+        F = _quantity(v, "wheel_rail_force", 1e-3)
+        sel = (v.time_s >= lo) & (v.time_s <= hi)
+        ax.plot(v.time_s[sel] * 1e3, F[sel], color=col, ls=ls, lw=1.1, label=name)
+        if v.label != base.label:
+            d = F - np.interp(v.time_s, t0, F0)
+            axd.plot(v.time_s * 1e3, d, color=col, ls=ls, lw=0.9)
+    ax.axhline(static, color="0.4", lw=0.7, ls=":")
+    ax.set_title(f"Wheel-rail force, wheel 1: zoom on the largest excursion (t = {t0[k] * 1e3:.1f} ms)", fontsize=10)
+    ax.set_xlabel("time [ms]")
+    ax.set_ylabel("force [kN]")
+    axd.axhline(0.0, color="k", lw=0.6)
+    axd.set_title(f"Difference to the baseline ({style(base)[2]}), whole record", fontsize=10)
+    axd.set_xlabel("time [ms]")
+    axd.set_ylabel("force difference [kN]")
+    for a in (ax, axd):
+        a.grid(True, alpha=0.3)
+        a.margins(x=0)
+    fig.suptitle(f"Impact zoom and difference: {_case_title(case)}", fontsize=11)
+    _legend(fig, [ax])
+    return Fig(f"zoom-difference-{idx + 1:02d}", fig,
+               f"{_case_title(case)}: leading wheel's force around its largest excursion from the static load "
+               f"(dotted; {ZOOM_BEFORE_S * 1e3:g} ms before to {ZOOM_AFTER_S * 1e3:g} ms after, in the baseline), "
+               "and each variant's force minus its baseline partner's over the whole record.")
 
 
 def _spectrum_figure(rf, case, vs, style, idx: int) -> Fig:
@@ -239,13 +304,13 @@ def _spectrum_figure(rf, case, vs, style, idx: int) -> Fig:
     for ax, (key, title, what, unit, scale) in zip(axes, QUANTITIES):
         top, low = 0.0, np.inf
         for v in vs:
-            col, name = style(v)
+            col, ls, name = style(v)
             f, a = amplitude_spectrum(_quantity(v, key, scale), v.fs_Hz)
             sel = (f > 0) & (f <= fmax)
             a_sel = np.where(a[sel] > 0, a[sel], np.nan)
             pp = v.pinned_pinned_Hz
             lab = f"{name} (pinned-pinned {pp:.0f} Hz)" if math.isfinite(pp) else name
-            ax.plot(f[sel], a_sel, color=col, lw=1.0, label=lab)
+            ax.plot(f[sel], a_sel, color=col, ls=ls, lw=1.0, label=lab)
             if np.isfinite(a_sel).any():
                 top = max(top, float(np.nanmax(a_sel)))
                 low = min(low, float(np.nanmin(a_sel)))
@@ -346,9 +411,8 @@ def _receptance_figures(rec) -> list[Fig]:
     return figs
 
 
-def _difference_figure(tables: dict[str, dict]) -> Fig | None:
-    usable = {o: t for o, t in tables.items() if any(r["baseline"] and r["baseline"] != r["variant"]
-                                                     for r in t["rows"])}
+def _difference_figure(tables: dict) -> Fig | None:
+    usable = {o: t for o, t in tables.items() if _pairs(t)}
     if not usable:
         return None
     cols = _colors()
@@ -356,27 +420,22 @@ def _difference_figure(tables: dict[str, dict]) -> Fig | None:
     n = len(usable)
     axes = fig.subplots(1 if n <= 2 else math.ceil(n / 2), min(n, 2), squeeze=False).ravel()
     for ax, (out, t) in zip(axes, usable.items()):
-        to = t["third_octave"]
-        k = 0
-        for i, r in enumerate(t["rows"]):
-            if not r["baseline"] or r["baseline"] == r["variant"]:
-                continue
-            d = np.asarray(to["difference_dB"][i], dtype=float)
-            ax.semilogx(to["centre_Hz"], d, "o-", ms=3, lw=1.0, color=cols[k % len(cols)],
-                        label=f"{r['variant']} vs {r['baseline']}")
-            k += 1
+        for k, (v, b) in enumerate(_pairs(t)):
+            d = t["third_octave_difference_dB"].sel(variant=v).values
+            ax.semilogx(t["third_octave_centre_Hz"].values, d, "o-", ms=3, lw=1.0, color=cols[k % len(cols)],
+                        label=f"{v} vs {b}")
         ax.axhline(0, color="k", lw=0.7)
         _log_freq_axis(ax)
         ax.set_xlabel("third-octave band centre [Hz]")
         ax.set_ylabel("level difference [dB]")
-        ax.set_title(f"{out.replace('_', ' ')} (levels re {t['level_reference']:g} "
-                     f"{t['units'].replace('^2', '$^2$')})", fontsize=10)
+        ax.set_title(f"{out.replace('_', ' ')} (levels re {t.attrs['level_reference']:g} "
+                     f"{t.attrs['units'].replace('^2', '$^2$')})", fontsize=10)
         ax.grid(True, which="both", alpha=0.25)
     for ax in axes[len(usable):]:
         ax.set_visible(False)
     h, lab = axes[0].get_legend_handles_labels()
     fig.legend(h, lab, loc="outside lower center", ncol=min(len(h), 3), fontsize=8, frameon=False)
-    fig.suptitle(f"Third-octave level difference to the baseline ({next(iter(usable.values()))['baseline']})",
+    fig.suptitle(f"Third-octave level difference to the baseline ({next(iter(usable.values())).attrs['baseline']})",
                  fontsize=11)
     return Fig("differences-third-octave", fig, "Third-octave band level of each variant minus that of its "
                "baseline partner [dB].")
@@ -391,17 +450,32 @@ def _outputs(rf) -> list[str]:
     return [o for o in dict.fromkeys(outs) if o in SIGNALS]
 
 
-def _band_names(t: dict) -> list[str]:
-    names: list[str] = []
-    for r in t["rows"]:
-        for k in r:
-            if k.startswith("rms ") and k[4:] not in names:
-                names.append(k[4:])
-    return names
+def _band_names(t) -> list[str]:
+    return [str(b) for b in t["band"].values]
 
 
-def _compared(r: dict) -> bool:
-    return bool(r["baseline"]) and r["baseline"] != r["variant"]
+def _grid_words(f_Hz) -> str:
+    """'in steps of 5 Hz' (linear grid) or '120 points per decade' (log-spaced grid)."""
+    f = np.asarray(f_Hz, dtype=float)
+    if len(f) > 2 and not np.allclose(np.diff(f), f[1] - f[0], rtol=1e-6):
+        return f"{(len(f) - 1) / math.log10(f[-1] / f[0]):.0f} points per decade (log-spaced)"
+    return f"in steps of {f[1] - f[0]:.3g} Hz" if len(f) > 1 else "one frequency"
+
+
+def _nominal_label(f_Hz: float) -> str:
+    """ISO 266 nominal frequency as printed: 31.5, 250, 1k, 1.25k, 12.5k."""
+    if f_Hz >= 1000.0:
+        return f"{f_Hz / 1000.0:g}k"
+    return f"{f_Hz:g}"
+
+
+def _pairs(t) -> list[tuple[str, str]]:
+    """(variant, baseline partner) of every variant of comparison ``t`` compared with another."""
+    return [(str(v), str(b)) for v, b in zip(t["variant"].values, t["baseline"].values) if b and b != v]
+
+
+def _val(t, var: str, variant: str, **sel) -> float:
+    return float(t[var].sel(variant=variant, **sel))
 
 
 def _summary(rf, tables: dict, claims: list[dict]) -> Section:
@@ -433,32 +507,34 @@ def _summary(rf, tables: dict, claims: list[dict]) -> Section:
                      f"(first variant); outputs compared: {', '.join(tables) or 'none'}.")
         if tables:
             t0 = next(iter(tables.values()))
-            how = ("the variant of the baseline model in the same case" if t0["baseline"].startswith("model")
+            how = ("the variant of the baseline model in the same case" if t0.attrs["baseline"].startswith("model")
                    else "that variant")
-            facts.append(f"Baseline: {t0['baseline']}; each variant is compared with {how}.")
+            facts.append(f"Baseline: {t0.attrs['baseline']}; each variant is compared with {how}.")
     if rf.receptance is not None:
         facts.append(f"Receptance of {len(rf.receptance.labels)} model(s): {', '.join(rf.receptance.labels)}, "
                      f"{rf.receptance.freqs_Hz[0]:.6g}-{rf.receptance.freqs_Hz[-1]:.6g} Hz.")
     s.blocks.append(Bullets(facts))
     diffs = []
     for out, t in tables.items():
-        rows = [r for r in t["rows"] if _compared(r)]
+        pairs = _pairs(t)
         for b in _band_names(t):
-            cand = [r for r in rows if math.isfinite(r.get(f"dB {b}", float("nan")))]
+            cand = [(v, w) for v, w in pairs if math.isfinite(_val(t, "band_difference_dB", v, band=b))]
             if not cand:
                 continue
-            r = max(cand, key=lambda r: abs(r[f"dB {b}"]))
-            diffs.append(f"{out}, {b}: largest difference {r['variant']} vs {r['baseline']}: "
-                         f"{r[f'dB {b}']:+.2f} dB ({r[f'% {b}']:+.1f} %).")
+            v, w = max(cand, key=lambda p: abs(_val(t, "band_difference_dB", p[0], band=b)))
+            diffs.append(f"{out}, {b}: largest difference {v} vs {w}: "
+                         f"{_val(t, 'band_difference_dB', v, band=b):+.2f} dB "
+                         f"({_val(t, 'band_change_percent', v, band=b):+.1f} %).")
     if tables:
-        rows = [r for r in next(iter(tables.values()))["rows"] if _compared(r)]
+        t = next(iter(tables.values()))
         for key, what in (("peak_wheel_rail_force_N", "peak wheel-rail force"),
                           ("peak_frame_acceleration_g", "peak frame acceleration"),
                           ("force_attenuation_time_s", "force attenuation time")):
-            cand = [r for r in rows if math.isfinite(r.get(f"% {key}", float("nan")))]
+            cand = [(v, w) for v, w in _pairs(t) if math.isfinite(_val(t, "metric_change_percent", v, metric=key))]
             if cand:
-                r = max(cand, key=lambda r: abs(r[f"% {key}"]))
-                diffs.append(f"{what}: largest difference {r['variant']} vs {r['baseline']}: {r[f'% {key}']:+.1f} %.")
+                v, w = max(cand, key=lambda p: abs(_val(t, "metric_change_percent", p[0], metric=key)))
+                diffs.append(f"{what}: largest difference {v} vs {w}: "
+                             f"{_val(t, 'metric_change_percent', v, metric=key):+.1f} %.")
     rec = rf.receptance
     if rec is not None and len(rec.labels) > 1:
         for key, what, _ in RESONANCE_KEYS:
@@ -497,6 +573,81 @@ def _paper(claims: list[dict]) -> Section | None:
     return s
 
 
+def _implications(doc: dict | None) -> Section | None:
+    """Section from the study's fit document (workbench.fit_run, ``<stem>.fit.json`` beside the
+    study file): sensitivity table, web scans of both web kinds (figure), the best fit with its
+    residuals, implied quantities and plausibility verdicts, and the conflicts."""
+    if not doc:
+        return None
+    s = Section("implications")
+    names = [t["name"] for t in doc["targets"]]
+    s.blocks.append(Para(
+        "The seed paper does not print its track, its web or its polygon amplitudes. Below, each claim's "
+        "sensitivity to those parameters across ranges cited from the literature (data/fit/plausible_ranges.toml, "
+        "docs/fit.md), the claims against the web stiffness for both web kinds, and "
+        + ("the differential-evolution fit of the parameters to the paper's numbers."
+           if doc.get("fit") else "(at the full size, railbench paper --full) a differential-evolution fit.")))
+    s.blocks.append(Table(["parameter", "claim", "change per decade", "span across the range", "paper"],
+                          [[f"{r['parameter']} [{r['unit']}]", r["target"], f"{r['per_decade']:+.3g} {r['slope_unit']}",
+                            f"{r['span']:.3g} {r['target_unit']}", f"{r['paper']:+g} {r['target_unit']}"]
+                           for r in doc["sensitivity"]],
+                          "One parameter at a time across its range, the others at the range centres "
+                          "(geometric mean): " + ", ".join(f"{k} = {v:.3g}" for k, v in doc["reference"].items())
+                          + ". Change per decade: least-squares slope against log10 of the parameter."))
+    if doc["scans"]:
+        fig = _new_figure(10, 4.2)
+        axes = fig.subplots(1, len(names), squeeze=False)[0]
+        styles = {"continuous": "-", "discrete": "--"}
+        for j, (ax, n) in enumerate(zip(axes, names)):
+            for sc in doc["scans"]:
+                ax.semilogx(sc["web_cut_on_Hz"], [row[j] for row in sc["ours"]], styles.get(sc["web_kind"], ":"),
+                            marker="o", ms=3.5, color="#1f4e9c", label=f"{sc['web_kind']} web")
+            paper = doc["targets"][j]["paper"]
+            ax.axhline(paper, color="#b22222", lw=1.0, ls=":", label=f"paper {paper:+g} %")
+            ax.axhline(0.0, color="k", lw=0.6)
+            ax.set_xlabel("web antiphase cut-on [Hz]")
+            ax.set_ylabel(f"{doc['targets'][j]['unit']} (double vs single)")
+            ax.set_title(textwrap.fill(n, 48), fontsize=9)
+            ax.grid(True, which="both", alpha=0.25)
+            ax.legend(fontsize=8, loc="best")
+        s.blocks.append(Fig("implications-web-scan", fig,
+                            "Each claim against the web's head-foot antiphase cut-on frequency "
+                            "(sqrt(k_web (1/m_h + 1/m_f)) / 2 pi), for the continuous web and the seed's literal "
+                            "discrete web (springs at the sleepers), other parameters at the range centres; "
+                            "dotted red: the paper's number."))
+        rows = []
+        for sc in doc["scans"]:
+            for k, f, ours, m in zip(sc["stiffness_N_per_m2"], sc["web_cut_on_Hz"], sc["ours"], sc["misfit"]):
+                rows.append([sc["web_kind"], f"{k:.3g}", f"{f:.0f}"] + [_num(y, "+.2f") for y in ours] + [_num(m, ".3g")])
+        s.blocks.append(Table(["web", "k_web [N/m²]", "cut-on [Hz]"] + [f"{n} [%]" for n in names] + ["misfit"],
+                              rows, "Web scans (misfit: sum of weighted squared residuals in tolerances; 1 per claim "
+                              "is the edge of 'agrees')."))
+    fit = doc.get("fit")
+    if fit:
+        s.blocks.append(Table(["claim", "paper", "best fit", "residual [tolerances]"],
+                              [[x["claim"], f"{x['paper']:+g} {x['unit']}", f"{x['ours']:+.3g} {x['unit']}",
+                                f"{x['residual']:+.2f}"] for x in fit["targets"]],
+                              f"Best fit after {fit['generations']} generation(s), {fit['n_evaluations']} members "
+                              f"(misfit {fit['misfit']:.3g}): " + ", ".join(f"{k} = {v:.3g}" for k, v in fit["best"].items())
+                              + "."))
+        s.blocks.append(Table(["quantity", "model", "value", "cited range", "verdict"],
+                              [[x["quantity"], x["model"], f"{x['value']:.3g} {x['unit']}",
+                                f"{x['lower']:.3g} .. {x['upper']:.3g}" if x["lower"] is not None else "–", x["verdict"]]
+                               for x in fit["plausibility"]],
+                              "Best-fit parameters against their cited ranges (range blocked: the web's range "
+                              "needs the cross-section reference, not available here)."))
+        imp = fit["implied"]
+        keys = list(next(iter(imp.values())))
+        s.blocks.append(Table(["model"] + keys, [[m] + [_num(v, ".4g") for v in q.values()] for m, q in imp.items()],
+                              "Physical quantities implied by the best fit (closed-form estimates, workbench.fit."
+                              "implied_quantities)."))
+    if doc["conflicts"]:
+        s.blocks.append(Bullets(doc["conflicts"]))
+    else:
+        s.blocks.append(Para("Every claim is reached by some parameter set inside the cited ranges."))
+    return s
+
+
 def _case_sections(rf) -> tuple[Section | None, Section | None]:
     if not rf.variants:
         return None, None
@@ -511,6 +662,9 @@ def _case_sections(rf) -> tuple[Section | None, Section | None]:
             sec.blocks.append(Para(note))
     for i, (case, vs) in enumerate(shown):
         th.blocks.append(_time_figure(rf, case, vs, style, i))
+        zoom = _zoom_figure(rf, case, vs, style, i)
+        if zoom is not None:
+            th.blocks.append(zoom)
         sp.blocks.append(_spectrum_figure(rf, case, vs, style, i))
     return th, sp
 
@@ -530,8 +684,7 @@ def _receptance(rf) -> Section | None:
             for i, lb in enumerate(rec.labels)]
     s.blocks.append(Table(header, rows, "Detected resonances (peaks of |point receptance|) and closed-form "
                                         f"estimates per model; computed from {rec.freqs_Hz[0]:.6g} to "
-                                        f"{rec.freqs_Hz[-1]:.6g} Hz in steps of "
-                                        f"{rec.freqs_Hz[1] - rec.freqs_Hz[0]:.3g} Hz."))
+                                        f"{rec.freqs_Hz[-1]:.6g} Hz, {_grid_words(rec.freqs_Hz)}."))
     s.blocks.extend(_receptance_figures(rec))
     return s
 
@@ -542,43 +695,57 @@ def _bands(rf, tables: dict) -> Section | None:
     s = Section("bands")
     for out, t in tables.items():
         bands = _band_names(t)
-        u = _unit_html(t["units"])
+        u = _unit_html(t.attrs["units"])
         s.blocks.append(Table(["variant", "model", "pinned-pinned [Hz]"] + [f"RMS {b} [{u}]" for b in bands],
-                              [[r["variant"], r["model"], _num(r["pinned_pinned_Hz"], ".0f")]
-                               + [_sig(r.get(f"rms {b}")) for b in bands] for r in t["rows"]],
-                              f"{out}: RMS in the named bands (wheel {t['wheel']}; pinned-pinned band: "
+                              [[str(v), str(m), _num(float(pp), ".0f")]
+                               + [_sig(_val(t, "band_rms", str(v), band=b)) for b in bands]
+                               for v, m, pp in zip(t["variant"].values, t["model"].values, t["pinned_pinned_Hz"].values)],
+                              f"{out}: RMS in the named bands (wheel {t.attrs['wheel']}; pinned-pinned band: "
                               "(1 ± 0.1) × that variant's pinned-pinned frequency)."))
+    for out, t in tables.items():
+        lv = t["third_octave_level_dB"]
+        keep = [j for j in range(lv.sizes["third_octave"]) if np.isfinite(lv.values[:, j]).any()]
+        if keep:
+            nominal = t["third_octave"].values
+            s.blocks.append(Table(["variant"] + [f"{_nominal_label(nominal[j])} Hz" for j in keep],
+                                  [[str(v)] + [_num(float(lv.values[i, j]), ".1f") for j in keep]
+                                   for i, v in enumerate(t["variant"].values)],
+                                  f"{out}: third-octave band levels [{_unit_html(lv.attrs['units'])}], bands "
+                                  "labelled by their nominal ISO 266 centre frequency (n/a: the record is too "
+                                  "short to resolve the band)."))
     t = next(iter(tables.values()))
+    mv = lambda v, k: _val(t, "metric_value", v, metric=k)  # noqa: E731
     s.blocks.append(Table(["variant", "model", "peak force [kN]", "peak wheelset displacement [mm]",
                            "peak frame acceleration [g]", "attenuation time [ms]"],
-                          [[r["variant"], r["model"], _num(r["peak_wheel_rail_force_N"], ".2f", 1e-3),
-                            _num(r["peak_wheelset_displacement_m"], ".4f", 1e3),
-                            _num(r["peak_frame_acceleration_g"], ".4f"),
-                            _num(r["force_attenuation_time_s"], ".2f", 1e3)] for r in t["rows"]],
-                          f"Time-domain metrics of wheel {t['wheel']} (wheelset displacement from its initial "
+                          [[str(v), str(m), _num(mv(v, "peak_wheel_rail_force_N"), ".2f", 1e-3),
+                            _num(mv(v, "peak_wheelset_displacement_m"), ".4f", 1e3),
+                            _num(mv(v, "peak_frame_acceleration_g"), ".4f"),
+                            _num(mv(v, "force_attenuation_time_s"), ".2f", 1e3)]
+                           for v, m in zip(t["variant"].values, t["model"].values)],
+                          f"Time-domain metrics of wheel {t.attrs['wheel']} (wheelset displacement from its initial "
                           "static value; attenuation time: from the first force peak until |F - F_static| stays "
                           "below 10 % of it; n/a when it never settles within the record)."))
     return s
 
 
 def _differences(rf, tables: dict) -> Section | None:
-    if not any(_compared(r) for t in tables.values() for r in t["rows"]):
+    if not any(_pairs(t) for t in tables.values()):
         return None
     s = Section("differences")
     for out, t in tables.items():
         bands = _band_names(t)
-        rows = [r for r in t["rows"] if _compared(r)]
         s.blocks.append(Table(["variant", "baseline"] + [f"{b} [dB]" for b in bands] + [f"{b} [%]" for b in bands],
-                              [[r["variant"], r["baseline"]] + [_num(r.get(f"dB {b}"), "+.2f") for b in bands]
-                               + [_num(r.get(f"% {b}"), "+.1f") for b in bands] for r in rows],
+                              [[v, w] + [_num(_val(t, "band_difference_dB", v, band=b), "+.2f") for b in bands]
+                               + [_num(_val(t, "band_change_percent", v, band=b), "+.1f") for b in bands]
+                               for v, w in _pairs(t)],
                               f"{out}: band level difference to the baseline partner (20 log10 of the RMS ratio) "
-                              f"and relative RMS difference; baseline {t['baseline']}."))
+                              f"and relative RMS difference; baseline {t.attrs['baseline']}."))
     t = next(iter(tables.values()))
     keys = (("peak_wheel_rail_force_N", "peak force"), ("peak_wheelset_displacement_m", "peak wheelset displacement"),
             ("peak_frame_acceleration_g", "peak frame acceleration"), ("force_attenuation_time_s", "attenuation time"))
     s.blocks.append(Table(["variant", "baseline"] + [f"{w} [%]" for _, w in keys],
-                          [[r["variant"], r["baseline"]] + [_num(r.get(f"% {k}"), "+.1f") for k, _ in keys]
-                           for r in t["rows"] if _compared(r)],
+                          [[v, w] + [_num(_val(t, "metric_change_percent", v, metric=k), "+.1f") for k, _ in keys]
+                           for v, w in _pairs(t)],
                           "Time-domain metrics: relative difference to the baseline partner."))
     fig = _difference_figure(tables)
     if fig is not None:
@@ -630,7 +797,7 @@ PROVENANCE_KEYS = ("kind", "software_version", "git_commit", "created_utc", "sch
                    "wall_time_s")
 
 
-def _provenance(rf) -> Section:
+def _provenance_section(rf) -> Section:
     s = Section("provenance")
     rows = [[k, str(rf.attrs[k])] for k in PROVENANCE_KEYS if k in rf.attrs]
     rows.append(["report written", _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")])
@@ -650,8 +817,9 @@ def _provenance(rf) -> Section:
     return s
 
 
-def build_sections(rf) -> list[Section]:
-    """Every section of the report of ``rf`` (a workbench.results.ResultFile), in order."""
+def build_sections(rf, fit_doc: dict | None = None) -> list[Section]:
+    """Every section of the report of ``rf`` (a workbench.results.ResultFile), in order;
+    ``fit_doc``: the study's fit document (workbench.fit_run), if any."""
     from .compare import compare_file
     tables = {}
     if rf.variants:
@@ -662,8 +830,8 @@ def build_sections(rf) -> list[Section]:
         from .paper import evaluate_claims
         claims = evaluate_claims(rf)
     th, sp = _case_sections(rf)
-    secs = [_summary(rf, tables, claims), _paper(claims), th, sp, _receptance(rf), _bands(rf, tables),
-            _differences(rf, tables), _variants(rf), _provenance(rf)]
+    secs = [_summary(rf, tables, claims), _paper(claims), _implications(fit_doc), th, sp, _receptance(rf), _bands(rf, tables),
+            _differences(rf, tables), _variants(rf), _provenance_section(rf)]
     return [s for s in secs if s is not None]
 
 
@@ -677,6 +845,7 @@ h1 { font-size: 1.6em; border-bottom: 2px solid #444; padding-bottom: .2em; }
 h2 { font-size: 1.3em; border-bottom: 1px solid #bbb; margin-top: 2em; }
 nav a { margin-right: 1em; }
 table { border-collapse: collapse; margin: .8em 0 1.6em; font-size: .86em; }
+.tablewrap { max-width: 100%; overflow-x: auto; }      /* wide tables scroll in their own box */
 caption { caption-side: top; text-align: left; font-style: italic; padding-bottom: .3em; color: #444; }
 th, td { border: 1px solid #ccc; padding: .25em .6em; text-align: right; }
 th { background: #eef1f5; }
@@ -703,7 +872,8 @@ def _html_block(b) -> str:
         head = "".join(f"<th{cls[j]}>{e(h)}</th>" for j, h in enumerate(b.header))
         body = "".join("<tr>" + "".join(f"<td{cls[j]}>{e(str(c))}</td>" for j, c in enumerate(r)) + "</tr>"
                        for r in b.rows)
-        return f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+        return (f"<div class=\"tablewrap\"><table>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody>"
+                "</table></div>")
     if isinstance(b, Pre):
         cap = f"<p class=\"meta\">{e(b.caption)}</p>" if b.caption else ""
         return f"{cap}<pre>{e(b.text)}</pre>"
@@ -875,7 +1045,8 @@ def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = Fal
     if fig_dir.is_dir():
         check_writable_folder(fig_dir, "--out", fig_dir)
     rf = load(h5_path)                                            # the one checker, then the data
-    sections = build_sections(rf)
+    from .fit_run import load_fit_doc
+    sections = build_sections(rf, load_fit_doc(h5_path.parent / f"{stem}.fit.json"))
     figs = [b for s in sections for b in s.blocks if isinstance(b, Fig)]
     for i, f in enumerate(figs):
         f.number = i + 1

@@ -38,6 +38,15 @@ def write_index(path: Path, reports: list[tuple[str, Path, dict]]) -> Path:
                                f"<td>{html.escape(c['paper'])}</td><td>{html.escape(c['ours'])}</td>"
                                f"<td class='{html.escape(c['verdict'])}'>{html.escape(c['verdict'])}</td></tr>")
     parts.append("</table>")
+    from .fit_run import load_fit_doc, summary_sentences
+    fits = [(name, d) for name, h5, _ in reports if (d := load_fit_doc(Path(h5).parent / f"{Path(h5).stem}.fit.json"))]
+    if fits:
+        parts.append("<h2>What the paper's numbers imply</h2><p>Which track and web, inside ranges cited from the "
+                     "literature, would reproduce the paper's claims (railbench fit; details in each study's report, "
+                     "section of the same name).</p>")
+        for name, d in fits:
+            parts.append(f"<h3>{html.escape(name)}</h3><ul>" + "".join(f"<li>{html.escape(x)}</li>"
+                                                                        for x in summary_sentences(d)) + "</ul>")
     if claims_html:
         parts.append("<h2>The paper's reported figures beside ours</h2><table><tr><th>study</th><th>claim</th>"
                      "<th>paper (seed)</th><th>ours</th><th>verdict</th></tr>" + "".join(claims_html) + "</table>")

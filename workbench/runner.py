@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing as mp
+import os
 import warnings
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -240,7 +241,18 @@ def check_steps(n_steps: int, dt_s: float, duration_s: float, allow_large: bool)
 
 
 def prepare(variants: list[RunConfig], allow_large: bool = False) -> PreparedBatch:
-    """Everything the kernel needs, computed in Python (no Taichi). :func:`preflight` first."""
+    """Everything the kernel needs, computed in Python (no Taichi). :func:`preflight` first.
+
+    The set-up's linear algebra (static solves, eigen-analyses of many small matrices) runs with
+    BLAS on one thread (threadpoolctl): a multi-threaded BLAS on busy cores waits for its own
+    threads (measured on 2 shared cores: 160 fit members 205 s with the default threads, 6 s with
+    one), and one thread rounds the same in every process, whatever the scheduler."""
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _prepare(variants, allow_large)
+
+
+def _prepare(variants: list[RunConfig], allow_large: bool) -> PreparedBatch:
     pre = preflight(variants, allow_large)
     shared = pre.shared
     web = shared["rail.web.kind"]
@@ -574,12 +586,17 @@ def _slice(arrays: dict, sl: slice, keys: tuple) -> dict:
 _PROGRESS: dict = {"queue": None}
 
 
-def _init_worker(queue) -> None:
+def init_worker(queue) -> None:
     """Spawned worker start-up: the progress queue (passed at creation, no manager process) and
     a watchdog that ends the worker when its parent is gone."""
     from .runtime import exit_with_parent
     _PROGRESS["queue"] = queue
     exit_with_parent()
+
+
+def worker_queue():
+    """The progress queue of this worker process (None outside a worker started by init_worker)."""
+    return _PROGRESS["queue"]
 
 
 def _worker(payload: tuple) -> dict:
@@ -598,6 +615,36 @@ class RunResult:
     arch: str
     workers: int
     wall_s: float
+
+
+# Rough rates measured on the 2-core development machine (one worker per batch, full paper
+# studies): modal rails ~1.2e9 (sleeper x mode x layer) updates per second, FE rails ~4e7 DOF
+# updates per second, ~1.5 s kernel compilation per batch. A spawned worker pays imports, Taichi
+# start-up and the cached compile again (~2 s here, issue 13): below SPAWN_BREAK_EVEN_S of
+# estimated stepping one process is faster.
+RATE_MODAL = 1.2e9
+RATE_FE = 4.0e7
+COMPILE_S = 1.5
+SPAWN_BREAK_EVEN_S = 4.0
+
+
+def stepping_estimate_s(batch: PreparedBatch) -> float:
+    """Rough one-core stepping time of a prepared batch [s] (the rates above)."""
+    rail = batch.variants[0].rail
+    ns = batch.geom.n_sleepers
+    if rail.is_fe:
+        dof = 10 + 2 * (ns * rail.elements_per_bay + 1) * rail.n_layers + 2 * ns
+        return batch.V * batch.n_steps * dof / RATE_FE
+    return batch.V * batch.n_steps * ns * batch.geom.n_modes * rail.n_layers / RATE_MODAL
+
+
+def suggested_workers(batch: PreparedBatch, cores: int | None = None) -> int:
+    """Worker processes for ``run_batch`` by default: one per core (at most one per variant),
+    but a single process when the estimated stepping is too short to pay for spawning workers."""
+    n = max(1, min(cores or os.cpu_count() or 1, batch.V))
+    if n > 1 and stepping_estimate_s(batch) < SPAWN_BREAK_EVEN_S:
+        return 1
+    return n
 
 
 def run_batch(batch: PreparedBatch, arch: str = "cpu", workers: int = 1,
@@ -630,7 +677,7 @@ def run_batch(batch: PreparedBatch, arch: str = "cpu", workers: int = 1,
         bounds = np.linspace(0, batch.V, workers + 1).round().astype(int)
         ctx = mp.get_context("spawn")
         queue = ctx.Queue() if progress is not None else None
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=init_worker,
                                  initargs=(queue,)) as pool:
             futs = [pool.submit(_worker, (_slice(batch.arrays, slice(a, b_), keys), kw, arch, fe))
                     for a, b_ in zip(bounds[:-1], bounds[1:])]

@@ -228,7 +228,7 @@ def staged_files(field: str, where: Path):
             tmp.unlink(missing_ok=True)
 
 
-def _create(grp: h5py.Group, name: str, data: np.ndarray, dims: tuple[str, ...], units: str, desc: str,
+def create_dataset(grp: h5py.Group, name: str, data: np.ndarray, dims: tuple[str, ...], units: str, desc: str,
             compress: bool = True) -> h5py.Dataset:
     data = np.asarray(data)
     kw = {}
@@ -243,7 +243,7 @@ def _create(grp: h5py.Group, name: str, data: np.ndarray, dims: tuple[str, ...],
 
 
 @contextlib.contextmanager
-def _atomic_h5(path: Path, overwrite: bool):
+def atomic_h5(path: Path, overwrite: bool):
     """Open a temporary HDF5 file beside ``path``; rename it into place only when the block
     finishes without error (and ``path`` did not appear meanwhile unless ``overwrite``). The file
     is fsynced before the rename and its folder after it (durable_replace)."""
@@ -261,7 +261,7 @@ def _atomic_h5(path: Path, overwrite: bool):
             tmp.unlink()
 
 
-def _provenance(h: h5py.File, input_doc: dict, input_toml: str, seeds: dict) -> None:
+def provenance_attrs(h: h5py.File, input_doc: dict, input_toml: str, seeds: dict) -> None:
     h.attrs["schema_version"] = SCHEMA_VERSION
     h.attrs["software_version"] = __version__
     h.attrs["git_commit"] = git_commit()
@@ -283,8 +283,8 @@ def write_result(result, path: str | Path, input_doc: dict, input_toml: str, ove
     b = result.batch
     a = result.arrays
     V, T = b.V, b.n_out
-    with _atomic_h5(path, overwrite) as h:
-        _provenance(h, input_doc, input_toml, {v.label: {"excitation.seed": v.excitation.seed} for v in b.variants})
+    with atomic_h5(path, overwrite) as h:
+        provenance_attrs(h, input_doc, input_toml, {v.label: {"excitation.seed": v.excitation.seed} for v in b.variants})
         h.attrs["kind"] = "simulation"
         h.attrs["rail_model"] = b.variants[0].rail.model
         h.attrs["web"] = b.web
@@ -307,7 +307,7 @@ def write_result(result, path: str | Path, input_doc: dict, input_toml: str, ove
         }
         sc = {}
         for name, (data, units, desc) in scales.items():
-            ds = _create(h, name, data, (name,), units, desc, compress=False)
+            ds = create_dataset(h, name, data, (name,), units, desc, compress=False)
             ds.make_scale(name)
             sc[name] = ds
         h["vehicle_dof"].attrs["dof_units"] = json.dumps(list(DOF_UNITS))
@@ -333,7 +333,7 @@ def write_result(result, path: str | Path, input_doc: dict, input_toml: str, ove
         }
         g = h.create_group("results")
         for name, (dims, units, desc) in RESULTS.items():
-            ds = _create(g, name, data[name], dims, units, desc)
+            ds = create_dataset(g, name, data[name], dims, units, desc)
             _attach(ds, dims, sc)
         m = h.create_group("model")
         mdata = {
@@ -347,7 +347,7 @@ def write_result(result, path: str | Path, input_doc: dict, input_toml: str, ove
                                                 for v in b.variants]),
         }
         for name, (dims, units, desc) in MODEL.items():
-            ds = _create(m, name, mdata[name], dims, units, desc, compress=False)
+            ds = create_dataset(m, name, mdata[name], dims, units, desc, compress=False)
             _attach(ds, dims, sc)
         attrs = {"time_step_s": b.dt_s, "rail_length_m": b.geom.length_m, "n_modes": b.geom.n_modes,
                  "n_sleepers": b.geom.n_sleepers, "sleeper_spacing_m": b.geom.sleeper_spacing_m,
@@ -366,36 +366,36 @@ def write_result(result, path: str | Path, input_doc: dict, input_toml: str, ove
                 arr = np.array([str(x) for x in vals], dtype=h5py.string_dtype())
             else:
                 arr = np.array(vals, dtype=float)
-            ds = _create(vt, path_, arr, ("variant",), unit, f"input field {path_}", compress=False)
+            ds = create_dataset(vt, path_, arr, ("variant",), unit, f"input field {path_}", compress=False)
             _attach(ds, ("variant",), sc)
         cfgs = np.array([json.dumps({s: to_dict(getattr(v, s)) for s in
                                      ("vehicle", "track", "rail", "contact", "excitation", "run")}, sort_keys=True)
                          for v in b.variants], dtype=h5py.string_dtype())
-        ds = _create(vt, "_config_json", cfgs, ("variant",), "-", "full resolved input of each variant (JSON)",
+        ds = create_dataset(vt, "_config_json", cfgs, ("variant",), "-", "full resolved input of each variant (JSON)",
                      compress=False)
         _attach(ds, ("variant",), sc)
         ex = h.create_group("excitation")
         # own sample axes (the two tables differ in length), so every dimension has a scale and
         # netCDF readers (xarray / h5netcdf) see named dimensions, no phony_dim
         n_rail, n_wheel = b.tables.rail_m.shape[-1], b.tables.wheel_m.shape[-1]
-        rs = _create(ex, "rail_sample", np.arange(n_rail) * b.tables.dx_m, ("rail_sample",), "m",
+        rs = create_dataset(ex, "rail_sample", np.arange(n_rail) * b.tables.dx_m, ("rail_sample",), "m",
                      "distance of a rail-table sample from the table origin", compress=False)
         rs.make_scale("rail_sample")
-        ws = _create(ex, "wheel_sample", np.arange(n_wheel), ("wheel_sample",), "1",
+        ws = create_dataset(ex, "wheel_sample", np.arange(n_wheel), ("wheel_sample",), "1",
                      "wheel-table sample index (times wheel_table_step: rolled distance)", compress=False)
         ws.make_scale("wheel_sample")
         esc = {**sc, "rail_sample": rs, "wheel_sample": ws}
-        ds = _create(ex, "rail_irregularity_table", b.tables.rail_m, ("variant", "rail_sample"), "m",
+        ds = create_dataset(ex, "rail_irregularity_table", b.tables.rail_m, ("variant", "rail_sample"), "m",
                      "rail irregularity samples (positive = depression)")
         _attach(ds, ("variant", "rail_sample"), esc)
-        ds = _create(ex, "rail_table_origin", b.tables.rail_x0_m, ("variant",), "m", "rail coordinate of sample 0",
+        ds = create_dataset(ex, "rail_table_origin", b.tables.rail_x0_m, ("variant",), "m", "rail coordinate of sample 0",
                      compress=False)
         _attach(ds, ("variant",), esc)
         ex.attrs["rail_table_step_m"] = b.tables.dx_m
-        ds = _create(ex, "wheel_irregularity_table", b.tables.wheel_m, ("variant", "wheel", "wheel_sample"), "m",
+        ds = create_dataset(ex, "wheel_irregularity_table", b.tables.wheel_m, ("variant", "wheel", "wheel_sample"), "m",
                      "wheel irregularity over one revolution of rolled distance (positive = radius deficit)")
         _attach(ds, ("variant", "wheel", "wheel_sample"), esc)
-        ds = _create(ex, "wheel_table_step", b.tables.wheel_ds_m, ("variant",), "m",
+        ds = create_dataset(ex, "wheel_table_step", b.tables.wheel_ds_m, ("variant",), "m",
                      "rolled distance per wheel-table sample", compress=False)
         _attach(ds, ("variant",), esc)
     return path
@@ -501,8 +501,8 @@ def write_receptance(results: list, resonances: list[dict], bands: np.ndarray, d
     name the curves (default: the model names), the model names go to attribute model_names."""
     path = check_target(path, overwrite)
     r0 = results[0]
-    with _atomic_h5(path, overwrite) as h:
-        _provenance(h, input_doc, input_toml, {})
+    with atomic_h5(path, overwrite) as h:
+        provenance_attrs(h, input_doc, input_toml, {})
         h.attrs["kind"] = "receptance"
         h.attrs["end_ratio_json"] = json.dumps({r.model: r.end_ratio for r in results})
         scales = {
@@ -514,7 +514,7 @@ def write_receptance(results: list, resonances: list[dict], bands: np.ndarray, d
         }
         sc = {}
         for name, (data, units, desc) in scales.items():
-            ds = _create(h, name, data, (name,), units, desc, compress=False)
+            ds = create_dataset(h, name, data, (name,), units, desc, compress=False)
             ds.make_scale(name)
             sc[name] = ds
         h["model"].attrs["model_names"] = json.dumps([r.model for r in results])
@@ -531,36 +531,25 @@ def write_receptance(results: list, resonances: list[dict], bands: np.ndarray, d
         }
         g = h.create_group("receptance")
         for name, (dims, units, desc) in RECEPTANCE.items():
-            ds = _create(g, name, data[name], dims, units, desc, compress=False)
+            ds = create_dataset(g, name, data[name], dims, units, desc, compress=False)
             _attach(ds, dims, sc)
         rg = h.create_group("resonances")
         rg.attrs["description"] = "detected resonances per model (Hz), also as attributes of /receptance/point_receptance"
         for key in RESONANCE_KEYS:
             vals = np.array([res.get(key, np.nan) for res in resonances], dtype=float)
-            ds = _create(rg, key, vals, ("model",), "Hz", key.replace("_", " "), compress=False)
+            ds = create_dataset(rg, key, vals, ("model",), "Hz", key.replace("_", " "), compress=False)
             _attach(ds, ("model",), sc)
             h["receptance/point_receptance"].attrs[key] = vals
     return path
 
 
-def _metric_unit(key: str, table: dict) -> str:
-    if key.startswith("% "):
-        return "%"
-    if key.startswith("dB "):
-        return "dB"
-    if key.startswith("rms "):
-        return table["units"]
-    for suffix, unit in (("_Hz", "Hz"), ("_N", "N"), ("_m", "m"), ("_g", "g"), ("_s", "s")):
-        if key.endswith(suffix):
-            return unit
-    return "-"
-
-
-def store_comparison(path: str | Path, table: dict, out: str | Path | None = None, overwrite: bool = False) -> Path:
-    """Add /comparison/<output> (one dataset per metric over the variants, third-octave levels and
-    differences [variant, band]) to a copy of the result file ``path`` and rename the copy, durably,
-    over ``out`` (default: over ``path`` itself, for ``railbench compare --store``). Either the
-    target is complete or it is unchanged; an existing ``out`` is replaced only with ``overwrite``."""
+def store_comparison(path: str | Path, ds, out: str | Path | None = None, overwrite: bool = False) -> Path:
+    """Add the comparison Dataset ``ds`` (workbench.compare.compare_file) as the netCDF-4 group
+    /comparison/<output> (its variables with their own dimension scales variant, metric, band,
+    third_octave and units on every variable; ``xarray.open_dataset(path, group=...)`` gives the
+    Dataset back) to a copy of the result file ``path`` and rename the copy, durably, over ``out``
+    (default: over ``path`` itself, for ``railbench compare --store``). Either the target is
+    complete or it is unchanged; an existing ``out`` is replaced only with ``overwrite``."""
     import shutil
     path = Path(path)
     dst = Path(out) if out is not None else path
@@ -570,47 +559,14 @@ def store_comparison(path: str | Path, table: dict, out: str | Path | None = Non
         check_writable_folder(path.parent, "--store", path)
     dst.parent.mkdir(parents=True, exist_ok=True)
     tmp = dst.with_name(f".{dst.name}.tmp-{os.getpid()}")
+    output = ds.attrs["output"]
     try:
         shutil.copyfile(path, tmp)
         with h5py.File(tmp, "a") as h:
-            scale = h["study_variant"] if "study_variant" in h else h["variant"]
-            g = h.require_group("comparison")
-            if table["output"] in g:
-                del g[table["output"]]
-            grp = g.create_group(table["output"])
-            grp.attrs["baseline"] = table["baseline"]
-            grp.attrs["wheel"] = table["wheel"]
-            grp.attrs["units"] = table["units"]
-            grp.attrs["level_reference"] = table["level_reference"]
-            grp.attrs["psd_window"] = table.get("psd_window", "hann")
-            grp.attrs["created_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-            for key in table["rows"][0]:
-                if key == "variant":
-                    continue
-                vals = [r[key] for r in table["rows"]]
-                if isinstance(vals[0], str):
-                    data = np.array(vals, dtype=h5py.string_dtype())
-                else:
-                    data = np.array(vals, dtype=float)
-                ds = grp.create_dataset(key.replace("/", "_"), data=data)
-                ds.attrs["units"] = _metric_unit(key, table)
-                ds.attrs["dims"] = json.dumps(["variant"])
-                ds.dims[0].attach_scale(scale)
-            to = table["third_octave"]
-            tg = grp.create_group("third_octave")
-            tg.attrs["description"] = (f"band levels dB re {to['reference']:g} {to['reference_unit']} and "
-                                       "differences to each variant's baseline partner")
-            for name in ("lower_Hz", "centre_Hz", "upper_Hz"):
-                ds = tg.create_dataset(name, data=np.asarray(to[name]))
-                ds.attrs["units"] = "Hz"
-                ds.attrs["dims"] = json.dumps(["band"])
-            tg["centre_Hz"].make_scale("band")
-            for name in ("level_dB", "difference_dB"):
-                ds = tg.create_dataset(name, data=np.asarray(to[name]))
-                ds.attrs["units"] = "dB"
-                ds.attrs["dims"] = json.dumps(["variant", "band"])
-                ds.dims[0].attach_scale(scale)
-                ds.dims[1].attach_scale(tg["centre_Hz"])
+            if f"comparison/{output}" in h:
+                del h[f"comparison/{output}"]
+        stamped = ds.assign_attrs(created_utc=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
+        stamped.to_netcdf(tmp, mode="a", group=f"comparison/{output}", engine="h5netcdf")
         if out is not None and dst.exists() and not overwrite:
             raise RailbenchInputError("--out", str(dst), "file appeared while running; pass --overwrite to replace it")
         durable_replace(tmp, dst)

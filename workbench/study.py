@@ -12,7 +12,7 @@ Layout of a study file (docs/studies.md)::
                 ``"receptance.bays" = 60`` etc. change the receptance settings
     [compare]   baseline = "<level of the model axis>", model_axis = "rail", outputs = [...],
                 bands = { "name" = [f1_Hz, f2_Hz] }, third_octave_Hz = [f_lo, f_hi]
-    [receptance] fmin_Hz, fmax_Hz, df_Hz, bays (receptance of every rail level, stored with the
+    [receptance] fmin_Hz, fmax_Hz, df_Hz or points_per_decade (log grid), bays (receptance of every rail level, stored with the
                 results; the pinned-pinned band of the comparison uses its detected peak)
     [paper]     the seed paper's reported figures, shown beside ours in the report
 
@@ -40,12 +40,12 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
-from .config import REPO_ROOT, _load_toml, base_config, resolve_document
+from .config import REPO_ROOT, load_toml, base_config, resolve_document
 from .errors import RailbenchInputError
 from .params import RunConfig, field_unit, to_dict
 
 from .resources import DATA_DIR, STUDY_DIR, shipped  # noqa: E402
-STUDY_KEYS = {"study", "set", "axes", "size", "compare", "receptance", "paper"}
+STUDY_KEYS = {"study", "set", "axes", "size", "compare", "receptance", "paper", "fit"}
 STUDY_FIELDS = {"name", "title", "description", "kind", "config", "batch_size"}
 SIZES = ("full", "quick")
 SECTIONS = ("vehicle", "track", "rail", "contact", "excitation", "run")
@@ -108,6 +108,7 @@ class Study:
     variants: list[StudyVariant] = field(default_factory=list)
     size: str = "full"
     all_levels: dict[str, list[str]] = field(default_factory=dict)   # every level, whatever the size
+    fit: Any = None              # workbench.fit.FitSpec of the [fit] table (validated), None without one
 
     @property
     def model_axis(self) -> str | None:
@@ -178,7 +179,7 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
     if size not in SIZES:
         raise RailbenchInputError("--size", size, "allowed: one of " + ", ".join(SIZES))
     path = find_study(name_or_path)
-    doc = _load_toml(path)                      # names the file if it is unreadable, not UTF-8 or not TOML
+    doc = load_toml(path)                      # names the file if it is unreadable, not UTF-8 or not TOML
     text = path.read_bytes().decode("utf-8")
     bad = sorted(set(doc) - STUDY_KEYS)
     if bad:
@@ -236,7 +237,7 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
             levels = [(check_name(lv, f"axes.{aname}.{lv}"), _checked_overrides(ov, f"axes.{aname}.{lv}", base))
                       for lv, ov in spec.items()]
             axes.append(Axis(aname, levels, named=True))
-    sizes, size_levels, size_rec = {}, {}, {}
+    sizes, size_levels, size_rec, size_fit = {}, {}, {}, {}
     for sname, ov in _table(doc.get("size", {}), "size").items():
         if sname not in SIZES or sname == "full":
             raise RailbenchInputError(f"size.{sname}", ov, "allowed size tables: [size.quick]")
@@ -250,6 +251,7 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
                                           "study" + (": " + ", ".join(n for n, _ in ax.levels) if ax else ""))
         size_levels[sname] = keep
         size_rec[sname] = {k.split(".", 1)[1]: ov.pop(k) for k in list(ov) if k.startswith("receptance.")}
+        size_fit[sname] = {k.split(".", 1)[1]: ov.pop(k) for k in list(ov) if k.startswith("fit.")}
         sizes[sname] = _checked_overrides(ov, f"size.{sname}", base)
     comp = _table(doc.get("compare", {}), "compare")
     bad = sorted(set(comp) - {"baseline", "model_axis", "outputs", "bands", "third_octave_Hz", "wheel", "window"})
@@ -281,12 +283,12 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
         rec = {}
     if rec is not None:
         rec = _table(rec, "receptance")
-        bad = sorted(set(rec) - {"fmin_Hz", "fmax_Hz", "df_Hz", "bays", "models"})
+        bad = sorted(set(rec) - {"fmin_Hz", "fmax_Hz", "df_Hz", "points_per_decade", "bays", "models"})
         if bad:
             raise RailbenchInputError(f"receptance.{bad[0]}", rec[bad[0]], "unknown key; allowed: fmin_Hz, "
-                                      "fmax_Hz, df_Hz, bays, models")
+                                      "fmax_Hz, df_Hz, points_per_decade, bays, models")
     study = Study(name=name, title=st.get("title", name), description=st.get("description", ""), kind=kind,
-                  path=path, text=text, base_doc=_load_toml(cfg_path), base_dir=cfg_path.parent,
+                  path=path, text=text, base_doc=load_toml(cfg_path), base_dir=cfg_path.parent,
                   overrides=_checked_overrides(doc.get("set", {}), "set", base), axes=axes, sizes=sizes,
                   compare=comp, receptance=rec, paper=doc.get("paper", {}), batch_size=bs, size=size)
     if size != "full" and size not in sizes:
@@ -311,6 +313,15 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
     if study.receptance is not None:
         receptance_settings(study)
     _check_claims(study)
+    if "fit" in doc:
+        from .fit import parse_fit_spec, study_models
+        fit_doc = dict(_table(doc["fit"], "fit"))
+        for k, val in size_fit.get(size, {}).items():
+            if k in ("parameters", "targets"):
+                raise RailbenchInputError(f"size.{size}.fit.{k}", val, "allowed in a size table: the optimiser "
+                                          "settings (fit.popsize, fit.maxiter, ...), not parameters or targets")
+            fit_doc[k] = val
+        study.fit = parse_fit_spec({"fit": fit_doc, "compare": comp, "paper": study.paper}, study_models(study))
     return study
 
 
@@ -327,13 +338,22 @@ def receptance_settings(study: Study) -> tuple[float, float, float, int]:
     bays = rec.get("bays", 60)
     from .receptance import check_grid
     check_grid(vals["fmin_Hz"], vals["fmax_Hz"], vals["df_Hz"], bays,
-               ("receptance.fmin_Hz", "receptance.fmax_Hz", "receptance.df_Hz", "receptance.bays"))
+               ("receptance.fmin_Hz", "receptance.fmax_Hz", "receptance.df_Hz", "receptance.bays",
+                "receptance.points_per_decade"), rec.get("points_per_decade", 0))
     fmin, fmax, df = (float(vals[k]) for k in ("fmin_Hz", "fmax_Hz", "df_Hz"))
     models = rec.get("models", [])
     from .receptance import RECEPTANCE_MODELS
     if not isinstance(models, list) or any(m not in RECEPTANCE_MODELS for m in models):
         raise RailbenchInputError("receptance.models", models, "allowed: a list of " + ", ".join(RECEPTANCE_MODELS))
     return fmin, fmax, df, bays
+
+
+def receptance_frequencies(study: Study):
+    """The study's receptance frequencies [Hz] (checked): log-spaced with ``points_per_decade``,
+    else linear in steps of ``df_Hz``."""
+    from .receptance import frequency_grid
+    fmin, fmax, df, _ = receptance_settings(study)
+    return frequency_grid(fmin, fmax, df, int((study.receptance or {}).get("points_per_decade", 0)))
 
 
 CLAIM_KEYS = {"claim", "metric", "model", "baseline", "case", "kind", "paper", "expect", "tolerance", "frequency_Hz",
@@ -583,10 +603,8 @@ def sleeper_passing_notes(study: Study) -> list[str]:
 # studies): modal rails ~1.2e9 (sleeper x mode x layer) updates per second, FE rails ~4e7 DOF
 # updates per second, ~1.5 s kernel compilation per batch; set-up (dense static solve and
 # stability eigen-analysis) ~2.5 s per modal variant, ~6 s for an FE single rail and ~30 s for
-# an FE double rail at 16 elements per bay.
-RATE_MODAL = 1.2e9
-RATE_FE = 4.0e7
-COMPILE_S = 1.5
+# an FE double rail at 16 IIE elements per bay (spectral4 at 8 intervals: ~3.4 s).
+from .runner import COMPILE_S, RATE_FE, RATE_MODAL  # noqa: E402  (measured rates, shared with runner)
 
 
 def estimate(study: Study) -> list[dict]:
@@ -605,7 +623,9 @@ def estimate(study: Study) -> list[dict]:
         V = len(b.variants)
         if r.is_fe:
             dof = 10 + 2 * (n_sl * r.elements_per_bay + 1) * nl + 2 * n_sl
-            dt = c.run.time_step_s or 8e-5 / r.elements_per_bay / nl
+            spectral = r.fe_element == "spectral4" and r.model != "fe-euler"
+            # automatic steps measured (docs/model.md): GLL-lumped order-4 elements need ~2.5x smaller
+            dt = c.run.time_step_s or 8e-5 / r.elements_per_bay / nl / (2.5 if spectral else 1.0)
             steps = int(c.run.duration_s / dt)
             setup = 6.0 * (nl * r.elements_per_bay / 16.0) ** 2.5
             core = V * (steps * dof / RATE_FE + setup) + COMPILE_S

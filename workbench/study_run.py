@@ -268,12 +268,12 @@ def receptance_jobs(study: Study) -> tuple[list[tuple[str, object, str]], dict[s
 
 
 def _receptance_settings(study: Study) -> tuple[np.ndarray, int]:
-    from .study import receptance_settings
-    fmin, fmax, df, bays = receptance_settings(study)
+    from .study import receptance_frequencies, receptance_settings
+    bays = receptance_settings(study)[3]
     for label, cfg, m in receptance_jobs(study)[0]:
         if m in ("modal-double-timoshenko", "fe-double-timoshenko") and cfg.rail.n_layers != 2:
             raise RailbenchInputError("receptance.models", m, f"needs a double rail definition ({label!r})")
-    return np.arange(fmin, fmax + 0.5 * df, df), bays
+    return receptance_frequencies(study), bays
 
 
 def execute_receptance(cfg, model: str, freqs_Hz: np.ndarray, bays: int):
@@ -580,10 +580,10 @@ def _single_thread_blas():
 
 
 def _pool_call(payload):
-    from .runner import _PROGRESS
+    from .runner import worker_queue
     fn, args, with_queue, split = payload
     if with_queue:
-        return fn(*args, queue=_PROGRESS["queue"], split=split)
+        return fn(*args, queue=worker_queue(), split=split)
     return fn(*args)
 
 
@@ -592,10 +592,10 @@ def _run_local(tasks: list[_Task], arch: str, workers: int, rep: Reporter) -> No
     if arch != "cpu":
         n = 1                                        # one GPU: one process
     ctx = mp.get_context("spawn")
-    from .runner import _init_worker
+    from .runner import init_worker
     with _single_thread_blas():
         queue = ctx.Queue()
-        pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker, initargs=(queue,))
+        pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=init_worker, initargs=(queue,))
         try:
             # fewer batches than workers: the spare workers split the largest batches' variants
             n_batch = sum(t.batch is not None for t in tasks)
@@ -693,10 +693,10 @@ def _prune_rows(g: h5py.Group, rows: list[int]) -> None:
 
 def _assemble(study: Study, bl: list[Batch], out: Path, rec_path: Path | None, overwrite: bool) -> None:
     """The study file: provenance, the variant table, one group per batch, receptance."""
-    from .store import _atomic_h5, _create, _provenance
-    with _atomic_h5(out, overwrite) as h:
+    from .store import atomic_h5, create_dataset, provenance_attrs
+    with atomic_h5(out, overwrite) as h:
         seeds = {v.label: {"excitation.seed": v.config.excitation.seed} for v in study.variants}
-        _provenance(h, {"study": study.name, "size": study.size,
+        provenance_attrs(h, {"study": study.name, "size": study.size,
                         "variants": {v.label: v.doc for v in study.variants}}, study.text, seeds)
         h.attrs["kind"] = "study"
         h.attrs["study_name"] = study.name
@@ -713,7 +713,7 @@ def _assemble(study: Study, bl: list[Batch], out: Path, rec_path: Path | None, o
         h.attrs["model_axis"] = study.model_axis or ""
         h.attrs["axes_json"] = json.dumps([{"name": a.name, "named": a.named, "levels": [lv for lv, _ in a.levels]}
                                            for a in study.axes])
-        sv = _create(h, "study_variant", np.array([v.label for v in study.variants], dtype=h5py.string_dtype()),
+        sv = create_dataset(h, "study_variant", np.array([v.label for v in study.variants], dtype=h5py.string_dtype()),
                      ("study_variant",), "1", "variant label (study order)", compress=False)
         sv.make_scale("study_variant")
         vt = h.create_group("variant_table")
@@ -742,7 +742,7 @@ def _assemble(study: Study, bl: list[Batch], out: Path, rec_path: Path | None, o
                     arr = np.array([np.nan if x is None else float(x) for x in vals])
             else:
                 arr = np.array([x if isinstance(x, str) else json.dumps(x) for x in vals], dtype=h5py.string_dtype())
-            ds = _create(vt, name, arr, ("study_variant",), unit, f"study column {name}", compress=False)
+            ds = create_dataset(vt, name, arr, ("study_variant",), unit, f"study column {name}", compress=False)
             ds.dims[0].attach_scale(sv)
         g = h.create_group("batches")
         g.attrs["description"] = "one group per batch, each laid out like a railbench simulate file"

@@ -1,0 +1,392 @@
+"""Issue 14: fitting the parameters the seed paper does not print (workbench.fit).
+
+The expensive tests use one tiny configuration: a single Timoshenko rail (modes to 300 Hz, 3 m end
+margins), 0.02 s at 300 km/h over one 0.1 m harmonic, output at 5 kHz."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pytest
+
+from helpers import config_text, configs
+from workbench import fit as F
+from workbench.config import load_config_text
+from workbench.errors import RailbenchInputError
+
+PAD = "track.pad_stiffness_N_per_m"
+BALLAST = "track.ballast_stiffness_N_per_m"
+
+
+def _tiny(rail: str = "single", extra: str = ""):
+    return configs(rail=rail, duration=0.02, rate=5000.0, cutoff=300.0, margin=3.0, periods=1, start=0.3,
+                   extra=extra)[0]
+
+
+def _doc(**fit_over) -> dict:
+    doc = {"compare": {"window": "boxcar"},
+           "paper": {"claims": [
+               {"claim": "Peak force", "metric": "peak_wheel_rail_force_N", "kind": "change", "model": "double",
+                "baseline": "single", "paper": 9.0},
+               {"claim": "Attenuation", "metric": "force_attenuation_time_s", "kind": "change", "model": "double",
+                "baseline": "single", "expect": "decrease"}]},
+           "fit": {"popsize": 5, "maxiter": 3, "seed": 1,
+                   "parameters": [{"path": PAD, "lower": 3e7, "upper": 3e8, "scale": "log", "unit": "N/m"},
+                                  {"path": "rail.web.stiffness_N_per_m2", "lower": 1e9, "upper": 2e10}],
+                   "targets": [{"claim": "Peak force", "weight": 2.0}]}}
+    doc["fit"].update(fit_over)
+    return doc
+
+
+@pytest.fixture(scope="module")
+def two_models():
+    return {"single": _tiny("single"), "double": _tiny("double")}
+
+
+def test_metric_names_are_those_of_the_comparison():
+    """Oracle: workbench.compare.time_metrics, whose keys are the metric names claims use."""
+    from workbench.compare import time_metrics
+    t = np.linspace(0, 0.01, 11)
+    keys = time_metrics(t, np.ones(11), np.zeros(11), np.zeros(11), 1.0).keys()
+    assert tuple(keys) == F.TIME_METRICS
+
+
+def test_a_claim_named_by_its_text_fills_the_target(two_models):
+    """Oracle: the [[paper.claims]] entry of the document: metric, model, baseline, kind and the
+    paper's number come from it, the target's weight from the target; the web parameter acts only
+    on the model whose configuration has a web."""
+    spec = F.parse_fit_spec(_doc(), two_models)
+    t = spec.targets[0]
+    assert (t.metric, t.model, t.baseline, t.kind, t.paper, t.weight) == (
+        "peak_wheel_rail_force_N", "double", "single", "change", 9.0, 2.0)
+    assert t.tolerance == 3.0 and t.unit == "%"
+    assert spec.parameters[0].models == ("single", "double")
+    assert spec.parameters[1].models == ("double",)
+    assert spec.parameters[1].unit == "N/m^2"
+    assert (spec.popsize, spec.maxiter, spec.seed) == (5, 3, 1)
+
+
+def _bad(mutate):
+    doc = _doc()
+    mutate(doc)
+    return doc
+
+
+BAD_CASES = {
+    "inverted bounds": (lambda d: d["fit"]["parameters"][0].update(lower=3e8, upper=3e7), "fit.parameters[0].upper"),
+    "log scale, zero lower bound": (lambda d: d["fit"]["parameters"][0].update(lower=0.0), "fit.parameters[0].lower"),
+    "nonexistent path": (lambda d: d["fit"]["parameters"][0].update(path="track.pad_stifness_N_per_m"),
+                         "fit.parameters[0].path"),
+    "nonexistent section": (lambda d: d["fit"]["parameters"][0].update(path="trak.pad_stiffness_N_per_m"),
+                            "fit.parameters[0].path"),
+    "a table, not a field": (lambda d: d["fit"]["parameters"][0].update(path="rail.web"), "fit.parameters[0].path"),
+    "web on a model without web": (lambda d: d["fit"]["parameters"][1].update(models=["single"]),
+                                   "fit.parameters[1].path"),
+    "bound outside the field's range": (lambda d: d["fit"]["parameters"][0].update(
+        path="track.sleeper_spacing_m", lower=0.05, upper=0.7, unit="m"), "fit.parameters[0].lower"),
+    "wrong unit": (lambda d: d["fit"]["parameters"][0].update(unit="kN/m"), "fit.parameters[0].unit"),
+    "repeated path": (lambda d: d["fit"]["parameters"].append(dict(d["fit"]["parameters"][0])),
+                      "fit.parameters[2].path"),
+    "unknown claim": (lambda d: d["fit"]["targets"][0].update(claim="Peak forse"), "fit.targets[0].claim"),
+    "unknown metric": (lambda d: d["fit"]["targets"].__setitem__(0, {"metric": "peak_force", "model": "double",
+                                                                     "baseline": "single", "paper": 9.0}),
+                       "fit.targets[0].metric"),
+    "unknown model": (lambda d: d["fit"]["targets"].__setitem__(0, {"metric": "peak_wheel_rail_force_N",
+                                                                    "model": "triple", "baseline": "single",
+                                                                    "paper": 9.0}), "fit.targets[0].model"),
+    "claim without a number": (lambda d: d["fit"]["targets"].__setitem__(0, {"claim": "Attenuation"}),
+                               "fit.targets[0].paper"),
+    "unknown key in [fit]": (lambda d: d["fit"].update(popsiz=5), "fit.popsiz"),
+    "unknown key in a parameter": (lambda d: d["fit"]["parameters"][0].update(bound=1.0), "fit.parameters[0].bound"),
+    "unknown key in a target": (lambda d: d["fit"]["targets"][0].update(wieght=1.0), "fit.targets[0].wieght"),
+    "popsize too small": (lambda d: d["fit"].update(popsize=1), "fit.popsize"),
+    "no parameters": (lambda d: d["fit"].update(parameters=[]), "fit.parameters"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_CASES))
+def test_an_invalid_fit_section_is_refused_naming_the_field_and_nothing_runs(case, two_models, monkeypatch):
+    """Oracle: the study-file convention (workbench.errors): RailbenchInputError whose field is the
+    dotted ``fit.`` path of the bad entry; workbench.runner.prepare and run_batch are never
+    called (they raise here if they are)."""
+    import workbench.runner as runner
+
+    def forbidden(*a, **k):
+        raise AssertionError("a run was started before the fit section was valid")
+    monkeypatch.setattr(runner, "prepare", forbidden)
+    monkeypatch.setattr(runner, "run_batch", forbidden)
+    mutate, field = BAD_CASES[case]
+    with pytest.raises(RailbenchInputError) as exc:
+        F.run_fit(_bad(mutate), two_models)
+    assert exc.value.field == field, str(exc.value)
+
+
+def test_a_list_element_can_be_fitted():
+    """Oracle: the polygon level of the configuration (26 dB re 1 um, set here) is replaced at
+    index 0 only; an index beyond the list is refused as a path."""
+    extra = ('\n[excitation.wheel]\nkind = "polygon"\norders = [19, 20]\nlevels_dB = [26.0, 20.0]\nwheels = [1]\n')
+    cfg = _tiny(extra=extra)
+    assert F.current_value(cfg, "excitation.wheel.levels_dB[0]") == 26.0
+    new = F.apply_value(cfg, "excitation.wheel.levels_dB[0]", 30.0)
+    assert new.excitation.wheel.levels_dB == (30.0, 20.0)
+    doc = {"fit": {"parameters": [{"path": "excitation.wheel.levels_dB[0]", "lower": -10.0, "upper": 40.0,
+                                   "scale": "linear", "unit": "dB re 1 um"}],
+                   "targets": [{"metric": "force_amplitude_N", "frequency_Hz": 586.0, "model": "base",
+                                "kind": "value", "paper": 5e3}]}}
+    spec = F.parse_fit_spec(doc, {"base": cfg})
+    assert spec.targets[0].frequency_Hz == 586.0
+    doc["fit"]["parameters"][0]["path"] = "excitation.wheel.levels_dB[2]"
+    with pytest.raises(RailbenchInputError) as exc:
+        F.parse_fit_spec(doc, {"base": cfg})
+    assert exc.value.field == "fit.parameters[0].path"
+
+
+def test_unit_coordinates_map_the_bounds_and_decades():
+    """Oracle: u = 0 and 1 give the bounds; on a log scale u = 1/2 is the geometric mean and equal
+    steps in u are equal ratios."""
+    p = F.FitParameter(path=PAD, lower=1e7, upper=1e9, scale="log", unit="N/m")
+    x = p.to_physical(np.array([0.0, 0.5, 1.0]))
+    assert np.allclose(x, [1e7, 1e8, 1e9], rtol=1e-12)
+    assert np.allclose(p.to_unit(x), [0.0, 0.5, 1.0])
+    q = F.FitParameter(path="track.sleeper_mass_kg", lower=80.0, upper=200.0, scale="linear", unit="kg")
+    assert q.reference() == pytest.approx(140.0)
+
+
+def _recovery_doc(truth_values: dict, popsize: int, maxiter: int, seed: int) -> dict:
+    return {"compare": {"window": "boxcar"},
+            "fit": {"popsize": popsize, "maxiter": maxiter, "seed": seed, "tol": 1e-8,
+                    "parameters": [{"path": PAD, "lower": 3e7, "upper": 3e8},
+                                   {"path": BALLAST, "lower": 6e7, "upper": 6e8}],
+                    "targets": [{"metric": m, "model": "single", "kind": "value", "paper": v}
+                                for m, v in truth_values.items()]}}
+
+
+METRICS = ("rms 200-1000 Hz", "rms 0-200 Hz", "peak_wheelset_displacement_m")
+
+
+def test_differential_evolution_recovers_two_parameters_from_synthetic_targets(taichi_cpu):
+    """Oracle: the engine itself. Targets are the three metrics of the tiny track at pad
+    stiffness 1.0e8 N/m and ballast stiffness 3.0e8 N/m (noise-free; the pad mainly moves the
+    200-1000 Hz force, the ballast the 0-200 Hz force and the wheelset displacement, measured
+    with workbench.fit.sensitivity); differential evolution started from the whole box
+    (3e7..3e8, 6e7..6e8 N/m) must find both within 2 % (measured: 0.01 % and 0.03 %), with one
+    kernel launch per generation (one rail model)."""
+    models = {"single": _tiny()}
+    truth = {PAD: 1.0e8, BALLAST: 3.0e8}
+    probe = F.parse_fit_spec(_recovery_doc({m: 1.0 for m in METRICS}, 6, 25, 2), models)
+    models = F.fix_time_steps(probe, models)
+    assert models["single"].run.time_step_s > 0
+    ev = F.evaluate(probe, models, np.array([[truth[PAD], truth[BALLAST]]]))
+    assert not ev.failed.any() and np.all(np.isfinite(ev.ours))
+    paper = dict(zip(METRICS, (float(x) for x in ev.ours[0])))
+    res = F.run_fit(_recovery_doc(paper, 6, 25, 2), models)
+    for path, want in truth.items():
+        assert abs(res.best[path] / want - 1) < 0.02, (path, res.best[path], want)
+    assert res.misfit < 1e-3
+    assert all(abs(t["residual"]) < 0.05 for t in res.targets)
+    assert res.n_batches == res.generations + 1            # the initial population and each generation
+    assert res.n_evaluations == 12 * (res.generations + 1)   # popsize 6 x 2 parameters per call
+    assert res.history == sorted(res.history, reverse=True)
+    assert res.best_configs["single"].track.pad_stiffness_N_per_m == pytest.approx(res.best[PAD])
+
+
+def test_a_rerun_resumes_from_its_cache_without_running(taichi_cpu, tmp_path):
+    """Oracle: the first run of the same seeded fit. The rerun, given the first run's cache file,
+    must propose the same members (same seed and misfits), find each in the cache and run no
+    variant, and end at the same best point."""
+    models = F.fix_time_steps(F.parse_fit_spec(_recovery_doc({METRICS[0]: 1e4}, 5, 2, 7), {"single": _tiny()}),
+                              {"single": _tiny()})
+    doc = _recovery_doc({METRICS[0]: 1.0e4}, 5, 2, 7)
+    cache = tmp_path / "fit-cache.json"
+    first = F.run_fit(doc, models, cache_path=cache)
+    assert first.n_variants == 10 * (first.generations + 1) and cache.is_file()
+    again = F.run_fit(doc, models, cache_path=cache)
+    assert again.n_variants == 0 and again.n_batches == 0
+    assert again.best == first.best and again.misfit == first.misfit
+    other = copy.deepcopy(doc)
+    other["fit"]["targets"][0]["paper"] = 2.0e4            # a changed specification does not reuse the cache
+    assert F._Cache(cache, F.spec_hash(F.parse_fit_spec(other, models), models), 1).rows == {}
+
+
+def test_sensitivity_is_the_change_per_decade_and_independent_of_the_batch(taichi_cpu):
+    """Oracle: each end point of each parameter evaluated on its own (a batch of one member). With
+    two points per parameter the change per decade is (y(upper) - y(lower)) / log10(upper/lower),
+    and the values of the shared batch must equal the single-member values (the time step is
+    fixed, so a member does not depend on its batch) to 1e-9."""
+    models = {"single": _tiny()}
+    spec = F.parse_fit_spec(_recovery_doc({METRICS[0]: 1.0, METRICS[2]: 1.0}, 5, 2, 0), models)
+    models = F.fix_time_steps(spec, models)
+    rows = F.sensitivity(spec, models, points=2)
+    assert len(rows) == 4
+    x0 = F.reference_point(spec)
+    for r in rows:
+        j = [p.path for p in spec.parameters].index(r["parameter"])
+        i = [t.name for t in spec.targets].index(r["target"])
+        p = spec.parameters[j]
+        ends = []
+        for v in (p.lower, p.upper):
+            x = x0.copy()
+            x[j] = v
+            ends.append(float(F.evaluate(spec, models, x[None, :]).ours[0, i]))
+        assert np.allclose(r["ours"], ends, rtol=1e-9, atol=0)
+        assert r["per_decade"] == pytest.approx((ends[1] - ends[0]) / math.log10(p.upper / p.lower), rel=1e-9)
+        assert r["slope_unit"].endswith("per decade")
+    assert "| parameter |" in F.sensitivity_markdown(rows)
+
+
+def test_implied_quantities_and_plausibility():
+    """Oracles: the seed double rail's web was chosen for a 5.0 kHz head-foot antiphase cut-on
+    (data/rail/seed_table2_double.toml: k_web = (2 pi 5000)^2 mu); the rail-on-pad frequency is
+    Thompson's sqrt(s/m)/(2 pi); the verdicts follow the ranges file (Zhai's 60e6 N/m pad inside,
+    2e9 N/m above; the web range blocked)."""
+    (cfg,), _ = load_config_text(config_text(rail="double"))
+    q = F.implied_quantities(cfg)
+    assert q["web_cut_on_Hz"] == pytest.approx(5000.0, rel=1e-3)
+    m = sum(s.mass_per_length_kg_per_m for s in cfg.rail.layers)
+    assert q["rail_on_pad_Hz"] == pytest.approx(math.sqrt(60e6 / 0.6 / m) / (2 * math.pi))
+    assert 500.0 < q["pinned_pinned_Hz"] < 2000.0
+    assert q["support_stiffness_N_per_m"] < 60e6
+    ranges = F.load_ranges()
+    for r in ranges.values():
+        assert r["sources"] and r["status"] in ("bracket", "assumed", "blocked")
+    assert ranges["web_cut_on"]["status"] == "blocked"
+    spec = F.parse_fit_spec(_doc(), {"single": _tiny("single"), "double": cfg})
+    verdicts = {(v["quantity"], v["model"]): v["verdict"] for v in F.plausibility({"single": cfg, "double": cfg}, spec)}
+    assert verdicts[(PAD, "single")] == "inside"
+    assert verdicts[("web_cut_on_Hz", "double")] == "range blocked"
+    stiff = F.apply_value(cfg, PAD, 2e9)
+    verdicts = {(v["quantity"], v["model"]): v["verdict"] for v in F.plausibility({"single": stiff, "double": cfg}, spec)}
+    assert verdicts[(PAD, "single")] == "above"
+
+
+def test_a_change_target_is_the_percent_change_against_its_baseline(taichi_cpu):
+    """Oracle: the report's definition, 100 (m / b - 1), from the two models' values evaluated as
+    separate value targets; both models run in the same launch (same rail model)."""
+    base = _tiny()
+    models = {"base": base, "heavy": F.apply_value(base, "track.sleeper_mass_kg", 200.0)}
+    metric = "peak_wheel_rail_force_N"
+    doc = {"compare": {"window": "boxcar"},
+           "fit": {"parameters": [{"path": PAD, "lower": 3e7, "upper": 3e8}],
+                   "targets": [{"metric": metric, "model": "heavy", "baseline": "base", "kind": "change", "paper": 5.0},
+                               {"metric": metric, "model": "heavy", "kind": "value", "paper": 1e5},
+                               {"metric": metric, "model": "base", "kind": "value", "paper": 1e5}]}}
+    spec = F.parse_fit_spec(doc, models)
+    models = F.fix_time_steps(spec, models)
+    ev = F.evaluate(spec, models, np.array([[1e8]]))
+    change, heavy, light = ev.ours[0]
+    assert heavy != light
+    assert change == pytest.approx(100.0 * (heavy / light - 1.0), rel=1e-12)
+    assert ev.residuals[0, 0] == pytest.approx((change - 5.0) / 3.0)
+    assert ev.residuals[0, 1] == pytest.approx((heavy / 1e5 - 1.0) / 0.25)
+    assert ev.n_batches == 1 and ev.n_variants == 2
+    assert ev.misfit[0] == pytest.approx(float(np.sum(ev.residuals[0] ** 2)))
+
+
+def test_targets_resolve_the_cases_of_a_real_study():
+    """Oracle: studies/paper-polygon.toml, whose claims name an order (case); a target naming
+    such a claim by its text must run on that order's variant of the claim's model."""
+    import tomllib
+
+    from workbench.study import STUDY_DIR, load_study
+    path = STUDY_DIR / "paper-polygon.toml"
+    doc = tomllib.loads(path.read_text())
+    claim = next(c for c in doc["paper"]["claims"] if c.get("case") and "paper" in c)
+    models = F.study_models(load_study("paper-polygon", size="quick"))
+    doc["fit"] = {"parameters": [{"path": PAD, "lower": 3e7, "upper": 3e8}], "targets": [{"claim": claim["claim"]}]}
+    spec = F.parse_fit_spec(doc, models)
+    case = {k: str(v) for k, v in claim["case"].items()}
+    assert spec.targets[0].model == F.model_key(claim["model"], case)
+    assert spec.targets[0].model in models and "[" in spec.targets[0].model
+
+
+TINY_STUDY = '''[study]
+name = "tiny-fit"
+config = "data/configs/seed_harmonic_double.toml"
+batch_size = 4
+[set]
+"run.duration_s" = 0.02
+"run.output_rate_Hz" = 5000.0
+"rail.end_margin_m" = 3.0
+"rail.cutoff_frequency_Hz" = 300.0
+"excitation.start_m" = 0.3
+[axes.rail]
+single = { "rail.file" = "data/rail/seed_table2_single.toml", "rail.model" = "modal-timoshenko" }
+double = { "rail.file" = "data/rail/seed_table2_double.toml", "rail.model" = "modal-double-timoshenko" }
+[compare]
+baseline = "single"
+window = "boxcar"
+[[paper.claims]]
+claim = "Peak force"
+metric = "peak_wheel_rail_force_N"
+kind = "change"
+model = "double"
+baseline = "single"
+paper = 9.0
+[fit]
+sensitivity_points = 2
+[[fit.parameters]]
+path = "rail.web.stiffness_N_per_m2"
+lower = 1.714e8
+upper = 1.714e10
+[[fit.targets]]
+claim = "Peak force"
+'''
+
+
+def test_railbench_fit_writes_the_sensitivity_and_both_web_scans_and_the_report_shows_them(taichi_cpu, tmp_path,
+                                                                                           monkeypatch):
+    """Oracles: (1) the engine itself: the web scan's value at the continuous web's upper bound is
+    the sensitivity table's value at that bound (same member, same batch rules: equal to 1e-9);
+    (2) the web cut-on of each scan point is the closed form sqrt(k (1/m_h + 1/m_f)) / 2 pi of
+    the Table 2 head and foot (1 kHz at the lower bound, 10 kHz at the upper); (3) a rerun with
+    the same settings reuses the document (runs nothing); (4) the study's report carries the
+    section "What the paper's numbers imply" with the scan figure."""
+    import json
+
+    from typer.testing import CliRunner
+
+    import workbench.runner as runner_mod
+    from workbench.cli import app
+    study = tmp_path / "tiny-fit.toml"
+    study.write_text(TINY_STUDY)
+    cli = CliRunner()
+    r = cli.invoke(app, ["fit", str(study), "--sensitivity-only", "--out", str(tmp_path / "out")])
+    assert r.exit_code == 0, r.output
+    doc = json.loads((tmp_path / "out" / "tiny-fit.fit.json").read_text())
+    assert [s["web_kind"] for s in doc["scans"]] == ["continuous", "discrete"]
+    cont = doc["scans"][0]
+    np.testing.assert_allclose(cont["web_cut_on_Hz"][0], 1000.0, rtol=2e-3)
+    np.testing.assert_allclose(cont["web_cut_on_Hz"][-1], 10000.0, rtol=2e-3)
+    row = doc["sensitivity"][0]
+    np.testing.assert_allclose(cont["ours"][-1][0], row["ours"][-1], rtol=1e-9, atol=1e-9)
+    assert doc["scans"][1]["ours"] != cont["ours"]          # the discrete web answers differently
+    assert "Web scan, continuous web" in r.output and "Web scan, discrete web" in r.output
+    with monkeypatch.context() as mp:
+        mp.setattr(runner_mod, "prepare", lambda *a, **k: (_ for _ in ()).throw(AssertionError("ran again")))
+        r2 = cli.invoke(app, ["fit", str(study), "--sensitivity-only", "--out", str(tmp_path / "out")])
+    assert r2.exit_code == 0 and "up to date" in r2.output, r2.output
+    r = cli.invoke(app, ["study", "run", str(study), "--out", str(tmp_path / "out"), "--quiet", "--workers", "1"])
+    assert r.exit_code == 0, r.output
+    r = cli.invoke(app, ["report", str(tmp_path / "out" / "tiny-fit.h5"), "--out", str(tmp_path / "rep")])
+    assert r.exit_code == 0, r.output
+    html = (tmp_path / "rep" / "tiny-fit.html").read_text()
+    assert '<section id="implications">' in html and "What the paper&#x27;s numbers imply" in html
+    assert (tmp_path / "rep" / "tiny-fit_figures" / "implications-web-scan.png").is_file()
+
+
+def test_a_bad_fit_section_stops_the_study_before_anything_runs(tmp_path):
+    """Oracle: the study-file convention: `railbench study show` and `study run` refuse a study
+    whose [fit] names a parameter path that does not exist, with exit 2 naming the field, and no
+    result file is written."""
+    from typer.testing import CliRunner
+
+    from workbench.cli import app
+    study = tmp_path / "tiny-fit.toml"
+    study.write_text(TINY_STUDY.replace('path = "rail.web.stiffness_N_per_m2"', 'path = "rail.web.stifness_N_per_m2"'))
+    for args in (["study", "show", str(study)], ["study", "run", str(study), "--out", str(tmp_path / "o")],
+                 ["fit", str(study), "--out", str(tmp_path / "o")]):
+        r = CliRunner().invoke(app, args)
+        assert r.exit_code == 2 and "fit.parameters[0].path" in r.output, (args, r.output)
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
