@@ -372,7 +372,7 @@ def test_railbench_fit_writes_the_sensitivity_and_both_web_scans_and_the_report_
     r = cli.invoke(app, ["report", str(tmp_path / "out" / "tiny-fit.h5"), "--out", str(tmp_path / "rep")])
     assert r.exit_code == 0, r.output
     html = (tmp_path / "rep" / "tiny-fit.html").read_text()
-    assert '<section id="implications">' in html and "What the paper&#x27;s numbers imply" in html
+    assert '<section id="implications">' in html and "What the paper&#39;s numbers imply" in html
     assert (tmp_path / "rep" / "tiny-fit_figures" / "implications-web-scan.png").is_file()
 
 

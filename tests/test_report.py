@@ -293,7 +293,7 @@ def test_report_and_export_of_simulate_file(taichi_cpu, tmp_path):
     # time histories, impact zoom and difference, spectra, third-octave difference
     assert len(paths["figures"]) == 4
     assert text.count("data:image/png;base64,") == 4
-    assert "variant &#x27;deep&#x27;" in text        # the baseline: first variant
+    assert "variant &#39;deep&#39;" in text          # the baseline: first variant (escaped)
     assert _pdf_pages(paths["pdf"]) >= 4
     files = export(h5p, "csv", tmp_path / "csv")
     assert sorted(p.name for p in files) == ["deep.csv", "shallow.csv", "variants.csv"]

@@ -62,3 +62,61 @@ def test_write_is_atomic_and_never_overwrites(result, tmp_path, monkeypatch):
     with pytest.raises(RuntimeError):
         store.write_result(result, q, {}, "")
     assert not q.exists() and list(tmp_path.glob(".*tmp*")) == []
+
+
+def test_simulate_file_round_trips_through_xarray(result, tmp_path):
+    """Issue 12, round trip (write -> xarray.open_datatree -> equal): the kernel's in-memory output
+    arrays come back unchanged under named dimensions with units, and the time coordinate is the
+    output grid n * decim * dt."""
+    import xarray as xr
+    p = store.write_result(result, tmp_path / "r.h5", {}, "")
+    with xr.open_datatree(p, engine="h5netcdf") as tree:
+        f = tree["results/wheel_rail_force"]
+        assert f.dims == ("variant", "time", "wheel") and f.attrs["units"] == "N"
+        np.testing.assert_array_equal(f.values, result.arrays["o_force"])
+        acc = tree["results/rail_acceleration_under_wheel"]
+        np.testing.assert_array_equal(acc.values, result.arrays["o_wr"][:, :, LY.WR_ACC])
+        t = tree["time"].values
+        np.testing.assert_allclose(t, np.arange(len(t)) * result.batch.decim * result.batch.dt_s, rtol=1e-12,
+                                   atol=1e-15)
+        assert list(tree["variant"].values) == [v.label for v in result.batch.variants]
+
+
+def test_receptance_file_round_trips_through_xarray(tmp_path):
+    """Issue 12, round trip for the receptance kind: the complex point receptances and the
+    detected resonances of workbench.receptance.receptance_study come back from
+    xarray.open_datatree equal, on the log-spaced grid they were computed on."""
+    import xarray as xr
+
+    from workbench.receptance import frequency_grid, receptance_study
+    c = configs()[0]
+    freqs = frequency_grid(50.0, 1500.0, 0.0, 20)
+    res, resonances, bands, decay = receptance_study(c.rail, c.track, c.vehicle, ["modal-timoshenko", "reference"],
+                                                     freqs, n_bays=40)
+    p = store.write_receptance(res, resonances, bands, decay, tmp_path / "rc.h5", {}, "")
+    with xr.open_datatree(p, engine="h5netcdf") as tree:
+        pr = tree["receptance/point_receptance"]
+        assert pr.attrs["units"] == "m/N" and pr.dims[0] == "model"
+        np.testing.assert_array_equal(pr.values, np.array([r.point_m_per_N for r in res]))
+        np.testing.assert_array_equal(tree["frequency"].values, freqs)
+        np.testing.assert_array_equal(tree["resonances/pinned_pinned_peak_Hz"].values,
+                                      [r["pinned_pinned_peak_Hz"] for r in resonances])
+
+
+def test_short_runs_stay_in_one_process(result):
+    """Issue 13: a spawned worker pays ~2 s of start-up, so the default worker count is one when
+    the estimated one-core stepping (runner.stepping_estimate_s: V x steps x sleepers x modes x
+    layers / RATE_MODAL) is below SPAWN_BREAK_EVEN_S, and one per core (at most one per variant)
+    above it."""
+    import dataclasses
+
+    from workbench import runner
+    b = result.batch
+    est = b.V * b.n_steps * b.geom.n_sleepers * b.geom.n_modes * b.variants[0].rail.n_layers / runner.RATE_MODAL
+    assert runner.stepping_estimate_s(b) == pytest.approx(est)
+    assert est < runner.SPAWN_BREAK_EVEN_S and runner.suggested_workers(b, cores=2) == 1
+    two = dataclasses.replace(b, variants=list(b.variants) * 2)          # two variants, same work each
+    assert runner.suggested_workers(two, cores=2) == 1                   # still short: 2 x est
+    long = dataclasses.replace(two, n_steps=int(b.n_steps * 10 * runner.SPAWN_BREAK_EVEN_S / est))
+    assert runner.suggested_workers(long, cores=2) == 2
+    assert runner.suggested_workers(dataclasses.replace(long, variants=list(b.variants)), cores=2) == 1

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import base64
 import datetime as _dt
-import html
 import io
 import json
 import math
@@ -859,45 +858,34 @@ pre { background: #f5f5f5; border: 1px solid #ddd; padding: .8em; overflow-x: au
 """
 
 
-def _html_block(b) -> str:
-    e = html.escape
+def _template_block(b) -> dict:
+    """A block as the template's plain data (workbench/templates/report.html.j2)."""
     if isinstance(b, Para):
-        return f"<p>{e(b.text)}</p>"
+        return {"kind": "para", "text": b.text}
     if isinstance(b, Bullets):
-        return "<ul>" + "".join(f"<li>{e(x)}</li>" for x in b.items) + "</ul>"
+        return {"kind": "bullets", "entries": list(b.items)}
     if isinstance(b, Table):
-        cap = f"<caption>{e(b.caption)}</caption>" if b.caption else ""
         numeric = [all(_is_num(str(r[j])) for r in b.rows) for j in range(len(b.header))]
-        cls = ["" if n else " class=\"text\"" for n in numeric]
-        head = "".join(f"<th{cls[j]}>{e(h)}</th>" for j, h in enumerate(b.header))
-        body = "".join("<tr>" + "".join(f"<td{cls[j]}>{e(str(c))}</td>" for j, c in enumerate(r)) + "</tr>"
-                       for r in b.rows)
-        return (f"<div class=\"tablewrap\"><table>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody>"
-                "</table></div>")
+        return {"kind": "table", "caption": b.caption, "header": list(b.header),
+                "rows": [[str(c) for c in r] for r in b.rows], "text_columns": [not n for n in numeric]}
     if isinstance(b, Pre):
-        cap = f"<p class=\"meta\">{e(b.caption)}</p>" if b.caption else ""
-        return f"{cap}<pre>{e(b.text)}</pre>"
+        return {"kind": "pre", "text": b.text, "caption": b.caption}
     if isinstance(b, Fig):
-        data = base64.b64encode(b.png).decode("ascii")
-        return (f"<figure id=\"fig-{e(b.name)}\"><img src=\"data:image/png;base64,{data}\" alt=\"{e(b.caption)}\">"
-                f"<figcaption>Figure {b.number}: {e(b.caption)}</figcaption></figure>")
+        return {"kind": "figure", "name": b.name, "caption": b.caption, "number": b.number,
+                "data": base64.b64encode(b.png).decode("ascii")}
     raise TypeError(type(b))
 
 
 def render_html(rf, sections: list[Section]) -> str:
-    e = html.escape
-    nav = " ".join(f"<a href=\"#{s.id}\">{e(s.title)}</a>" for s in sections)
-    parts = ["<!DOCTYPE html>", "<html lang=\"en\"><head><meta charset=\"utf-8\">",
-             f"<title>{e(rf.title)}: railbench report</title><style>{CSS}</style></head><body>",
-             f"<h1>{e(rf.title)}</h1>",
-             f"<p class=\"meta\">railbench model-comparison report of {e(rf.path.name)}, written from the HDF5 file "
-             "alone.</p>", f"<nav>{nav}</nav>"]
-    for s in sections:
-        parts.append(f"<section id=\"{e(s.id)}\"><h2>{e(s.title)}</h2>")
-        parts.extend(_html_block(b) for b in s.blocks)
-        parts.append("</section>")
-    parts.append("</body></html>")
-    return "\n".join(parts) + "\n"
+    """The report page: the sections' blocks laid out by the Jinja2 template
+    workbench/templates/report.html.j2 (autoescaped)."""
+    import jinja2
+    env = jinja2.Environment(loader=jinja2.PackageLoader("workbench", "templates"),
+                             autoescape=True, undefined=jinja2.StrictUndefined, keep_trailing_newline=True)
+    page = env.get_template("report.html.j2").render(
+        title=rf.title, file_name=rf.path.name, css=CSS,
+        sections=[{"id": s.id, "title": s.title, "blocks": [_template_block(b) for b in s.blocks]} for s in sections])
+    return page
 
 
 # ------------------------------------------------------------------------------------------
