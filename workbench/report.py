@@ -960,6 +960,36 @@ class _PdfText:
             self.gap()
 
 
+PDF_FIG_DPI = 200
+
+
+def _figure_page(pdf, b: Fig) -> None:
+    """One figure on an A4 landscape page (every page of the PDF is A4): the figure rendered at
+    PDF_FIG_DPI, scaled to fit inside the margins with its aspect kept, its number and caption
+    wrapped below."""
+    from matplotlib.figure import Figure
+    from matplotlib.image import imread
+    buf = io.BytesIO()
+    b.figure.savefig(buf, format="png", dpi=PDF_FIG_DPI)
+    buf.seek(0)
+    img = imread(buf, format="png")
+    W, H = PAGE_H, PAGE_W                          # landscape
+    cap = textwrap.wrap(f"Figure {b.number}: {b.caption}", 150)
+    cap_h = (len(cap) * 9 * 1.4 / 72.0) + 0.15
+    box_w, box_h = W - 2 * MARGIN, H - 2 * MARGIN - cap_h
+    scale = min(box_w / img.shape[1], box_h / img.shape[0])
+    w, h = img.shape[1] * scale, img.shape[0] * scale
+    page = Figure(figsize=(W, H))
+    ax = page.add_axes(((W - w) / 2 / W, (H - MARGIN - h) / H, w / W, h / H))
+    ax.imshow(img, interpolation="antialiased")
+    ax.set_axis_off()
+    y = (H - MARGIN - h - 0.12) / H
+    for ln in cap:
+        page.text(MARGIN / W, y, ln, fontsize=9, va="top", color="0.2", parse_math=False)
+        y -= 9 * 1.4 / 72.0 / H
+    pdf.savefig(page)
+
+
 def write_pdf(rf, sections: list[Section], path: Path) -> int:
     """Write the PDF; returns its page count."""
     from matplotlib.backends.backend_pdf import PdfPages
@@ -997,7 +1027,7 @@ def write_pdf(rf, sections: list[Section], path: Path) -> int:
                     w.wrapped(f"Figure {b.number}: {b.caption}", size=8, first="- ", color="0.25")
                 w.flush()
                 for b in section_figs:
-                    pdf.savefig(b.figure)
+                    _figure_page(pdf, b)
                     figs += 1
         w.flush()
         return w.pages + figs
