@@ -624,6 +624,8 @@ class RunResult:
 # estimated stepping one process is faster.
 RATE_MODAL = 1.2e9
 RATE_FE = 4.0e7
+SPECTRAL_FE_COST = 2.0    # order-4 spectral rails: 5-node elements couple more DOFs per row (measured
+                          # 2.1e7 DOF updates/s, FE double rail of the full random study)
 COMPILE_S = 1.5
 SPAWN_BREAK_EVEN_S = 4.0
 
@@ -634,7 +636,8 @@ def stepping_estimate_s(batch: PreparedBatch) -> float:
     ns = batch.geom.n_sleepers
     if rail.is_fe:
         dof = 10 + 2 * (ns * rail.elements_per_bay + 1) * rail.n_layers + 2 * ns
-        return batch.V * batch.n_steps * dof / RATE_FE
+        spectral = rail.fe_element == "spectral4" and rail.model != "fe-euler"
+        return batch.V * batch.n_steps * dof * (SPECTRAL_FE_COST if spectral else 1.0) / RATE_FE
     return batch.V * batch.n_steps * ns * batch.geom.n_modes * rail.n_layers / RATE_MODAL
 
 

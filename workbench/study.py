@@ -604,7 +604,7 @@ def sleeper_passing_notes(study: Study) -> list[str]:
 # updates per second, ~1.5 s kernel compilation per batch; set-up (dense static solve and
 # stability eigen-analysis) ~2.5 s per modal variant, ~6 s for an FE single rail and ~30 s for
 # an FE double rail at 16 IIE elements per bay (spectral4 at 8 intervals: ~3.4 s).
-from .runner import COMPILE_S, RATE_FE, RATE_MODAL  # noqa: E402  (measured rates, shared with runner)
+from .runner import COMPILE_S, RATE_FE, RATE_MODAL, SPECTRAL_FE_COST  # noqa: E402  (measured rates, shared)
 
 
 def estimate(study: Study) -> list[dict]:
@@ -628,7 +628,8 @@ def estimate(study: Study) -> list[dict]:
             dt = c.run.time_step_s or 8e-5 / r.elements_per_bay / nl / (2.5 if spectral else 1.0)
             steps = int(c.run.duration_s / dt)
             setup = 6.0 * (nl * r.elements_per_bay / 16.0) ** 2.5
-            core = V * (steps * dof / RATE_FE + setup) + COMPILE_S
+            rate = RATE_FE / (SPECTRAL_FE_COST if spectral else 1.0)
+            core = V * (steps * dof / rate + setup) + COMPILE_S
         else:
             nm = choose_n_modes(r, L, ls)
             dof = 10 + 2 * nm * nl + 2 * n_sl
