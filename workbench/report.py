@@ -960,7 +960,7 @@ class _PdfText:
             self.gap()
 
 
-PDF_FIG_DPI = 200
+PDF_FIG_DPI = 150
 
 
 def _figure_page(pdf, b: Fig) -> None:
