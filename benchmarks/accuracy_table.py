@@ -2,7 +2,9 @@
 in docs/receptance.md): largest |receptance| error at 50-900 Hz, mid-span and above a sleeper.
 
 Single rail: against the Green's-function reference (infinite rail, 161 discrete supports).
-Double rail: against the FE double rail Richardson-extrapolated from l_s/32 and l_s/64.
+Double rail: against the FE double rail with IIE elements Richardson-extrapolated (order 2) from
+l_s/32 and l_s/64 (the element the table was measured with; the default spectral element at 32
+intervals per bay agrees with it within 1.3e-5, tests/test_reference_tracks.py).
 Each with and without the static correction (contact.residual_flexibility).
 
     python benchmarks/accuracy_table.py
@@ -43,8 +45,9 @@ def main() -> None:
                   flush=True)
     for name in ("zhai-3-layer", "A-stiff-pad-2-layer", "C-1000MN-3-layer"):
         tr = tracks(cd.track)[name]
-        f32 = track_receptance("fe-double-timoshenko", cd.rail, tr, cd.vehicle, FREQS, elements_per_bay=32).point_m_per_N
-        f64 = track_receptance("fe-double-timoshenko", cd.rail, tr, cd.vehicle, FREQS, elements_per_bay=64).point_m_per_N
+        iie = dataclasses.replace(cd.rail, fe_element="iie")     # order-2 convergence: Richardson applies
+        f32 = track_receptance("fe-double-timoshenko", iie, tr, cd.vehicle, FREQS, elements_per_bay=32).point_m_per_N
+        f64 = track_receptance("fe-double-timoshenko", iie, tr, cd.vehicle, FREQS, elements_per_bay=64).point_m_per_N
         ext = np.abs(f64) + (np.abs(f64) - np.abs(f32)) / 3.0
         for res in (True, False):
             e = [err(track_receptance("modal-double-timoshenko", dataclasses.replace(cd.rail, n_modes=n), tr, cd.vehicle,

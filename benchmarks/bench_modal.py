@@ -245,7 +245,8 @@ def main() -> None:
           f"(marginal rate; fixed start-up cost {overhead:.1f} s per run)")
     print()
     n_fe = bf.models[0].n_dof
-    print(f"FE double rail (l_s/{bf.variants[0].rail.elements_per_bay}, {n_fe} DOFs, lumped mass, automatic "
+    print(f"FE double rail ({bf.variants[0].rail.fe_element}, {bf.variants[0].rail.elements_per_bay} intervals per bay, "
+          f"{n_fe} DOFs, lumped mass, automatic "
           f"dt = {bf.dt_s:g} s) vs modal double rail (dt = {bt.dt_s:g} s), V = 8, Taichi:")
     print(f"  FE {r_fe:10.0f} vs/s   modal {r_mod8:10.0f} vs/s   step-rate ratio modal/FE {r_mod8 / r_fe:5.2f}   "
           f"simulated-time ratio {r_mod8 * bt.dt_s / (r_fe * bf.dt_s):5.2f}")

@@ -1,4 +1,6 @@
-"""Reproduces the FE element-passing table of docs/model.md (issue 9, still open):
+"""Reproduces the FE element-passing diagnosis of docs/model.md (issue 9) for the two-node IIE
+element (``rail.fe_element = "iie"``; the default is now the order-4 spectral element, tested in
+tests/test_reference_tracks.py):
 (1) line amplitudes [N] of the leading wheel's contact force on smooth track at the 7th, 8th, 9th
 and 16th sleeper-passing harmonics for 8, 16 and 32 elements per bay (l_s = 0.6 m, so v/l_e of
 8 per bay is the 8th harmonic and of 16 per bay the 16th);
@@ -12,6 +14,7 @@ frequency of one simply supported bay against the Timoshenko closed form.
 
 Run: python benchmarks/fe_element_passing.py   (~5 min on 2 cores; 32 per bay dominates)."""
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -24,8 +27,13 @@ from helpers import configs  # noqa: E402
 from workbench.fe_rail import assemble_fe_track, interior_compliance_m_per_N  # noqa: E402
 
 
-def receptance_spread():
+def _iie_config():
     c = configs(rail="single")[0]
+    return dataclasses.replace(c, rail=dataclasses.replace(c.rail, fe_element="iie"))
+
+
+def receptance_spread():
+    c = _iie_config()
     sec = c.rail.section
     ref = assemble_fe_track("fe-timoshenko", c.rail, c.track, 40, 128)
     le_ref = c.track.sleeper_spacing_m / 128
@@ -61,7 +69,7 @@ def lines():
     for kmh in (250.0, 300.0, 350.0):
         f = kmh / 3.6 / 0.6 * np.array([7, 8, 9, 16])
         for epb in (8, 16, 32):
-            a = _line_amplitudes("fe-timoshenko", epb, kmh, f)
+            a = _line_amplitudes("fe-timoshenko", epb, kmh, f, fe_element="iie")
             print(f"{kmh:6.0f} {epb:8d} " + " ".join(f"{x:9.1f}" for x in a), flush=True)
 
 
@@ -101,7 +109,7 @@ def _spectral_element(sec, p, le):
 
 def spectral_prototype(p: int = 4, per_bay: int = 2, n_bays: int = 40):
     import math
-    c = configs(rail="single")[0]
+    c = _iie_config()                  # the 128-per-bay reference and its interior compliance are IIE
     sec, tr = c.rail.section, c.track
     ls = tr.sleeper_spacing_m
     EI, kGA, m, rI = sec.bending_stiffness_N_m2, sec.shear_stiffness_N, sec.mass_per_length_kg_per_m, sec.rotary_inertia_kg_m

@@ -190,6 +190,15 @@ def test_receptance_command_honours_the_rail_fields(tmp_path):
     assert np.max(np.abs(got[8][1] / got[16][1] - 1)) > 1e-6
 
 
+def test_receptance_log_grid_is_checked_before_any_work(tmp_path):
+    """`railbench receptance --per-decade` takes a log-spaced grid; a count below 4 per decade is
+    refused naming the option (exit 2), nothing written."""
+    cfg = write_config(tmp_path, config_text(rail="single", kind="smooth"), name="c.toml")
+    out = tmp_path / "r.h5"
+    res = runner.invoke(app, ["receptance", str(cfg), "--out", str(out), "--per-decade", "2"])
+    assert res.exit_code == 2 and "--per-decade" in res.output and not out.exists(), res.output
+
+
 def test_simulate_fe_rail(taichi_cpu, tmp_path):
     """Any rail model runs by name through the same CLI: an FE double rail writes a valid file."""
     text = config_text(rail="double", duration=0.002, start=0.02).replace(

@@ -58,3 +58,5 @@ def test_a_built_wheel_runs_a_study_outside_the_repository(tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     r = cli("inspect", "out/tiny.h5")
     assert r.returncode == 0 and "schema check    OK" in r.stdout, r.stdout + r.stderr
+    r = cli("report", "out/tiny.h5", "--out", "rep")              # the Jinja2 templates ship in the wheel
+    assert r.returncode == 0 and (away / "rep" / "tiny.html").is_file(), r.stdout + r.stderr

@@ -209,3 +209,36 @@ def test_time_domain_impulse_reproduces_the_frequency_domain_receptance(taichi_c
     keep = np.abs(f / f_pp - 1) > 0.15
     err = np.abs(np.abs(H_td[keep]) / np.abs(H_fd[keep]) - 1)
     assert err.max() < 0.01, (f[keep][np.argmax(err)], err.max())
+
+
+def test_log_spaced_grid_peak_refinement_and_band_means():
+    """Oracles: (1) a single-degree-of-freedom receptance 1 / (f0^2 - f^2 + i 2 zeta f0 f) peaks at
+    f0 sqrt(1 - 2 zeta^2); the parabolic refinement on a log-spaced grid of 120 points per decade
+    (fitted in log f there) finds it within 0.1 % (measured 0.064 %) and at least 5x closer than the
+    nearest grid point (the grid step at 1 kHz is 1.9 %; the linear-grid formula, which takes the
+    first interval's width as the step, gives 0.14 %, measured);
+    (2) the EN 15461 band mean weighs each frequency by its share of the axis, so a transfer
+    function linear in f gives the same decay rate on a linear and a log-spaced grid (1e-3);
+    (3) the grid settings are refused with the field named (points per decade below 4)."""
+    from workbench.errors import RailbenchInputError
+    from workbench.receptance import check_grid, frequency_grid, is_linear_grid, local_extremum
+    f0, zeta = 1064.3, 0.02
+    f_log = frequency_grid(20.0, 3000.0, 0.0, 120)
+    assert not is_linear_grid(f_log) and is_linear_grid(frequency_grid(20.0, 3000.0, 5.0))
+    assert len(f_log) == math.ceil(120 * math.log10(3000.0 / 20.0)) + 1
+    mag = 1.0 / np.abs(f0**2 - f_log**2 + 2j * zeta * f0 * f_log)
+    peak = f0 * math.sqrt(1 - 2 * zeta**2)
+    err = abs(local_extremum(f_log, mag, 800.0, 1300.0) / peak - 1)
+    sel = (f_log > 800.0) & (f_log < 1300.0)
+    grid_err = abs(f_log[sel][np.argmax(mag[sel])] / peak - 1)
+    assert err < 1e-3 and err < grid_err / 5, (err, grid_err)
+    x = np.array([0.0, 0.6, 1.2, 2.4])
+    bands = third_octave_bands(200.0, 2000.0)
+    rates = []
+    for f in (frequency_grid(150.0, 2500.0, 0.5), frequency_grid(150.0, 2500.0, 0.0, 2000)):
+        transfer = np.array([(1.0 + f / 1000.0) * math.exp(-0.1 * xi) for xi in x])
+        rates.append(decay_rate_dB_per_m(f, transfer, x, bands))
+    np.testing.assert_allclose(rates[1], rates[0], rtol=1e-3)
+    with pytest.raises(RailbenchInputError) as exc:
+        check_grid(20.0, 3000.0, 5.0, 60, ("fmin", "fmax", "df", "bays", "receptance.points_per_decade"), 2)
+    assert exc.value.field == "receptance.points_per_decade"

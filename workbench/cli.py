@@ -493,7 +493,8 @@ def _fit_tables(doc: dict) -> list:
             t.add_column(escape(n), justify="right")
         t.add_column("misfit", justify="right")
         for k, f, ours, m in zip(sc["stiffness_N_per_m2"], sc["web_cut_on_Hz"], sc["ours"], sc["misfit"]):
-            t.add_row(f"{k:.3g}", f"{f:.0f}", *[f"{y:+.2f} %" if math.isfinite(y) else "–" for y in ours], f"{m:.3g}")
+            t.add_row(f"{k:.3g}", f"{f:.0f}", *[f"{y:+.3g} {x['unit']}" if math.isfinite(y) else "–"
+                                                for y, x in zip(ours, doc["targets"])], f"{m:.3g}")
         out.append(t)
     fit = doc.get("fit")
     if fit:

@@ -58,8 +58,9 @@ def band_rms(f: np.ndarray, p: np.ndarray, f1: float, f2: float) -> float:
     return float(math.sqrt(max(np.trapezoid(pp, ff), 0.0)))
 
 
-def band_level_dB(rms: float, reference: float) -> float:
-    return 20.0 * math.log10(max(rms, 1e-300) / reference)
+def band_level_dB(rms, reference):
+    """20 log10(rms / reference) [dB] (scalars or arrays; rms floored at 1e-300)."""
+    return 20.0 * np.log10(np.maximum(rms, 1e-300) / reference)
 
 
 def named_bands(pinned_pinned_Hz: float | None = None, fmax: float = 1000.0) -> dict[str, tuple[float, float]]:
@@ -179,6 +180,25 @@ TIME_METRICS = {"peak_wheel_rail_force_N": "N", "peak_wheelset_displacement_m": 
                 "peak_frame_acceleration_g": "g", "force_attenuation_time_s": "s"}   # name: unit
 
 
+def claim_metrics(extra_bands=()) -> list[str]:
+    """Metric names a [[paper.claims]] entry or a fit target may use: the time-domain metrics,
+    ``rms <band>`` of the named bands and of the study's own ``extra_bands``, and
+    ``force_amplitude_N`` (workbench.paper.force_amplitude_N)."""
+    return list(TIME_METRICS) + [f"rms {b}" for b in [*named_bands(1.0), *extra_bands]] + ["force_amplitude_N"]
+
+
+def metric_unit(metric: str) -> str:
+    """SI unit of a claim metric (band RMS and spectral amplitude of the wheel-rail force: N)."""
+    if metric.startswith("rms ") or metric == "force_amplitude_N":
+        return "N"
+    return TIME_METRICS.get(metric, "-")
+
+
+def percent_change(value: float, baseline: float) -> float:
+    """100 (value / baseline - 1) [%]; NaN where the baseline is zero or not finite."""
+    return 100.0 * (value / baseline - 1.0) if baseline and math.isfinite(baseline) else float("nan")
+
+
 def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = None, wheel: int | None = None,
                  bands: dict | None = None, third_octave_Hz: tuple[float, float] | None = None):
     """The comparison of a result file (workbench.results.load) as an ``xarray.Dataset``: per
@@ -255,8 +275,7 @@ def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = No
         ok_m = np.isfinite(bm) & (bm != 0)
         change_m = np.where(ok_m, 100.0 * (metric / np.where(ok_m, bm, 1.0) - 1.0), np.nan)
         ok_b = np.isfinite(br) & (br > 0)
-        diff_b = np.where(ok_b, 20.0 * np.log10(np.maximum(rms, 0.0) / np.where(ok_b, br, 1.0)), np.nan)
-        diff_b[ok_b & (rms <= 0)] = -np.inf
+        diff_b = np.where(ok_b, band_level_dB(rms, np.where(ok_b, br, 1.0)), np.nan)
         change_b = np.where(ok_b, 100.0 * (rms / np.where(ok_b, br, 1.0) - 1.0), np.nan)
         diff3 = levels3 - partner(levels3)
     labels = [v.label for v in rf.variants]

@@ -46,7 +46,6 @@ no run -- so that the objective is a deterministic function of the parameters.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import difflib
 import hashlib
@@ -64,14 +63,11 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from .compare import claim_metrics, metric_unit, percent_change
 from .errors import RailbenchInputError
+from .paper import DEFAULT_TOLERANCE
 from .params import RunConfig, field_unit, to_dict, with_override
 
-# The compare-table metrics a claim may name (the keys of workbench.compare.time_metrics), the
-# band RMS "rms <band>" of the wheel-rail force and the spectral amplitude force_amplitude_N.
-TIME_METRICS = ("peak_wheel_rail_force_N", "peak_wheelset_displacement_m", "peak_frame_acceleration_g",
-                "force_attenuation_time_s")
-NAMED_BANDS = ("0-200 Hz", "200-1000 Hz", "pinned-pinned")
 FIT_KEYS = {"parameters", "targets", "popsize", "maxiter", "seed", "tol", "mutation", "recombination", "init",
             "sensitivity_points"}
 PARAMETER_KEYS = {"path", "lower", "upper", "scale", "unit", "models"}
@@ -80,7 +76,6 @@ INITS = ("latinhypercube", "sobol", "halton", "random")
 # Misfit of a member whose run failed (unstable step, divergence, non-finite metric): finite, so
 # that differential evolution's convergence test (the spread of the misfits) stays defined.
 FAILED_MISFIT = 1.0e6
-DEFAULT_TOLERANCE = {"change": 3.0, "value": 0.25}     # as the report's verdicts (workbench.paper)
 RANGES_FILE = "fit/plausible_ranges.toml"              # under data/ (workbench.resources.DATA_DIR)
 _INDEX = re.compile(r"^(.*)\[(\d+)\]$")
 
@@ -201,21 +196,9 @@ class FitSpec:
         return np.column_stack([p.to_unit(X[:, j]) for j, p in enumerate(self.parameters)])
 
 
-def metric_unit(metric: str) -> str:
-    """SI unit of a claim metric (its name's suffix; band RMS of the wheel-rail force in N)."""
-    if metric.startswith("rms ") or metric == "force_amplitude_N":
-        return "N"
-    for suffix, unit in (("_N", "N"), ("_m", "m"), ("_g", "g"), ("_s", "s"), ("_Hz", "Hz")):
-        if metric.endswith(suffix):
-            return unit
-    return "-"
-
-
 def allowed_metrics(compare: Mapping | None = None) -> list[str]:
-    """Metric names a target may use: the time metrics, ``rms <band>`` of the named and the
-    study's own bands, and ``force_amplitude_N`` (as [[paper.claims]] allows)."""
-    bands = list(NAMED_BANDS) + list((compare or {}).get("bands", {}))
-    return list(TIME_METRICS) + [f"rms {b}" for b in bands] + ["force_amplitude_N"]
+    """Metric names a target may use: those of [[paper.claims]] (workbench.compare.claim_metrics)."""
+    return claim_metrics((compare or {}).get("bands", {}))
 
 
 def model_key(model: str, case: Mapping[str, Any] | None = None) -> str:
@@ -545,15 +528,6 @@ def check_spec(spec: FitSpec, models: Mapping[str, RunConfig]) -> None:
 # ------------------------------------------------------------------------------------------
 # Batched evaluation
 # ------------------------------------------------------------------------------------------
-@contextlib.contextmanager
-def single_thread_blas():
-    """Run the block with BLAS on one thread (threadpoolctl), then restore the thread counts.
-    ``runner.prepare`` pins itself the same way; this also covers the fit's own linear algebra."""
-    from threadpoolctl import threadpool_limits
-    with threadpool_limits(limits=1, user_api="blas"):
-        yield
-
-
 @dataclass
 class Evaluation:
     """Result of evaluating S parameter vectors. ``params`` [S, N] in each parameter's unit;
@@ -640,17 +614,8 @@ def _metric_values(items: list[tuple[Any, dict, int]], keys: list[str], members:
     vs = [_variant_data(b, a, i, k, m) for (b, a, i), k, m in zip(items, keys, members)]
     rf = ResultFile(path=Path("<fit>"), kind="study", attrs={}, variants=vs, model_axis="model",
                     compare_settings=dict(compare))
+    from .compare import claim_value
     table = compare_file(rf, baseline=keys[0])
-    if isinstance(table, dict):                   # compare_file of an older tree: a dict of rows
-        rows = {r["variant"]: r for r in table["rows"]}
-
-        def value(label: str, metric: str) -> float:
-            return float(rows[label][metric])
-    else:                                         # an xarray.Dataset, read as the report does
-        from .compare import claim_value
-
-        def value(label: str, metric: str) -> float:
-            return claim_value(table, label, metric)
     wheel = int(compare.get("wheel", 1)) - 1
     out = []
     for v in vs:
@@ -659,7 +624,7 @@ def _metric_values(items: list[tuple[Any, dict, int]], keys: list[str], members:
             if t.metric == "force_amplitude_N":
                 vals[_metric_id(t)] = force_amplitude_N(v, float(t.frequency_Hz), wheel=wheel)
             else:
-                vals[t.metric] = value(v.label, t.metric)
+                vals[t.metric] = claim_value(table, v.label, t.metric)
         out.append(vals)
     return out
 
@@ -692,8 +657,7 @@ def evaluate(spec: FitSpec, models: Mapping[str, RunConfig], X: np.ndarray) -> E
     stats = {"n_batches": 0, "n_variants": 0}
     metrics: dict[tuple[int, str], dict[str, float]] = {}
     for idx in groups.values():
-        with single_thread_blas():
-            done = _run_group([jobs[j][2] for j in idx], stats)
+        done = _run_group([jobs[j][2] for j in idx], stats)     # runner.prepare pins BLAS to one thread
         ok = [(j, d) for j, d in zip(idx, done) if d is not None]
         for j, d in zip(idx, done):
             if d is None:
@@ -718,7 +682,7 @@ def evaluate(spec: FitSpec, models: Mapping[str, RunConfig], X: np.ndarray) -> E
             val = metrics[(s, t.model)][mid]
             if t.kind == "change":
                 b = metrics[(s, t.baseline)][mid]
-                val = 100.0 * (val / b - 1.0) if b and math.isfinite(b) else float("nan")
+                val = percent_change(val, b)
             ours[s, i] = val
             res[s, i] = t.residual(val)
     w = np.array([t.weight for t in spec.targets])
@@ -751,7 +715,7 @@ def fix_time_steps(spec: FitSpec, models: Mapping[str, RunConfig]) -> dict[str, 
         if models[key].run.time_step_s > 0:
             continue
         cfgs = [member_config(spec, models, key, x) for x in X]
-        with warnings.catch_warnings(), single_thread_blas():
+        with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             b = prepare(cfgs)
         out[key] = with_override(models[key], "run.time_step_s", b.dt_s)

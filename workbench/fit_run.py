@@ -125,10 +125,7 @@ def run_fit_study(study, out: str | Path, overwrite: bool = False, sensitivity_o
     key = F.spec_hash(spec, models)
     path = fit_path(out, study)
     if path.exists():
-        try:
-            old = json.loads(path.read_text())
-        except (OSError, ValueError):
-            old = {}
+        old = load_fit_doc(path) or {}
         if old.get("hash") == key and (sensitivity_only or old.get("fit") is not None):
             say(f"{path.name}: up to date, reused")
             return path, old
@@ -139,18 +136,18 @@ def run_fit_study(study, out: str | Path, overwrite: bool = False, sensitivity_o
     ref_x = F.reference_point(spec)
     ref = {p.path: float(x) for p, x in zip(spec.parameters, ref_x)}
     say(f"sensitivity: {spec.n_parameters} parameter(s) x {spec.sensitivity_points} values, one batch per model")
-    with F.single_thread_blas():
-        sens = F.sensitivity(spec, models)
-        scans = []
-        web = next((p for p in spec.parameters if p.path == WEB_PATH), None)
-        if web is not None:
-            values = web.to_physical(np.linspace(0.0, 1.0, SCAN_POINTS))
-            own = next(c.rail.web.kind for c in models.values() if c.rail.n_layers == 2 and c.rail.web is not None)
-            say(f"web scans: {SCAN_POINTS} stiffnesses, {own} and the other web kind")
-            scans.append(_scan_doc(spec, models, own, values))
-            swapped = _other_web(models)
-            if swapped is not None:
-                scans.append(_scan_doc(spec, swapped[1], swapped[0], values))
+    swapped = _other_web(models)                  # before the steps are fixed: its own web, its own step
+    models = F.fix_time_steps(spec, models)       # once: sensitivity, scans and fit reuse the fixed steps
+    sens = F.sensitivity(spec, models)
+    scans = []
+    web = next((p for p in spec.parameters if p.path == WEB_PATH), None)
+    if web is not None:
+        values = web.to_physical(np.linspace(0.0, 1.0, SCAN_POINTS))
+        own = next(c.rail.web.kind for c in models.values() if c.rail.n_layers == 2 and c.rail.web is not None)
+        say(f"web scans: {SCAN_POINTS} stiffnesses, {own} and the other web kind")
+        scans.append(_scan_doc(spec, models, own, values))
+        if swapped is not None:
+            scans.append(_scan_doc(spec, swapped[1], swapped[0], values))
     fit_doc = None
     if not sensitivity_only:
         say(f"differential evolution: population {spec.popsize * spec.n_parameters}, up to {spec.maxiter} "
@@ -209,8 +206,9 @@ def summary_sentences(doc: dict) -> list[str]:
         f = np.asarray(sc["web_cut_on_Hz"], dtype=float)
         ours = np.asarray(sc["ours"], dtype=float)
         misfit = np.asarray(sc["misfit"], dtype=float)
-        parts = [f"{n}: {np.nanmin(ours[:, j]):+.1f} .. {np.nanmax(ours[:, j]):+.1f} % (paper "
-                 f"{doc['targets'][j]['paper']:+g} %)" for j, n in enumerate(names)]
+        units = [t["unit"] for t in doc["targets"]]
+        parts = [f"{n}: {np.nanmin(ours[:, j]):+.3g} .. {np.nanmax(ours[:, j]):+.3g} {units[j]} (paper "
+                 f"{doc['targets'][j]['paper']:+g} {units[j]})" for j, n in enumerate(names)]
         k = int(np.nanargmin(misfit))
         out.append(f"{sc['web_kind'].capitalize()} web, cut-on {f.min():.0f}-{f.max():.0f} Hz (other parameters "
                    f"at the range centres): " + "; ".join(parts) + f". Closest to the paper: cut-on {f[k]:.0f} Hz "

@@ -33,9 +33,10 @@ import math
 
 import numpy as np
 
-from .compare import amplitude_spectrum, claim_value, compare_file
+from .compare import amplitude_spectrum, claim_value, compare_file, metric_unit, percent_change
 
 CLOSE_PP = 5.0
+DEFAULT_TOLERANCE = {"change": 3.0, "value": 0.25}    # percentage points (change), relative (value)
 
 
 def force_amplitude_N(v, f_Hz: float, wheel: int = 0, window: float = 0.05) -> float:
@@ -91,15 +92,15 @@ def evaluate_claims(rf) -> list[dict]:
                 if not base:
                     continue
                 b = _metric(ds, base[0], c)
-                val = 100.0 * (val / b - 1.0) if b else float("nan")
+                val = percent_change(val, b)
             ours_vals.append(val)
-        unit = "%" if kind == "change" else c.get("unit", _unit_of(c["metric"]))
+        unit = "%" if kind == "change" else c.get("unit", metric_unit(c["metric"]))
         ours = float(np.mean(ours_vals)) if ours_vals else float("nan")
         spread = (f" (range {_fmt(min(ours_vals), unit)} .. {_fmt(max(ours_vals), unit)} over {len(ours_vals)} cases)"
                   if len(ours_vals) > 1 else "")
         paper = c.get("paper")
         expect = c.get("expect")
-        tol = float(c.get("tolerance", 3.0 if kind == "change" else 0.25))
+        tol = float(c.get("tolerance", DEFAULT_TOLERANCE[kind]))
         if not ours_vals or not math.isfinite(ours):
             verdict = "not comparable"
         elif paper is not None:
@@ -138,9 +139,3 @@ def evaluate_claims(rf) -> list[dict]:
                     "sentence": sentence.strip()})
     return out
 
-
-def _unit_of(metric: str) -> str:
-    for suffix, unit in (("_N", "N"), ("_m", "m"), ("_g", "g"), ("_s", "s"), ("_Hz", "Hz")):
-        if metric.endswith(suffix):
-            return unit
-    return ""

@@ -150,6 +150,12 @@ def frequency_grid(fmin_Hz: float, fmax_Hz: float, df_Hz: float, points_per_deca
 MAX_POINTS_PER_DECADE = 2000
 
 
+def is_linear_grid(freqs_Hz) -> bool:
+    """Whether a frequency grid is equally spaced (else: the log-spaced grid of frequency_grid)."""
+    f = np.asarray(freqs_Hz, dtype=float)
+    return len(f) < 3 or bool(np.allclose(np.diff(f), f[1] - f[0], rtol=1e-6))
+
+
 def check_grid(fmin_Hz, fmax_Hz, df_Hz, bays, names: tuple[str, ...], points_per_decade=0) -> None:
     """Refuse a receptance grid before any work: finite numbers, 0 < fmin < fmax <= MAX_FREQ_HZ,
     0 < df <= (fmax - fmin) / 4 (linear grid) or an integer 4 <= points_per_decade <=
@@ -309,7 +315,7 @@ def local_extremum(freqs: np.ndarray, mag: np.ndarray, f_lo: float, f_hi: float,
         y0, y1, y2 = y[i - 1], y[i], y[i + 1]
         den = y0 - 2 * y1 + y2
         shift = 0.5 * (y0 - y2) / den if den != 0 else 0.0
-        if np.allclose(np.diff(freqs), freqs[1] - freqs[0], rtol=1e-6):
+        if is_linear_grid(freqs):
             return float(freqs[sel[i]] + shift * (freqs[sel[1]] - freqs[sel[0]]))
         step = math.log(freqs[sel[1]] / freqs[sel[0]])
         return float(freqs[sel[i]] * math.exp(shift * step))

@@ -455,8 +455,9 @@ def _band_names(t) -> list[str]:
 
 def _grid_words(f_Hz) -> str:
     """'in steps of 5 Hz' (linear grid) or '120 points per decade' (log-spaced grid)."""
+    from .receptance import is_linear_grid
     f = np.asarray(f_Hz, dtype=float)
-    if len(f) > 2 and not np.allclose(np.diff(f), f[1] - f[0], rtol=1e-6):
+    if not is_linear_grid(f):
         return f"{(len(f) - 1) / math.log10(f[-1] / f[0]):.0f} points per decade (log-spaced)"
     return f"in steps of {f[1] - f[0]:.3g} Hz" if len(f) > 1 else "one frequency"
 
@@ -602,10 +603,11 @@ def _implications(doc: dict | None) -> Section | None:
                 ax.semilogx(sc["web_cut_on_Hz"], [row[j] for row in sc["ours"]], styles.get(sc["web_kind"], ":"),
                             marker="o", ms=3.5, color="#1f4e9c", label=f"{sc['web_kind']} web")
             paper = doc["targets"][j]["paper"]
-            ax.axhline(paper, color="#b22222", lw=1.0, ls=":", label=f"paper {paper:+g} %")
+            ax.axhline(paper, color="#b22222", lw=1.0, ls=":", label=f"paper {paper:+g} {doc['targets'][j]['unit']}")
             ax.axhline(0.0, color="k", lw=0.6)
             ax.set_xlabel("web antiphase cut-on [Hz]")
-            ax.set_ylabel(f"{doc['targets'][j]['unit']} (double vs single)")
+            tj = doc["targets"][j]
+            ax.set_ylabel(f"{'change to the baseline' if tj['kind'] == 'change' else tj['metric']} [{tj['unit']}]")
             ax.set_title(textwrap.fill(n, 48), fontsize=9)
             ax.grid(True, which="both", alpha=0.25)
             ax.legend(fontsize=8, loc="best")
@@ -617,8 +619,10 @@ def _implications(doc: dict | None) -> Section | None:
         rows = []
         for sc in doc["scans"]:
             for k, f, ours, m in zip(sc["stiffness_N_per_m2"], sc["web_cut_on_Hz"], sc["ours"], sc["misfit"]):
-                rows.append([sc["web_kind"], f"{k:.3g}", f"{f:.0f}"] + [_num(y, "+.2f") for y in ours] + [_num(m, ".3g")])
-        s.blocks.append(Table(["web", "k_web [N/m²]", "cut-on [Hz]"] + [f"{n} [%]" for n in names] + ["misfit"],
+                rows.append([sc["web_kind"], f"{k:.3g}", f"{f:.0f}"] + [_num(y, "+.3g") for y in ours] + [_num(m, ".3g")])
+        units = [t["unit"] for t in doc["targets"]]
+        s.blocks.append(Table(["web", "k_web [N/m²]", "cut-on [Hz]"] + [f"{n} [{u}]" for n, u in zip(names, units)]
+                              + ["misfit"],
                               rows, "Web scans (misfit: sum of weighted squared residuals in tolerances; 1 per claim "
                               "is the edge of 'agrees')."))
     fit = doc.get("fit")

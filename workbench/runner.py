@@ -198,10 +198,9 @@ def preflight(variants: list[RunConfig], allow_large: bool = False) -> Preflight
                                   f"allowed: >= {min_len:.3f} m (vehicle, run distance and end margins)")
     n_s = int(math.ceil((r0.length_m or min_len) / ls - 1e-9))
     L = n_s * ls
-    nl = r0.n_layers if r0.model != "fe-timoshenko" else 1
     if r0.is_fe:
         nm = 0
-        n_dof = 10 + 2 * (n_s * r0.elements_per_bay + 1) * nl + 2 * n_s
+        n_dof = fe_dof(n_s, r0)
     else:
         nm = choose_n_modes(r0, L, ls)
         n_sets = (2 if shared["rail.web.kind"] == "discrete" else 1) if variants[0].contact.residual_flexibility else 0
@@ -620,14 +619,25 @@ class RunResult:
 # Rough rates measured on the 2-core development machine (one worker per batch, full paper
 # studies): modal rails ~1.2e9 (sleeper x mode x layer) updates per second, FE rails ~4e7 DOF
 # updates per second, ~1.5 s kernel compilation per batch. A spawned worker pays imports, Taichi
-# start-up and the cached compile again (~2 s here, issue 13): below SPAWN_BREAK_EVEN_S of
-# estimated stepping one process is faster.
+# start-up and the cached compile again (~2 s here, issue 13). SPAWN_BREAK_EVEN_S is in the units
+# of stepping_estimate_s, which is ~4x low for short modal runs (per-step costs outside the
+# sleeper x mode term): measured on the seed harmonic double rail, wall time one process / two
+# workers 9.0 / 10.9 s at an estimate of 0.87 s (README example) and 14.1 / 13.0 s at 3.3 s; the
+# two cross near 2.4 s.
 RATE_MODAL = 1.2e9
 RATE_FE = 4.0e7
 SPECTRAL_FE_COST = 2.0    # order-4 spectral rails: 5-node elements couple more DOFs per row (measured
                           # 2.1e7 DOF updates/s, FE double rail of the full random study)
 COMPILE_S = 1.5
-SPAWN_BREAK_EVEN_S = 4.0
+SPAWN_BREAK_EVEN_S = 2.5
+
+
+def fe_dof(n_sleepers: int, rail) -> int:
+    """DOFs of an FE track with the vehicle: 10 vehicle DOFs, (w, psi) at every node of every
+    rail layer (n_sleepers x elements_per_bay intervals; fe-timoshenko is one layer, a double
+    section combined), two support DOFs per sleeper."""
+    nl = rail.n_layers if rail.model != "fe-timoshenko" else 1
+    return 10 + 2 * (n_sleepers * rail.elements_per_bay + 1) * nl + 2 * n_sleepers
 
 
 def stepping_estimate_s(batch: PreparedBatch) -> float:
@@ -635,7 +645,7 @@ def stepping_estimate_s(batch: PreparedBatch) -> float:
     rail = batch.variants[0].rail
     ns = batch.geom.n_sleepers
     if rail.is_fe:
-        dof = 10 + 2 * (ns * rail.elements_per_bay + 1) * rail.n_layers + 2 * ns
+        dof = fe_dof(ns, rail)
         spectral = rail.fe_element == "spectral4" and rail.model != "fe-euler"
         return batch.V * batch.n_steps * dof * (SPECTRAL_FE_COST if spectral else 1.0) / RATE_FE
     return batch.V * batch.n_steps * ns * batch.geom.n_modes * rail.n_layers / RATE_MODAL

@@ -358,8 +358,6 @@ def receptance_frequencies(study: Study):
 
 CLAIM_KEYS = {"claim", "metric", "model", "baseline", "case", "kind", "paper", "expect", "tolerance", "frequency_Hz",
               "unit", "reason", "paper_text", "min_effect"}
-TIME_METRICS = ("peak_wheel_rail_force_N", "peak_wheelset_displacement_m", "peak_frame_acceleration_g",
-                "force_attenuation_time_s")
 
 
 def _check_claims(study: Study) -> None:
@@ -376,8 +374,8 @@ def _check_claims(study: Study) -> None:
         raise RailbenchInputError("paper.claims", claims, "must be an array of tables [[paper.claims]]")
     ma = study.model_axis
     models = study.all_levels.get(ma, []) if ma else []        # claims may name levels a size drops
-    bands = ["0-200 Hz", "200-1000 Hz", "pinned-pinned"] + list(study.compare.get("bands", {}))
-    metrics = list(TIME_METRICS) + [f"rms {b}" for b in bands] + ["force_amplitude_N"]
+    from .compare import claim_metrics
+    metrics = claim_metrics(study.compare.get("bands", {}))
     for i, c in enumerate(claims):
         where = f"paper.claims[{i}]"
         c = _table(c, where)
@@ -604,7 +602,7 @@ def sleeper_passing_notes(study: Study) -> list[str]:
 # updates per second, ~1.5 s kernel compilation per batch; set-up (dense static solve and
 # stability eigen-analysis) ~2.5 s per modal variant, ~6 s for an FE single rail and ~30 s for
 # an FE double rail at 16 IIE elements per bay (spectral4 at 8 intervals: ~3.4 s).
-from .runner import COMPILE_S, RATE_FE, RATE_MODAL, SPECTRAL_FE_COST  # noqa: E402  (measured rates, shared)
+from .runner import COMPILE_S, RATE_FE, RATE_MODAL, SPECTRAL_FE_COST, fe_dof  # noqa: E402  (measured, shared)
 
 
 def estimate(study: Study) -> list[dict]:
@@ -622,7 +620,7 @@ def estimate(study: Study) -> list[dict]:
         n_sl = int(round(L / ls))
         V = len(b.variants)
         if r.is_fe:
-            dof = 10 + 2 * (n_sl * r.elements_per_bay + 1) * nl + 2 * n_sl
+            dof = fe_dof(n_sl, r)
             spectral = r.fe_element == "spectral4" and r.model != "fe-euler"
             # automatic steps measured (docs/model.md): GLL-lumped order-4 elements need ~2.5x smaller
             dt = c.run.time_step_s or 8e-5 / r.elements_per_bay / nl / (2.5 if spectral else 1.0)
