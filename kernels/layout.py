@@ -77,14 +77,20 @@ SCR_LOAD_H = 9     # downward point load on the head at sleepers (discrete web),
 SCR_PROJ_P = 10    # projection of SCR_LOAD_P on the folded sine columns, N
 SCR_PROJ_H = 11    # same for SCR_LOAD_H
 SCR_PAD_F = 12     # pad force (compression positive), N
-N_SCR = 13
+SCR_EO_D = 13      # work row: folded displacement, even columns first then odd (kernels.modal_rail)
+SCR_EO_V = 14      # work row: the same for the velocity
+SCR_SUM = 15       # work row: load_i + load_(Ns-1-i), N
+SCR_DIFF = 16      # work row: load_i - load_(Ns-1-i), N
+N_SCR = 17
 
-# wheel_scr [V, 4, 4]
+# wheel_scr [V, N_WS, 4]
 WS_P = 0           # contact force, N
 WS_DELTA = 1       # Hertz compression, m
 WS_X = 2           # wheel rail coordinate, m
 WS_RAIL_Z = 3      # rail (head) displacement under the wheel at the current state, m (modal kernel)
-N_WS = 4
+WS_RAIL_A = 4      # rail (head) acceleration under the wheel, modes only, m/s^2 (modal kernel)
+WS_FOOT_Z = 5      # foot displacement under the wheel, modes only, m (modal kernel, double beam)
+N_WS = 6
 
 # diag [V, 10] int32
 DG_STATUS = 0      # -1 running, else the step at which divergence was detected

@@ -37,8 +37,10 @@ def bay_position(x: ti.f64, ls: ti.f64, n_tab: ti.i32):
 
 @ti.func
 def shapes_at_wheels(v: ti.i32, atab: ti.template(), scal: ti.template(), wheel_scr: ti.template(),
-                     wpsi: ti.template(), L: ti.f64):
-    """wpsi[v, j, c] = psi_c(x_wj) of set 0 on the head (row 0), sines by the rotation recurrence."""
+                     wpsi: ti.template(), L: ti.f64, n_layers: ti.template(), n_foot_sets: ti.template()):
+    """wpsi[v, j, c] = psi_c(x_wj) of set 0 on the head (table rows 0, 1) and, for the outputs of a
+    double beam, wpsi[v, 4 (1 + b) + j, c] the shapes of set b < n_foot_sets on the foot (rows
+    (b n_layers + 1) 2, + 1); one bay position and one sine recurrence per wheel serve them all."""
     ns = wpsi.shape[2]
     n_tab = atab.shape[3] - 1
     for j in ti.static(range(4)):
@@ -51,37 +53,22 @@ def shapes_at_wheels(v: ti.i32, atab: ti.template(), scal: ti.template(), wheel_
         ck = c1
         for c in range(ns):
             wpsi[v, j, c] = shape_row(v, atab, 0, c, i, fr, sk, ck)
+            for b in ti.static(range(n_foot_sets)):
+                wpsi[v, 4 * (1 + b) + j, c] = shape_row(v, atab, (b * n_layers + 1) * 2, c, i, fr, sk, ck)
             sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
 
 
 @ti.func
-def augmentation_at_wheels(v: ti.i32, wpsi: ti.template(), aug: ti.template(), row: ti.i32):
-    """[4] sum_c psi_c(x_wj) aug[v, row, 0, c]: set 0's displacement (row X) or acceleration (row A)
-    on the head under each wheel."""
+def augmentation_at_wheels(v: ti.i32, wpsi: ti.template(), aug: ti.template(), row: ti.i32, s: ti.i32,
+                           shape_row0: ti.i32):
+    """[4] sum_c wpsi[v, shape_row0 + j, c] aug[v, row, s, c]: set s's displacement (row X) or
+    acceleration (row A) under each wheel, on the layer whose shapes start at wpsi row shape_row0
+    (0: set 0 on the head; 4 (1 + s): set s on the foot)."""
     out = ti.Vector([0.0, 0.0, 0.0, 0.0])
     for j in ti.static(range(4)):
         for c in range(aug.shape[3]):
-            out[j] += wpsi[v, j, c] * aug[v, row, 0, c]
+            out[j] += wpsi[v, shape_row0 + j, c] * aug[v, row, s, c]
     return out
-
-
-@ti.func
-def augmentation_at(v: ti.i32, atab: ti.template(), aug: ti.template(), row_state: ti.i32, s: ti.i32,
-                    row_tab: ti.i32, x: ti.f64, ls: ti.f64, L: ti.f64) -> ti.f64:
-    """sum_c psi_c(x) aug[v, row_state, s, c] for one table row pair (any point, any layer)."""
-    ns = aug.shape[3]
-    n_tab = atab.shape[3] - 1
-    i, fr = bay_position(x, ls, n_tab)
-    th = 3.141592653589793 * x / L
-    s1 = ti.sin(th)
-    c1 = ti.cos(th)
-    sk = s1
-    ck = c1
-    acc = 0.0
-    for c in range(ns):
-        acc += shape_row(v, atab, row_tab, c, i, fr, sk, ck) * aug[v, row_state, s, c]
-        sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
-    return acc
 
 
 @ti.func
@@ -100,10 +87,11 @@ def augmentation_accelerations(v: ti.i32, aug: ti.template(), apar: ti.template(
                                scratch: ti.template(), row_proj: ti.i32, wpsi: ti.template(),
                                wheel_scr: ti.template(), wheel_coupled: ti.template(), row_a: ti.i32):
     """u_c'' = -w_c^2 u_c - c_c u_c' + a_c h_c (+ sum_j P_j psi_c(x_wj) for the wheel-coupled set)."""
+    pw = ti.Vector([wheel_scr[v, WS_P, j] for j in ti.static(range(4))])
     for c in range(aug.shape[3]):
         f = -apar[v, AP_W2, s, c] * aug[v, STATE_X, s, c] - apar[v, AP_C, s, c] * aug[v, STATE_V, s, c] \
             + apar[v, AP_SL, s, c] * scratch[v, row_proj, c]
         if ti.static(wheel_coupled):
             for j in ti.static(range(4)):
-                f += wheel_scr[v, WS_P, j] * wpsi[v, j, c]
+                f += pw[j] * wpsi[v, j, c]
         aug[v, row_a, s, c] = f

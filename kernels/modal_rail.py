@@ -7,7 +7,8 @@ sl_sin[i, k'] = sin((k'+1) pi (i + 1/2) / Ns)."""
 import taichi as ti
 
 from .layout import (RP_CQ, RP_KQQ, RP_KQR, RP_KRR, RP_MINV, SC_NORM0, SC_NORM1, SC_W_CFF, SC_W_CHF, SC_W_CHH,
-                     SC_W_KFF, SC_W_KHF, SC_W_KHH, STATE_A, STATE_V, STATE_X, WS_P, WS_X)
+                     SC_W_KFF, SC_W_KHF, SC_W_KHH, SCR_DIFF, SCR_EO_D, SCR_EO_V, SCR_SUM, STATE_A, STATE_V,
+                     STATE_X, WS_FOOT_Z, WS_P, WS_RAIL_A, WS_X)
 
 
 @ti.func
@@ -27,29 +28,64 @@ def fold_modes(v: ti.i32, rail: ti.template(), layer: ti.i32, fold_idx: ti.templ
 
 
 @ti.func
-def sleeper_values(v: ti.i32, sl_sin: ti.template(), scratch: ti.template(), norm: ti.f64,
+def sleeper_values(v: ti.i32, sl_half: ti.template(), scratch: ti.template(), norm: ti.f64,
                    row_gd: ti.i32, row_gv: ti.i32, row_w: ti.i32, row_wv: ti.i32):
-    """w(x_i) = norm sum_k' sl_sin[i, k'] g[k'] for displacement and velocity."""
+    """w(x_i) = norm sum_k' sl_sin[i, k'] g[k'] for displacement and velocity, by the table's
+    mirror symmetry sl_sin[Ns-1-i, k'] = (-1)^k' sl_sin[i, k'] (column k' holds sin((k'+1) ...)):
+    with E_i and O_i the sums over the even and the odd columns, w_i = E_i + O_i and
+    w_(Ns-1-i) = E_i - O_i, half the products of the full table. sl_half [ceil(Ns/2), Ns] holds
+    the first rows with the even columns first, then the odd ones; g is copied in that order."""
     ns = scratch.shape[2]
-    for i in range(ns):
-        wd = 0.0
-        wv = 0.0
-        for c in range(ns):
-            s = sl_sin[i, c]
-            wd += s * scratch[v, row_gd, c]
-            wv += s * scratch[v, row_gv, c]
-        scratch[v, row_w, i] = norm * wd
-        scratch[v, row_wv, i] = norm * wv
+    ne = (ns + 1) // 2
+    for m in range(ns):
+        c = 2 * m
+        if m >= ne:
+            c = 2 * (m - ne) + 1
+        scratch[v, SCR_EO_D, m] = scratch[v, row_gd, c]
+        scratch[v, SCR_EO_V, m] = scratch[v, row_gv, c]
+    for i in range(sl_half.shape[0]):
+        ed = 0.0
+        ev = 0.0
+        for m in range(ne):
+            s = sl_half[i, m]
+            ed += s * scratch[v, SCR_EO_D, m]
+            ev += s * scratch[v, SCR_EO_V, m]
+        od = 0.0
+        ov = 0.0
+        for m in range(ne, ns):
+            s = sl_half[i, m]
+            od += s * scratch[v, SCR_EO_D, m]
+            ov += s * scratch[v, SCR_EO_V, m]
+        scratch[v, row_w, i] = norm * (ed + od)
+        scratch[v, row_wv, i] = norm * (ev + ov)
+        j = ns - 1 - i
+        if j != i:
+            scratch[v, row_w, j] = norm * (ed - od)
+            scratch[v, row_wv, j] = norm * (ev - ov)
 
 
 @ti.func
-def project_loads(v: ti.i32, sl_sin_t: ti.template(), scratch: ti.template(), row_load: ti.i32, row_proj: ti.i32):
-    """h[k'] = sum_i sl_sin[i, k'] load[i] (sl_sin_t is the transposed table, contiguous in i)."""
+def project_loads(v: ti.i32, sl_half_t: ti.template(), scratch: ti.template(), row_load: ti.i32, row_proj: ti.i32):
+    """h[k'] = sum_i sl_sin[i, k'] load[i] by the same mirror symmetry: the even columns see
+    load_i + load_(Ns-1-i), the odd ones load_i - load_(Ns-1-i), over the first ceil(Ns/2) rows
+    only (sl_half_t [Ns, ceil(Ns/2)]: the transposed first rows, contiguous in i)."""
     ns = scratch.shape[2]
+    nr = sl_half_t.shape[1]
+    for i in range(nr):
+        j = ns - 1 - i
+        a = scratch[v, row_load, i]
+        b = 0.0
+        if j != i:
+            b = scratch[v, row_load, j]
+        scratch[v, SCR_SUM, i] = a + b
+        scratch[v, SCR_DIFF, i] = a - b
     for c in range(ns):
+        src = SCR_SUM
+        if c % 2 == 1:
+            src = SCR_DIFF
         h = 0.0
-        for i in range(ns):
-            h += sl_sin_t[c, i] * scratch[v, row_load, i]
+        for i in range(nr):
+            h += sl_half_t[c, i] * scratch[v, src, i]
         scratch[v, row_proj, c] = h
 
 
@@ -80,7 +116,9 @@ def modal_accelerations(v: ti.i32, rail: ti.template(), rpar: ti.template(), sca
                         discrete_web: ti.template(), row_proj_p: ti.i32, row_proj_h: ti.i32):
     """q_k'' = (Q_k - K_qq q_k - K_qr r_k - c_q q_k' (+ web)) / m_k, r_k'' = -K_qr q_k - K_rr r_k, with
     m_k = 1 (or 1 + (K_qr/K_rr)^2 for Guyan-condensed modes, RP_MINV = 1/m_k) and
-    Q_k = sum_j P_j Z_k(x_wj) (layer 0) + norm_l sign_k h[fold_idx_k] (sleeper loads)."""
+    Q_k = sum_j P_j Z_k(x_wj) (layer 0) + norm_l sign_k h[fold_idx_k] (sleeper loads).
+    The same wheel sines give the outputs' mode sums: sum_k Z_k(x_wj) q_k'' on the head
+    (wheel_scr WS_RAIL_A) and, on a double beam, sum_k Z_k(x_wj) q_k of the foot (WS_FOOT_Z)."""
     nm = rail.shape[3]
     # wheel sine recurrences for the contact load on layer 0
     s1 = ti.Vector([0.0, 0.0, 0.0, 0.0])
@@ -96,8 +134,18 @@ def modal_accelerations(v: ti.i32, rail: ti.template(), rpar: ti.template(), sca
     norm_p = scal[v, SC_NORM0]
     if ti.static(n_layers == 2):
         norm_p = scal[v, SC_NORM1]
+    acc_head = ti.Vector([0.0, 0.0, 0.0, 0.0])
+    z_foot = ti.Vector([0.0, 0.0, 0.0, 0.0])
+    # loop-invariant coefficients read once (the compiler cannot hoist loads past the stores below)
+    w_khh = scal[v, SC_W_KHH]
+    w_khf = scal[v, SC_W_KHF]
+    w_kff = scal[v, SC_W_KFF]
+    w_chh = scal[v, SC_W_CHH]
+    w_chf = scal[v, SC_W_CHF]
+    w_cff = scal[v, SC_W_CFF]
     for k in range(nm):
-        q_contact = norm0 * pw.dot(sk)
+        s_k = sk
+        q_contact = norm0 * pw.dot(s_k)
         sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
         c = fold_idx[k]
         q_sleeper_p = 0.0
@@ -121,8 +169,16 @@ def modal_accelerations(v: ti.i32, rail: ti.template(), rpar: ti.template(), sca
                 vh = rail[v, STATE_V, 0, k]
                 vf = rail[v, STATE_V, 2, k]
                 if ti.static(l == 0):
-                    f += -scal[v, SC_W_KHH] * qh + scal[v, SC_W_KHF] * qf - scal[v, SC_W_CHH] * vh + scal[v, SC_W_CHF] * vf
+                    f += -w_khh * qh + w_khf * qf - w_chh * vh + w_chf * vf
                 else:
-                    f += scal[v, SC_W_KHF] * qh - scal[v, SC_W_KFF] * qf + scal[v, SC_W_CHF] * vh - scal[v, SC_W_CFF] * vf
-            rail[v, STATE_A, 2 * l, k] = f * rpar[v, RP_MINV, l, k]
+                    f += w_khf * qh - w_kff * qf + w_chf * vh - w_cff * vf
+            a = f * rpar[v, RP_MINV, l, k]
+            rail[v, STATE_A, 2 * l, k] = a
             rail[v, STATE_A, 2 * l + 1, k] = -rpar[v, RP_KQR, l, k] * q - rpar[v, RP_KRR, l, k] * r
+            if ti.static(l == 0):
+                acc_head += s_k * a
+            if ti.static(l == 1):
+                z_foot += s_k * q
+    for j in ti.static(range(4)):
+        wheel_scr[v, WS_RAIL_A, j] = norm0 * acc_head[j]
+        wheel_scr[v, WS_FOOT_Z, j] = norm_p * z_foot[j]

@@ -14,12 +14,14 @@ Array layouts (f64 unless noted; V variants, NM modes, Ns sleepers, see kernels.
     apar      [V, 3, nS, Ns]        their omega^2 (1/s^2), damping (1/s), sleeper coefficient (1/sqrt(kg))
     atab      [V, nS*nL*2, Ns, nT+1]  their shapes over one bay (A, B rows per set and layer), 1/sqrt(kg)
     cres      [V, n_c]              residual compliance left at a wheel at x = i l_s / nT, m/N
-    wpsi      [V, 4, Ns]            set-0 shapes on the head at the wheels (work array), 1/sqrt(kg)
+    wpsi      [V, 4 (1 + nF), Ns]   shapes at the wheels (work array): set 0 on the head, then the nF
+                                    sets' foot shapes of a double beam (outputs), 1/sqrt(kg)
     obs_psi   [V, nS*nL, n_obs, Ns] set shapes per layer at the observation points, 1/sqrt(kg)
     supp      [V, 4, 2, Ns]         sleeper / ballast displacement (m) and rates
     scal      [V, N_SC]             per-variant scalars (layout.SC_*)
     wheel_x0  [V, 4]                rail coordinate of each wheel at t = 0, m
-    sl_sin    [Ns, Ns]              sin((k'+1) pi (i + 1/2) / Ns), shared;  sl_sin_t its transpose
+    sl_half   [ceil(Ns/2), Ns]      sin((k'+1) pi (i + 1/2) / Ns), first rows, even k' then odd (shared)
+    sl_half_t [Ns, ceil(Ns/2)]      the same rows transposed, natural k' order (kernels.modal_rail)
     fold_idx  [NM] int32, fold_sign [NM]   mode -> column of sl_sin, sign
     obs_sin   [n_obs, NM]           sin(k pi x_o / L) at observation points, shared
     obs_sl    [n_obs_sl] int32      observation sleepers (pad force output)
@@ -43,8 +45,9 @@ from .integrator import zhai_predict
 from .layout import (DG_STATUS, SC_LS, SC_ETA_X0, SC_G, SC_NORM0, SC_NORM1, SC_SPEED, SC_WHEEL_DS,
                      SCR_FOLD_D_H, SCR_FOLD_D_P, SCR_FOLD_V_H, SCR_FOLD_V_P, SCR_LOAD_H, SCR_LOAD_P,
                      SCR_PAD_F, SCR_PROJ_H, SCR_PROJ_P, SCR_W_H, SCR_W_P, SCR_WV_H, SCR_WV_P, STATE_A,
-                     STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA, WS_P, WS_RAIL_Z, WS_X)
-from .modal_augmentation import (augmentation_accelerations, augmentation_at, augmentation_at_wheels,
+                     STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA, WS_FOOT_Z, WS_P, WS_RAIL_A, WS_RAIL_Z,
+                     WS_X)
+from .modal_augmentation import (augmentation_accelerations, augmentation_at_wheels,
                                  fold_augmentation, shapes_at_wheels)
 from .modal_rail import fold_modes, modal_accelerations, project_loads, rail_at_wheels, sleeper_values
 from .supports import support_forces
@@ -115,11 +118,12 @@ def build_kernels(settings: KernelSettings):
     sp = n_sets - 1
     corr = settings.static_correction
     n_sets_on = n_sets if corr else 0     # sets the outputs sum over (none when compiled out)
+    n_foot_sets = n_sets_on if n_layers == 2 else 0   # sets whose foot shapes the outputs need
 
     @ti.func
     def accelerations(v: ti.i32, t: ti.f64, veh: ti.template(), vpar: ti.template(), rail: ti.template(),
                       rpar: ti.template(), supp: ti.template(), scal: ti.template(), wheel_x0: ti.template(),
-                      sl_sin: ti.template(), sl_sin_t: ti.template(), fold_idx: ti.template(),
+                      sl_half: ti.template(), sl_half_t: ti.template(), fold_idx: ti.template(),
                       fold_sign: ti.template(), eta_r: ti.template(), eta_w: ti.template(),
                       scratch: ti.template(), wheel_scr: ti.template(), aug: ti.template(), apar: ti.template(),
                       atab: ti.template(), cres: ti.template(), wpsi: ti.template(), L: ti.f64, dx: ti.f64):
@@ -127,7 +131,7 @@ def build_kernels(settings: KernelSettings):
         for j in ti.static(range(4)):
             wheel_scr[v, WS_X, j] = wheel_x0[v, j] + speed * t
         if ti.static(corr):
-            shapes_at_wheels(v, atab, scal, wheel_scr, wpsi, L)
+            shapes_at_wheels(v, atab, scal, wheel_scr, wpsi, L, n_layers, n_foot_sets)
         norm0 = scal[v, SC_NORM0]
         norm_p = norm0
         if ti.static(n_layers == 2):
@@ -136,20 +140,20 @@ def build_kernels(settings: KernelSettings):
         fold_modes(v, rail, p, fold_idx, fold_sign, scratch, SCR_FOLD_D_P, SCR_FOLD_V_P)
         if ti.static(corr):
             fold_augmentation(v, aug, apar, sp, 1.0 / norm_p, scratch, SCR_FOLD_D_P, SCR_FOLD_V_P)
-        sleeper_values(v, sl_sin, scratch, norm_p, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P)
+        sleeper_values(v, sl_half, scratch, norm_p, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P)
         if ti.static(discrete_web):
             fold_modes(v, rail, 0, fold_idx, fold_sign, scratch, SCR_FOLD_D_H, SCR_FOLD_V_H)
             if ti.static(corr):
                 fold_augmentation(v, aug, apar, 0, 1.0 / norm0, scratch, SCR_FOLD_D_H, SCR_FOLD_V_H)
-            sleeper_values(v, sl_sin, scratch, norm0, SCR_FOLD_D_H, SCR_FOLD_V_H, SCR_W_H, SCR_WV_H)
+            sleeper_values(v, sl_half, scratch, norm0, SCR_FOLD_D_H, SCR_FOLD_V_H, SCR_W_H, SCR_WV_H)
         support_forces(v, supp, scal, scratch, discrete_web)
-        project_loads(v, sl_sin_t, scratch, SCR_LOAD_P, SCR_PROJ_P)
+        project_loads(v, sl_half_t, scratch, SCR_LOAD_P, SCR_PROJ_P)
         if ti.static(discrete_web):
-            project_loads(v, sl_sin_t, scratch, SCR_LOAD_H, SCR_PROJ_H)
+            project_loads(v, sl_half_t, scratch, SCR_LOAD_H, SCR_PROJ_H)
         # wheel-rail contact
         wr = rail_at_wheels(v, rail, 0, STATE_X, norm0, L, wheel_scr)
         if ti.static(corr):
-            wr += augmentation_at_wheels(v, wpsi, aug, STATE_X)
+            wr += augmentation_at_wheels(v, wpsi, aug, STATE_X, 0, 0)
         s = speed * t
         n_tab = atab.shape[3] - 1
         for j in ti.static(range(4)):
@@ -190,22 +194,19 @@ def build_kernels(settings: KernelSettings):
                o_force: ti.template(), o_veh: ti.template(), o_wr: ti.template(), o_obs: ti.template(),
                o_pad: ti.template(), aug: ti.template(), atab: ti.template(), wpsi: ti.template(),
                obs_psi: ti.template(), L: ti.f64):
-        norm0 = scal[v, SC_NORM0]
         for i in range(10):
             o_veh[v, idx, 0, i] += w * (veh[v, STATE_X, i])
             o_veh[v, idx, 1, i] += w * (veh[v, STATE_V, i])
             o_veh[v, idx, 2, i] += w * (veh[v, STATE_A, i])
         wd = ti.Vector([wheel_scr[v, WS_RAIL_Z, j] for j in ti.static(range(4))])
-        wa = rail_at_wheels(v, rail, 0, STATE_A, norm0, L, wheel_scr)
+        wa = ti.Vector([wheel_scr[v, WS_RAIL_A, j] for j in ti.static(range(4))])   # modal_accelerations
         if ti.static(corr):
-            wa += augmentation_at_wheels(v, wpsi, aug, STATE_A)
+            wa += augmentation_at_wheels(v, wpsi, aug, STATE_A, 0, 0)
         rel = ti.Vector([0.0, 0.0, 0.0, 0.0])
         if ti.static(n_layers == 2):
-            rel = wd - rail_at_wheels(v, rail, 1, STATE_X, scal[v, SC_NORM1], L, wheel_scr)
-            for j in ti.static(range(4)):
-                for b in ti.static(range(n_sets_on)):
-                    rel[j] -= augmentation_at(v, atab, aug, STATE_X, b, (b * n_layers + 1) * 2,
-                                              wheel_scr[v, WS_X, j], scal[v, SC_LS], L)
+            rel = wd - ti.Vector([wheel_scr[v, WS_FOOT_Z, j] for j in ti.static(range(4))])
+            for b in ti.static(range(n_foot_sets)):
+                rel -= augmentation_at_wheels(v, wpsi, aug, STATE_X, b, 4 * (1 + b))
         for j in ti.static(range(4)):
             o_force[v, idx, j] += w * (wheel_scr[v, WS_P, j])
             o_wr[v, idx, WR_DISP, j] += w * (wd[j])
@@ -234,7 +235,7 @@ def build_kernels(settings: KernelSettings):
 
     @ti.kernel
     def start(veh: F64_3, vpar: F64_3, rail: F64_4, rpar: F64_4, supp: F64_4, scal: F64_2, wheel_x0: F64_2,
-              sl_sin: F64_2, sl_sin_t: F64_2, fold_idx: I32_1, fold_sign: F64_1, obs_sin: F64_2, obs_sl: I32_1,
+              sl_half: F64_2, sl_half_t: F64_2, fold_idx: I32_1, fold_sign: F64_1, obs_sin: F64_2, obs_sl: I32_1,
               eta_r: F64_2, eta_w: F64_3, scratch: F64_3, wheel_scr: F64_3, diag: I32_2,
               o_force: F64_3, o_veh: F64_4, o_wr: F64_4, o_obs: F64_5, o_pad: F64_3,
               aug: F64_4, apar: F64_4, atab: F64_4, cres: F64_2, wpsi: F64_3, obs_psi: F64_4,
@@ -242,7 +243,7 @@ def build_kernels(settings: KernelSettings):
         """Accelerations at t = 0, Zhai start step A_{-1} = A_0, and output sample 0 (weight w0:
         1 for instantaneous samples, 1/decim for the box average)."""
         for v in range(veh.shape[0]):
-            accelerations(v, 0.0, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_sin, sl_sin_t, fold_idx,
+            accelerations(v, 0.0, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_half, sl_half_t, fold_idx,
                           fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, apar, atab, cres, wpsi, L, dx)
             for i in range(10):
                 veh[v, STATE_AP, i] = veh[v, STATE_A, i]
@@ -261,7 +262,7 @@ def build_kernels(settings: KernelSettings):
     @ti.kernel
     def advance(n0: ti.i32, count: ti.i32, decim: ti.i32, out_mean: ti.i32, dt: ti.f64, psi: ti.f64, phi: ti.f64,
                 veh: F64_3, vpar: F64_3, rail: F64_4, rpar: F64_4, supp: F64_4, scal: F64_2, wheel_x0: F64_2,
-                sl_sin: F64_2, sl_sin_t: F64_2, fold_idx: I32_1, fold_sign: F64_1, obs_sin: F64_2, obs_sl: I32_1,
+                sl_half: F64_2, sl_half_t: F64_2, fold_idx: I32_1, fold_sign: F64_1, obs_sin: F64_2, obs_sl: I32_1,
                 eta_r: F64_2, eta_w: F64_3, scratch: F64_3, wheel_scr: F64_3, diag: I32_2,
                 o_force: F64_3, o_veh: F64_4, o_wr: F64_4, o_obs: F64_5, o_pad: F64_3,
                 aug: F64_4, apar: F64_4, atab: F64_4, cres: F64_2, wpsi: F64_3, obs_psi: F64_4,
@@ -272,7 +273,7 @@ def build_kernels(settings: KernelSettings):
             for n in range(n0 + 1, n0 + count + 1):
                 if diag[v, DG_STATUS] < 0:
                     predict(v, veh, rail, supp, aug, dt, psi, phi)
-                    accelerations(v, n * dt, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_sin, sl_sin_t,
+                    accelerations(v, n * dt, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_half, sl_half_t,
                                   fold_idx, fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, apar, atab, cres, wpsi, L, dx)
                     check_vehicle_state(v, n, veh, wheel_scr, diag)
                     if out_mean != 0:

@@ -19,13 +19,18 @@ def support_forces(v: ti.i32, supp: ti.template(), scal: ti.template(), scratch:
 
     supp [V, 4, 2, Ns]; scratch [V, N_SCR, Ns] holds rail displacement/velocity at sleepers."""
     ns = supp.shape[3]
+    # per-variant coefficients read once (loads are not hoisted past the stores of the loop)
+    kp, cp, kb, cb = scal[v, SC_KP], scal[v, SC_CP], scal[v, SC_KB], scal[v, SC_CB]
+    ksh, csh, kf, cf = scal[v, SC_KSH], scal[v, SC_CSH], scal[v, SC_KF], scal[v, SC_CF]
+    ms_inv, mb_inv = scal[v, SC_MS_INV], scal[v, SC_MB_INV]
+    kd, cd = scal[v, SC_W_KD], scal[v, SC_W_CD]
     for i in range(ns):
         zs = supp[v, STATE_X, 0, i]
         vs = supp[v, STATE_V, 0, i]
         zb = supp[v, STATE_X, 1, i]
         vb = supp[v, STATE_V, 1, i]
-        fp = scal[v, SC_KP] * (scratch[v, SCR_W_P, i] - zs) + scal[v, SC_CP] * (scratch[v, SCR_WV_P, i] - vs)
-        fb = scal[v, SC_KB] * (zs - zb) + scal[v, SC_CB] * (vs - vb)
+        fp = kp * (scratch[v, SCR_W_P, i] - zs) + cp * (scratch[v, SCR_WV_P, i] - vs)
+        fb = kb * (zs - zb) + cb * (vs - vb)
         dz = 0.0
         dv = 0.0
         if i > 0:
@@ -34,15 +39,15 @@ def support_forces(v: ti.i32, supp: ti.template(), scal: ti.template(), scratch:
         if i < ns - 1:
             dz += zb - supp[v, STATE_X, 1, i + 1]
             dv += vb - supp[v, STATE_V, 1, i + 1]
-        fsh = scal[v, SC_KSH] * dz + scal[v, SC_CSH] * dv
-        fsub = scal[v, SC_KF] * zb + scal[v, SC_CF] * vb
-        supp[v, STATE_A, 0, i] = (fp - fb) * scal[v, SC_MS_INV]
-        supp[v, STATE_A, 1, i] = (fb - fsh - fsub) * scal[v, SC_MB_INV]
+        fsh = ksh * dz + csh * dv
+        fsub = kf * zb + cf * vb
+        supp[v, STATE_A, 0, i] = (fp - fb) * ms_inv
+        supp[v, STATE_A, 1, i] = (fb - fsh - fsub) * mb_inv
         scratch[v, SCR_PAD_F, i] = fp
         load_p = -fp
         if ti.static(discrete_web):
-            fw = scal[v, SC_W_KD] * (scratch[v, SCR_W_H, i] - scratch[v, SCR_W_P, i]) \
-                + scal[v, SC_W_CD] * (scratch[v, SCR_WV_H, i] - scratch[v, SCR_WV_P, i])
+            fw = kd * (scratch[v, SCR_W_H, i] - scratch[v, SCR_W_P, i]) \
+                + cd * (scratch[v, SCR_WV_H, i] - scratch[v, SCR_WV_P, i])
             load_p += fw
             scratch[v, SCR_LOAD_H, i] = -fw
         scratch[v, SCR_LOAD_P, i] = load_p

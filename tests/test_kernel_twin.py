@@ -122,8 +122,11 @@ def test_kernel_equals_twin_with_every_excitation_kind(taichi_cpu):
 
 def test_kernel_without_the_static_correction_compiles_it_out(taichi_cpu):
     """With contact.residual_flexibility = false in every variant the kernel is built without the
-    static-correction pieces (KernelSettings.static_correction = False); it must give exactly what
-    the full kernel gives on the same (inert, all-zero) correction arrays."""
+    static-correction pieces (KernelSettings.static_correction = False); it must give what the
+    full kernel gives on the same (inert, all-zero) correction arrays: the correction terms add
+    exact zeros, so only round-off may differ (the two builds are different machine code, and LLVM
+    may contract or reorder the same sums differently in each: measured <= 6e-13 of each array's
+    largest value after 240 steps). A correction term that leaked in would differ by ~1e-3."""
     from workbench.engine.modal_rails import run_arrays
     cfgs = [with_override(c, "contact.residual_flexibility", False) for c in random_batch("double", "", seed=5, n=2)]
     b = prepare(cfgs)
@@ -133,4 +136,4 @@ def test_kernel_without_the_static_correction_compiles_it_out(taichi_cpu):
     full = run_arrays({k: np.array(v, copy=True) for k, v in b.arrays.items()}, static_correction=True, **kw)
     lean = run_arrays({k: np.array(v, copy=True) for k, v in b.arrays.items()}, static_correction=False, **kw)
     for key in ("o_force", "o_wr", "o_obs", "o_pad", "rail"):
-        np.testing.assert_array_equal(full[key], lean[key])
+        np.testing.assert_allclose(full[key], lean[key], rtol=0, atol=1e-11 * np.max(np.abs(lean[key])))

@@ -110,19 +110,22 @@ def kernel_arrays(b) -> dict:
         scal[v, LY.SC_WHEEL_DS] = b.tables.wheel_ds_m[v]
     n_out = b.n_out
     n_obs = len(b.obs_x_m)
+    nr = (ns + 1) // 2                     # mirror-symmetric sleeper table: first rows only
+    half = np.ascontiguousarray(np.concatenate([b.geom.sleeper_sin[:nr, 0::2], b.geom.sleeper_sin[:nr, 1::2]], axis=1))
+    n_foot_sets = n_sets if nl == 2 else 0
     diag = np.zeros((V, LY.N_DG), dtype=np.int32)
     diag[:, LY.DG_STATUS] = -1
     return dict(
         veh=veh, vpar=vpar, rail=rail, rpar=rpar, supp=supp, scal=scal,
         wheel_x0=np.array([m.wheel_x0_m for m in b.models]),
-        sl_sin=np.ascontiguousarray(b.geom.sleeper_sin), sl_sin_t=np.ascontiguousarray(b.geom.sleeper_sin.T),
+        sl_half=half, sl_half_t=np.ascontiguousarray(b.geom.sleeper_sin[:nr].T),
         fold_idx=b.geom.fold_index.astype(np.int32), fold_sign=b.geom.fold_sign.astype(np.float64),
         obs_sin=mode_sines(b.geom.length_m, nm, b.obs_x_m), obs_sl=b.obs_sleepers.astype(np.int32),
         eta_r=np.ascontiguousarray(b.tables.rail_m), eta_w=np.ascontiguousarray(b.tables.wheel_m),
         scratch=np.zeros((V, LY.N_SCR, ns)), wheel_scr=np.zeros((V, LY.N_WS, 4)), diag=diag,
         o_force=np.zeros((V, n_out, 4)), o_veh=np.zeros((V, n_out, 3, 10)), o_wr=np.zeros((V, n_out, 3, 4)),
         o_obs=np.zeros((V, n_out, 2, nl, n_obs)), o_pad=np.zeros((V, n_out, len(b.obs_sleepers))),
-        aug=aug, apar=apar, atab=atab, cres=cres, wpsi=np.zeros((V, 4, ns)), obs_psi=obs_psi,
+        aug=aug, apar=apar, atab=atab, cres=cres, wpsi=np.zeros((V, 4 * (1 + n_foot_sets), ns)), obs_psi=obs_psi,
     )
 
 
