@@ -137,6 +137,56 @@ def agreement(b, n_steps: int) -> float:
     return float(np.max(np.abs(f_ti - f_np)) / np.max(np.abs(f_np)))
 
 
+BASELINE_COMMIT = "eef0cdb"   # the modal kernel as landed before issue 13's kernel work (this repository's history)
+
+
+def baseline_kernels(b):
+    """(start, advance) of the modal kernel at BASELINE_COMMIT for batch ``b``'s layout, built from
+    the files git holds for that commit (copied into a temporary package ``kernels_baseline``, since
+    Taichi reads kernel source from real files); None without the repository's history."""
+    import importlib
+    import subprocess
+    import tempfile
+    try:
+        names = subprocess.run(["git", "-C", str(ROOT), "ls-tree", "--name-only", BASELINE_COMMIT, "kernels/"],
+                               capture_output=True, text=True, check=True).stdout.split()
+        pkg = Path(tempfile.mkdtemp(prefix="railbench-bench-")) / "kernels_baseline"
+        pkg.mkdir()
+        for name in names:
+            text = subprocess.run(["git", "-C", str(ROOT), "show", f"{BASELINE_COMMIT}:{name}"],
+                                  capture_output=True, text=True, check=True).stdout
+            (pkg / Path(name).name).write_text(text)
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    sys.path.insert(0, str(pkg.parent))
+    mod = importlib.import_module("kernels_baseline.modal_vtcd")
+    return mod.build_kernels(mod.KernelSettings(n_layers=b.models[0].n_layers, web=b.web,
+                                                static_correction=any(m.aug is not None for m in b.models)))
+
+
+def baseline_arrays(b) -> dict:
+    """The batch's arrays plus what the baseline kernel reads under other names (the full sleeper
+    table and its transpose); the larger work arrays of today's layout hold the old ones."""
+    return {**{k: np.array(v, copy=True) for k, v in b.arrays.items()},
+            "sl_sin": np.ascontiguousarray(b.geom.sleeper_sin), "sl_sin_t": np.ascontiguousarray(b.geom.sleeper_sin.T)}
+
+
+def time_baseline(b, ti, kernels) -> tuple[float, float]:
+    """(best run time of the baseline kernel, its largest force difference to today's kernel after
+    the same steps relative to the largest force), default output filter."""
+    from workbench.engine.timeloop import time_loop
+    start, advance = kernels
+    args = ({"L": b.geom.length_m, "dx": b.tables.dx_m}, b.n_steps, b.decim, b.dt_s, 0.5, 0.5, b.n_steps)
+    warm = baseline_arrays(dataclasses.replace(b, n_steps=b.decim))
+    time_loop(start, advance, warm, args[0], b.decim, b.decim, b.dt_s, 0.5, 0.5, b.decim, output_mean=True)
+    t = best_time(lambda arrays: time_loop(start, advance, arrays, *args, output_mean=True), baseline_arrays(b), ti)
+    old = time_loop(start, advance, baseline_arrays(b), *args, output_mean=True)
+    kw = dict(n_layers=b.models[0].n_layers, web=b.web, n_steps=b.n_steps, decim=b.decim, dt=b.dt_s, psi=0.5, phi=0.5,
+              L=b.geom.length_m, dx=b.tables.dx_m, chunk=b.n_steps, output_mean=True)
+    new = run_arrays({k: np.array(v, copy=True) for k, v in b.arrays.items()}, **kw)
+    return t, float(np.max(np.abs(new["o_force"] - old["o_force"])) / np.max(np.abs(old["o_force"])))
+
+
 REPEATS = 3   # best of REPEATS for every timing: this machine shares its cores (run-to-run spread ~2x)
 
 
@@ -191,7 +241,8 @@ def main() -> None:
     ti = import_taichi()
     gemm = gemm_rate()
     gemm1 = gemm_rate_one_core()
-    rows, firsts, agree = [], [], []
+    rows, firsts, agree, base = [], [], [], []
+    bt_steps, bl_spread, kernels0 = {}, {}, None
     for V, n_ti, n_np in ((1, 4000, 300), (8, 2000, 200), (64, 600, 60)):
         n_ti, n_np = max(20, int(n_ti * scale)), max(10, int(n_np * scale))
         bt = batch_for(V, n_ti)
@@ -200,6 +251,10 @@ def main() -> None:
         bn.arrays = {k: np.array(v, copy=True) for k, v in bt.arrays.items()}
         t_ti, first = time_taichi(bt, ti)
         spread_ti = SPREAD[-1]
+        kernels0 = baseline_kernels(bt) if V == 1 else kernels0
+        base.append(None if kernels0 is None else time_baseline(bt, ti, kernels0))
+        bt_steps[f"V={V}"] = n_ti
+        bl_spread[f"V={V}"] = SPREAD[-1] if kernels0 is not None else 0.0
         t_np = time_twin(bn)
         r_ti, r_np = V * n_ti / t_ti, V * n_np / t_np
         rows.append((f"V={V}", r_ti, r_np, r_ti / r_np, r_ti * fl / gemm1, r_np * fl / gemm1, spread_ti))
@@ -264,6 +319,17 @@ def main() -> None:
     for (name, a, b_, r, fa, fb, sp), first, d in zip(rows, firsts, agree):
         print(f"{name:<8} {a:12.0f} {100 * sp:6.1f}% {b_:12.0f} {r:7.1f} {100 * fa:13.1f}% {100 * fb:12.1f}% "
               f"{first:18.2f} {d:20.1e}")
+    print()
+    print(f"today's kernel against the kernel of commit {BASELINE_COMMIT} (before issue 13's kernel work), same batch, "
+          "same process, default output filter:")
+    print(f"{'batch':<8} {'today vs/s':>12} {'baseline vs/s':>14} {'spread':>7} {'speed-up':>9} {'max |diff| / max|P|':>20}")
+    for (name, a, *_), bl in zip(rows, base):
+        if bl is None:
+            print(f"{name:<8} {a:12.0f}   baseline skipped: no git history of commit {BASELINE_COMMIT}")
+            continue
+        n_v = int(name.split("=")[1])
+        r0 = n_v * bt_steps[name] / bl[0]
+        print(f"{name:<8} {a:12.0f} {r0:14.0f} {100 * bl_spread[name]:6.1f}% {a / r0:9.2f} {bl[1]:20.1e}")
     print(f"{'V=64':<8} {r_w:12.0f} {'':>12} {r_w / rows[-1][2]:7.1f}   taichi on {workers} spawned worker processes, "
           f"ratio vs numpy V=64")
     print(f"{'':<8} {'':>12} {'':>12} {r_w / rows[-1][1]:7.2f}   workers vs one in-process Taichi runtime "

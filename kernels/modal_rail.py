@@ -154,27 +154,27 @@ def modal_accelerations(v: ti.i32, rail: ti.template(), rpar: ti.template(), sca
             q_sleeper_p = norm_p * fold_sign[k] * scratch[v, row_proj_p, c]
             if ti.static(discrete_web):
                 q_sleeper_h = norm0 * fold_sign[k] * scratch[v, row_proj_h, c]
+        # every layer's displacement and velocity read once (the web couples them; loads are not
+        # merged across the stores below)
+        qs = ti.Vector([rail[v, STATE_X, 2 * l, k] for l in ti.static(range(n_layers))])
+        vs = ti.Vector([rail[v, STATE_V, 2 * l, k] for l in ti.static(range(n_layers))])
         for l in ti.static(range(n_layers)):
-            q = rail[v, STATE_X, 2 * l, k]
+            q = qs[l]
             r = rail[v, STATE_X, 2 * l + 1, k]
-            qd = rail[v, STATE_V, 2 * l, k]
-            f = -rpar[v, RP_KQQ, l, k] * q - rpar[v, RP_KQR, l, k] * r - rpar[v, RP_CQ, l, k] * qd
+            k_qr = rpar[v, RP_KQR, l, k]
+            f = -rpar[v, RP_KQQ, l, k] * q - k_qr * r - rpar[v, RP_CQ, l, k] * vs[l]
             if ti.static(l == 0):
                 f += q_contact + q_sleeper_h
             if ti.static(l == n_layers - 1):
                 f += q_sleeper_p
             if ti.static(continuous_web):
-                qh = rail[v, STATE_X, 0, k]
-                qf = rail[v, STATE_X, 2, k]
-                vh = rail[v, STATE_V, 0, k]
-                vf = rail[v, STATE_V, 2, k]
                 if ti.static(l == 0):
-                    f += -w_khh * qh + w_khf * qf - w_chh * vh + w_chf * vf
+                    f += -w_khh * qs[0] + w_khf * qs[1] - w_chh * vs[0] + w_chf * vs[1]
                 else:
-                    f += w_khf * qh - w_kff * qf + w_chf * vh - w_cff * vf
+                    f += w_khf * qs[0] - w_kff * qs[1] + w_chf * vs[0] - w_cff * vs[1]
             a = f * rpar[v, RP_MINV, l, k]
             rail[v, STATE_A, 2 * l, k] = a
-            rail[v, STATE_A, 2 * l + 1, k] = -rpar[v, RP_KQR, l, k] * q - rpar[v, RP_KRR, l, k] * r
+            rail[v, STATE_A, 2 * l + 1, k] = -k_qr * q - rpar[v, RP_KRR, l, k] * r
             if ti.static(l == 0):
                 acc_head += s_k * a
             if ti.static(l == 1):

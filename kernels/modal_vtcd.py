@@ -18,6 +18,7 @@ Array layouts (f64 unless noted; V variants, NM modes, Ns sleepers, see kernels.
                                     sets' foot shapes of a double beam (outputs), 1/sqrt(kg)
     obs_psi   [V, nS*nL, n_obs, Ns] set shapes per layer at the observation points, 1/sqrt(kg)
     supp      [V, 4, 2, Ns]         sleeper / ballast displacement (m) and rates
+    *_flat    [V, 4 n]              rail, supp, aug seen flat (views of the same memory, the predictor's)
     scal      [V, N_SC]             per-variant scalars (layout.SC_*)
     wheel_x0  [V, 4]                rail coordinate of each wheel at t = 0, m
     sl_half   [ceil(Ns/2), Ns]      sin((k'+1) pi (i + 1/2) / Ns), first rows, even k' then odd (shared)
@@ -96,15 +97,17 @@ def table_wheel(tab: ti.template(), v: ti.i32, j: ti.i32, s: ti.f64, ds: ti.f64)
 
 
 @ti.func
-def predict_block(v: ti.i32, arr: ti.template(), dt: ti.f64, psi: ti.f64, phi: ti.f64):
-    """Zhai predictor on a [V, 4, C, K] state array (rows STATE_*): modes, supports, corrections."""
-    for c in range(arr.shape[2]):
-        for k in range(arr.shape[3]):
-            x, vv = zhai_predict(arr[v, STATE_X, c, k], arr[v, STATE_V, c, k], arr[v, STATE_A, c, k],
-                                 arr[v, STATE_AP, c, k], dt, psi, phi)
-            arr[v, STATE_X, c, k] = x
-            arr[v, STATE_V, c, k] = vv
-            arr[v, STATE_AP, c, k] = arr[v, STATE_A, c, k]
+def predict_block(v: ti.i32, flat: ti.template(), dt: ti.f64, psi: ti.f64, phi: ti.f64):
+    """Zhai predictor on a state array seen flat, [V, 4 n] (rows STATE_* of n values each, the
+    [V, 4, C, K] array of modes, supports or corrections as one contiguous row per variant): two
+    indices per access instead of four (measured 1.75x faster on this loop)."""
+    n = flat.shape[1] // 4
+    for k in range(n):
+        x, vv = zhai_predict(flat[v, STATE_X * n + k], flat[v, STATE_V * n + k], flat[v, STATE_A * n + k],
+                             flat[v, STATE_AP * n + k], dt, psi, phi)
+        flat[v, STATE_X * n + k] = x
+        flat[v, STATE_V * n + k] = vv
+        flat[v, STATE_AP * n + k] = flat[v, STATE_A * n + k]
 
 
 @functools.cache
@@ -175,18 +178,18 @@ def build_kernels(settings: KernelSettings):
         vehicle_accelerations(v, veh, vpar, wheel_scr)
 
     @ti.func
-    def predict(v: ti.i32, veh: ti.template(), rail: ti.template(), supp: ti.template(), aug: ti.template(),
-                dt: ti.f64, psi: ti.f64, phi: ti.f64):
+    def predict(v: ti.i32, veh: ti.template(), rail_flat: ti.template(), supp_flat: ti.template(),
+                aug_flat: ti.template(), dt: ti.f64, psi: ti.f64, phi: ti.f64):
         for i in range(10):
             x, vv = zhai_predict(veh[v, STATE_X, i], veh[v, STATE_V, i], veh[v, STATE_A, i],
                                  veh[v, STATE_AP, i], dt, psi, phi)
             veh[v, STATE_X, i] = x
             veh[v, STATE_V, i] = vv
             veh[v, STATE_AP, i] = veh[v, STATE_A, i]
-        predict_block(v, rail, dt, psi, phi)
-        predict_block(v, supp, dt, psi, phi)
+        predict_block(v, rail_flat, dt, psi, phi)
+        predict_block(v, supp_flat, dt, psi, phi)
         if ti.static(corr):
-            predict_block(v, aug, dt, psi, phi)
+            predict_block(v, aug_flat, dt, psi, phi)
 
     @ti.func
     def record(v: ti.i32, idx: ti.i32, w: ti.f64, veh: ti.template(), rail: ti.template(), scal: ti.template(),
@@ -266,13 +269,14 @@ def build_kernels(settings: KernelSettings):
                 eta_r: F64_2, eta_w: F64_3, scratch: F64_3, wheel_scr: F64_3, diag: I32_2,
                 o_force: F64_3, o_veh: F64_4, o_wr: F64_4, o_obs: F64_5, o_pad: F64_3,
                 aug: F64_4, apar: F64_4, atab: F64_4, cres: F64_2, wpsi: F64_3, obs_psi: F64_4,
-                L: ti.f64, dx: ti.f64):
+                rail_flat: F64_2, supp_flat: F64_2, aug_flat: F64_2, L: ti.f64, dx: ti.f64):
         """Steps n0+1 .. n0+count for every variant still running; outputs accumulate (zeroed
-        arrays): instantaneous every decim steps, or the centred box average (out_mean = 1)."""
+        arrays): instantaneous every decim steps, or the centred box average (out_mean = 1).
+        rail_flat, supp_flat, aug_flat: [V, -1] views of the same memory as rail, supp, aug."""
         for v in range(veh.shape[0]):
             for n in range(n0 + 1, n0 + count + 1):
                 if diag[v, DG_STATUS] < 0:
-                    predict(v, veh, rail, supp, aug, dt, psi, phi)
+                    predict(v, veh, rail_flat, supp_flat, aug_flat, dt, psi, phi)
                     accelerations(v, n * dt, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_half, sl_half_t,
                                   fold_idx, fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, apar, atab, cres, wpsi, L, dx)
                     check_vehicle_state(v, n, veh, wheel_scr, diag)

@@ -50,7 +50,7 @@ def test_metric_names_are_those_of_the_comparison():
     from workbench.analysis.compare import time_metrics
     t = np.linspace(0, 0.01, 11)
     keys = time_metrics(t, np.ones(11), np.zeros(11), np.zeros(11), 1.0).keys()
-    assert tuple(keys) == tuple(F.allowed_metrics()[:4])
+    assert tuple(keys) == tuple(F.allowed_metrics()[:len(keys)])
 
 
 def test_a_claim_named_by_its_text_fills_the_target(two_models):

@@ -95,14 +95,19 @@ def attenuation_time_s(t: np.ndarray, F: np.ndarray, F_ref: float, threshold: fl
 
 
 def time_metrics(t: np.ndarray, force_N: np.ndarray, wheelset_m: np.ndarray, frame_acc_m_per_s2: np.ndarray,
-                 static_force_N: float, window_s: float | None = None) -> dict[str, float]:
+                 static_force_N: float, window_s: float | None = None,
+                 wheelset_acc_m_per_s2: np.ndarray | None = None) -> dict[str, float]:
     """Peak wheel-rail force [N], peak wheelset displacement from its initial (static) value [m],
-    peak bogie-frame acceleration [g], force attenuation time [s] (within ``window_s``)."""
+    peak bogie-frame acceleration [g], force attenuation time [s] (within ``window_s``) and peak
+    wheelset (axle-box) acceleration [g] (NaN without ``wheelset_acc_m_per_s2``): the second
+    reading of what a paper calls "frame acceleration"."""
+    wa = np.nan if wheelset_acc_m_per_s2 is None else float(np.max(np.abs(wheelset_acc_m_per_s2)) / G_M_PER_S2)
     return {
         "peak_wheel_rail_force_N": float(np.max(force_N)),
         "peak_wheelset_displacement_m": float(np.max(np.abs(wheelset_m - wheelset_m[0]))),
         "peak_frame_acceleration_g": float(np.max(np.abs(frame_acc_m_per_s2)) / G_M_PER_S2),
         "force_attenuation_time_s": attenuation_time_s(t, force_N, static_force_N, window_s=window_s),
+        "peak_wheelset_acceleration_g": wa,
     }
 
 
@@ -175,7 +180,8 @@ def resolve_baseline(rf, baseline: str | None) -> tuple[str, list[int | None]]:
 
 
 TIME_METRICS = {"peak_wheel_rail_force_N": "N", "peak_wheelset_displacement_m": "m",
-                "peak_frame_acceleration_g": "g", "force_attenuation_time_s": "s"}   # name: unit
+                "peak_frame_acceleration_g": "g", "force_attenuation_time_s": "s",
+                "peak_wheelset_acceleration_g": "g"}   # name: unit
 
 
 def claim_metrics(extra_bands=()) -> list[str]:
@@ -250,7 +256,8 @@ def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = No
         F = v.results["wheel_rail_force"][:, wheel]
         tm = time_metrics(v.time_s, F, v.results["vehicle_displacement"][:, 6 + wheel],
                           v.results["vehicle_acceleration"][:, 2], float(v.model["static_wheel_load"][wheel]),
-                          window_s=next_wheel_delay_s(v, wheel))
+                          window_s=next_wheel_delay_s(v, wheel),
+                          wheelset_acc_m_per_s2=v.results["vehicle_acceleration"][:, 6 + wheel])
         metric[i] = [tm[k] for k in TIME_METRICS]
         pp[i] = np.nan if v.pinned_pinned_Hz is None else v.pinned_pinned_Hz
         edges = {**named_bands(v.pinned_pinned_Hz), **extra}
@@ -345,6 +352,7 @@ DISPLAY = {"peak_wheel_rail_force_N": ("peak force", "kN", 1e-3),
            "peak_wheelset_displacement_m": ("peak wheelset displ.", "mm", 1e3),
            "peak_frame_acceleration_g": ("peak frame accel.", "g", 1.0),
            "force_attenuation_time_s": ("force attenuation", "ms", 1e3),
+           "peak_wheelset_acceleration_g": ("peak wheelset accel.", "g", 1.0),
            "pinned_pinned_Hz": ("pinned-pinned", "Hz", 1.0)}
 BAND_DISPLAY = {"N": ("kN", 1e-3), "m": ("µm", 1e6), "m/s^2": ("m/s²", 1.0), "m/s²": ("m/s²", 1.0)}
 

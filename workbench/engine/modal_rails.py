@@ -150,8 +150,24 @@ def run_arrays(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, 
                          f"{reach[v]:.3f} m, beyond the rail (L = {L:.3f} m)")
     from kernels.modal_vtcd import KernelSettings, build_kernels
     start, advance = build_kernels(KernelSettings(n_layers=n_layers, web=web, static_correction=static_correction))
-    return time_loop(start, advance, arrays, {"L": L, "dx": dx}, n_steps, decim, dt, psi, phi, chunk, progress,
-                     on_chunk, output_mean)
+    return time_loop(start, advance, arrays, {"L": L, "dx": dx, **flat_views(arrays)}, n_steps, decim, dt, psi,
+                     phi, chunk, progress, on_chunk, output_mean)
+
+
+def flat_views(arrays: dict) -> dict:
+    """rail_flat, supp_flat, aug_flat: [V, -1] views sharing the memory of rail, supp, aug (the
+    predictor's layout, kernels.modal_vtcd.predict_block); a copy would leave the state unchanged,
+    so anything but a view is refused."""
+    out = {}
+    for k in ("rail", "supp", "aug"):
+        a = arrays[k]
+        if not a.flags.c_contiguous:
+            raise ValueError(f"array {k!r} must be C-contiguous (shape {a.shape}): the kernel reads it flat")
+        flat = a.reshape(a.shape[0], -1)
+        if not np.shares_memory(flat, a):
+            raise ValueError(f"array {k!r}: no flat view of it")
+        out[f"{k}_flat"] = flat
+    return out
 
 
 class ModalRails:

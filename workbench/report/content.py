@@ -296,10 +296,11 @@ def _bands(rf, tables: dict) -> Section | None:
     t = next(iter(tables.values()))
     mv = lambda v, k: table_value(t, "metric_value", v, metric=k)  # noqa: E731
     s.blocks.append(Table(["variant", "model", "peak force [kN]", "peak wheelset displacement [mm]",
-                           "peak frame acceleration [g]", "attenuation time [ms]"],
+                           "peak frame acceleration [g]", "peak wheelset acceleration [g]", "attenuation time [ms]"],
                           [[str(v), str(m), num(mv(v, "peak_wheel_rail_force_N"), ".2f", 1e-3),
                             num(mv(v, "peak_wheelset_displacement_m"), ".4f", 1e3),
                             num(mv(v, "peak_frame_acceleration_g"), ".4f"),
+                            num(mv(v, "peak_wheelset_acceleration_g"), ".3f"),
                             num(mv(v, "force_attenuation_time_s"), ".2f", 1e3)]
                            for v, m in zip(t["variant"].values, t["model"].values)],
                           f"Time-domain metrics of wheel {t.attrs['wheel']} (wheelset displacement from its initial "
