@@ -52,6 +52,21 @@ def test_attenuation_time_ignores_the_next_wheel():
     assert attenuation_time_s(t, F, F0) > 0.2
 
 
+def test_peak_accelerations_in_g():
+    """Oracle: a sinusoidal acceleration of amplitude A m/s^2 peaks at A / g0 with the standard
+    gravity g0 = 9.80665 m/s^2 (ISO 80000-3); the wheelset reading is NaN when no wheelset signal is
+    given, and the frame and wheelset readings are taken from their own signals."""
+    from workbench.analysis.compare import time_metrics
+    t = np.linspace(0.0, 0.1, 2001)
+    frame = 0.5 * np.sin(2 * math.pi * 100.0 * t)
+    wheelset = 19.6133 * np.sin(2 * math.pi * 250.0 * t)     # crests on samples (every 20th)
+    F = np.full_like(t, 1e5)
+    m = time_metrics(t, F, np.zeros_like(t), frame, 1e5, wheelset_acc_m_per_s2=wheelset)
+    assert m["peak_frame_acceleration_g"] == pytest.approx(0.5 / 9.80665, rel=1e-4)
+    assert m["peak_wheelset_acceleration_g"] == pytest.approx(2.0, rel=1e-9)
+    assert math.isnan(time_metrics(t, F, np.zeros_like(t), frame, 1e5)["peak_wheelset_acceleration_g"])
+
+
 def test_compare_command_prints_and_stores(taichi_cpu, tmp_path):
     runner = CliRunner()
     cfg = tmp_path / "c.toml"

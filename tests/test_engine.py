@@ -58,6 +58,9 @@ def test_a_launch_beyond_the_arrays_is_refused_before_running(taichi_cpu):
         run_arrays(arrays, **{**kw, "dt": kw["dt"] * 1e4})
     with pytest.raises(ValueError, match="n_steps"):
         run_arrays(arrays, **{**kw, "n_steps": -1})
+    strided = dict(arrays, rail=np.asfortranarray(arrays["rail"]))    # the predictor reads it flat
+    with pytest.raises(ValueError, match="'rail' must be C-contiguous"):
+        run_arrays(strided, **kw)
     assert np.array_equal(arrays["diag"], diag0)
 
 

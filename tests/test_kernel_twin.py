@@ -51,6 +51,24 @@ def test_kernel_equals_numpy_twin(taichi_cpu, rail, extra, layers):
     assert np.all(r.arrays["o_force"][:, :, 0].max(axis=1) > 1.2 * r.arrays["o_force"][:, 0, 0])  # harmonic felt
 
 
+@pytest.mark.parametrize("rail,extra", [("single", ""), ("double", DISCRETE)])
+def test_kernel_equals_numpy_twin_on_an_odd_sleeper_count(taichi_cpu, rail, extra):
+    """The kernel's sleeper products use the sine table's mirror symmetry (rows i and Ns-1-i), whose
+    middle row is alone when Ns is odd. Oracle: tests/numpy_twin.run_twin (full unfolded sines) on a
+    rail of 45 bays, within 1e-9 of each array's largest magnitude."""
+    cfgs = [with_override(c, "rail.length_m", 27.0) for c in random_batch(rail, extra, seed=7, n=2)]
+    b = prepare(cfgs)
+    assert b.geom.n_sleepers % 2 == 1
+    start = {k: np.array(v, copy=True) for k, v in b.arrays.items()}
+    run0 = b.variants[0].run
+    tw = run_twin(start, b.models[0].n_layers, b.web, b.n_steps, b.decim, b.dt_s, run0.alpha, run0.beta,
+                  b.geom.length_m, b.tables.dx_m, b.geom.sleeper_x_m)
+    r = run_batch(b, workers=1)
+    for key in KEYS:
+        a, t = r.arrays[key], tw[key]
+        assert np.max(np.abs(a - t)) <= 1e-9 * max(np.max(np.abs(t)), 1e-300), key
+
+
 @pytest.mark.parametrize("rail,extra,layers", [("double", "", 3), ("double", DISCRETE, 3), ("single", "", 2),
                                                ("single", "", 1)])
 def test_kernel_equals_assembled_matrix_formulation(taichi_cpu, rail, extra, layers):
