@@ -93,9 +93,12 @@ def batch_of_length(V: int, n_steps: int, length_m: float):
 
 
 def flops_per_variant_step(b) -> float:
-    """Operation count of the folded algorithm (kernels/): sleeper products 6 Ns^2 (displacement
-    and velocity at the sleepers, load projection), wheel sine recurrences and modal updates
-    ~116 NM, supports and predictor ~46 Ns, vehicle 400."""
+    """Operation count of the folded algorithm with the full sleeper table (the kernel of
+    BASELINE_COMMIT): sleeper products 6 Ns^2 (displacement and velocity at the sleepers, load
+    projection), wheel sine recurrences and modal updates ~116 NM, supports and predictor ~46 Ns,
+    vehicle 400. Kept as the unit of the "% of GEMM" column so that it measures speed in the
+    same units as before issue 13; today's kernel does half the sleeper products (the table's
+    mirror symmetry), so the flop rate it actually executes is lower than the column says."""
     ns, nm = b.geom.n_sleepers, b.geom.n_modes
     return 6 * ns * ns + 116 * nm + 46 * ns + 400
 
