@@ -7,7 +7,8 @@ Rows (each the best of REPEATS runs, with the spread max/min - 1 of the repeats)
 * set-up (``runner.prepare``: model, static solve, stability check, kernel arrays) of the seed's
   modal double rail and FE double rail;
 * receptance: milliseconds per frequency point per rail model on a 120-bay track (issue 13
-  target: <= 5 ms), for the modal and FE single and double rails;
+  target: <= 5 ms), for the modal and FE single and double rails: the marginal cost from two grid
+  sizes (the model's set-up, paid once per model, in the note);
 * CUDA: the modal kernel on the reference problem of bench_modal.py at V = 4096 against the CPU
   at V = 64, where a CUDA device is present (skipped otherwise, and said so).
 
@@ -112,13 +113,18 @@ def main() -> None:
         from workbench.engine.runner import clear_caches
         row(f"set-up (prepare) {name}", *timed(lambda: (clear_caches(), prepare([cfg])), reps),
             note="stability cache cleared: the whole set-up")
-    n_f = 10 if args.quick else 40
-    f = np.geomspace(20.0, 3000.0, n_f)
+    n_lo, n_hi = (4, 24) if args.quick else (10, 70)
+    discrete = with_override(with_override(double, "rail.web.kind", "discrete"), "rail.web.stiffness_N_per_m2", 4.2857e9)
     for name, cfg, model in (("modal single", single, single.rail.model), ("modal double", double, double.rail.model),
+                             ("modal double, discrete web", discrete, double.rail.model),
                              ("FE single", single, "fe-timoshenko"), ("FE double", double, "fe-double-timoshenko")):
-        best, spread = timed(lambda: track_receptance(model, cfg.rail, cfg.track, cfg.vehicle, f, n_bays=120), reps)
-        row(f"receptance {name}, 120 bays, {n_f} points (incl. set-up)", 1e3 * best / n_f, spread, "ms/point",
-            "target <= 5 ms")
+        t_lo, _ = timed(lambda: track_receptance(model, cfg.rail, cfg.track, cfg.vehicle,
+                                                 np.geomspace(20.0, 3000.0, n_lo), n_bays=120), reps)
+        t_hi, spread = timed(lambda: track_receptance(model, cfg.rail, cfg.track, cfg.vehicle,
+                                                      np.geomspace(20.0, 3000.0, n_hi), n_bays=120), reps)
+        per = (t_hi - t_lo) / (n_hi - n_lo)
+        row(f"receptance {name}, 120 bays, per point ({n_hi} - {n_lo} points)", 1e3 * per, spread, "ms/point",
+            f"target <= 5 ms; set-up {t_lo - n_lo * per:.2f} s")
     cu = cuda_row(args.quick)
     if cu == "SKIP":
         print(f"{'CUDA: modal kernel, reference problem, V = 4096':<58} skipped: no CUDA device on this machine")

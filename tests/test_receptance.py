@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from helpers import configs
+from test_kernel_twin import DISCRETE
 from test_rail_modal import CHN60
 from workbench.analysis.receptance import (EN15461_BAYS, decay_rate_dB_per_m, detect_resonances, reference_receptance,
                                   third_octave_bands, timoshenko_green, track_receptance)
@@ -242,3 +243,25 @@ def test_log_spaced_grid_peak_refinement_and_band_means():
     with pytest.raises(RailbenchInputError) as exc:
         check_grid(20.0, 3000.0, 5.0, 60, ("fmin", "fmax", "df", "bays", "receptance.points_per_decade"), 2)
     assert exc.value.field == "receptance.points_per_decade"
+
+
+@pytest.mark.parametrize("rail,extra,layers", [("single", "", 3), ("single", "", 1), ("double", "", 3),
+                                               ("double", DISCRETE, 3)])
+def test_modal_woodbury_solve_equals_the_dense_solve(rail, extra, layers):
+    """Oracle: the whole assembled modal system solved densely (LAPACK zgesv, ``dense=True``) - the
+    default path splits it into a sparse block-diagonal part and the sleeper-point terms of rank
+    N_s (pads) or 2 N_s (pads and a discrete web) and applies the Woodbury identity. The two are
+    the same linear algebra, so they agree to round-off: within 1e-9 of each receptance's
+    largest value, at frequencies through the support resonances and around pinned-pinned, with
+    the supports' three layers or the sleepers held fixed."""
+    from workbench.inputs.params import with_override
+    c = configs(rail=rail, cutoff=3000.0, extra=extra)[0]
+    c = with_override(c, "track.support_layers", layers)
+    f = np.array([30.0, 95.0, 240.0, 480.0, 900.0, 1020.0, 1060.0, 1100.0, 1500.0, 2500.0])
+    model = "modal-timoshenko" if rail == "single" else "modal-double-timoshenko"
+    a = track_receptance(model, c.rail, c.track, c.vehicle, f, n_bays=60)
+    b = track_receptance(model, c.rail, c.track, c.vehicle, f, n_bays=60, dense=True)
+    for x, y in ((a.point_m_per_N, b.point_m_per_N), (a.transfer_m_per_N, b.transfer_m_per_N),
+                 (a.foot_point_m_per_N, b.foot_point_m_per_N)):
+        if y is not None:
+            assert np.max(np.abs(x - y)) <= 1e-9 * np.max(np.abs(y))

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..errors import RailbenchInputError
@@ -220,15 +221,57 @@ def _modal_track(rail: RailParams, track: TrackParams, vehicle: VehicleParams, n
     return m, M, K, C, free
 
 
+def modal_solver(m, M: np.ndarray, f_idx: np.ndarray, F: np.ndarray):
+    """solve(w) -> A(w)^-1 F for the modal track's free DOFs f_idx, A = K + i w C - w^2 M, by the
+    Woodbury identity on A = A0 + U Z U^T: A0 holds every element that couples the modal
+    coordinates mode by mode or the supports along the track (sparse, nearly block-diagonal: one
+    sparse LU per frequency), U [n, r] the sleeper-point rows of the pads and of a discrete web
+    (workbench.model.system.sleeper_point_terms; r = Ns or 2 Ns) and Z = diag(k + i w c). Then
+    A^-1 F = X_F - X_U (I + Z U^T X_U)^-1 Z U^T X_F with [X_U, X_F] = A0^-1 [U, F]: one r x r
+    dense solve instead of the n x n one (n ~ 7 Ns for a single rail)."""
+    from ..model.system import assemble_linear, sleeper_point_terms
+    _, K0, C0 = assemble_linear(m, sleeper_points=False)
+    ix = np.ix_(f_idx, f_idx)
+    K0, C0 = K0[ix], C0[ix]
+    # one CSC pattern for K0, C0 and the mass: per frequency only the values are combined
+    pattern = sp.csc_matrix(((K0 != 0) | (C0 != 0) | np.eye(len(f_idx), dtype=bool)).astype(float))
+    rows = pattern.indices
+    cols = np.repeat(np.arange(len(f_idx)), np.diff(pattern.indptr))
+    k_val, c_val = K0[rows, cols], C0[rows, cols]
+    m_val = np.where(rows == cols, M[f_idx][cols], 0.0)
+    terms = sleeper_point_terms(m)
+    U = np.hstack([B[:, f_idx].T for B, _, _ in terms])
+    kz = np.concatenate([np.full(B.shape[0], k) for B, k, _ in terms])
+    cz = np.concatenate([np.full(B.shape[0], c) for B, _, c in terms])
+    r = U.shape[1]
+    Ut = np.ascontiguousarray(U.T)                 # real: U^T X as two real products (half the work)
+    rhs = np.hstack([U, F]).astype(complex)
+
+    def solve(w):
+        A0 = sp.csc_matrix((k_val + 1j * w * c_val - w * w * m_val, pattern.indices, pattern.indptr),
+                           shape=pattern.shape)
+        # natural order: the modal blocks and the sleeper-ballast chain factor without fill (COLAMD,
+        # MMD: 10-40 % slower here)
+        X = spla.splu(A0, permc_spec="NATURAL").solve(rhs)
+        S = Ut @ X.real + 1j * (Ut @ X.imag)      # [r, r + n_rhs]: U^T A0^-1 [U, F]
+        z = (kz + 1j * w * cz)[:, None]
+        Y = np.linalg.solve(np.eye(r) + z * S[:, :r], z * S[:, r:])
+        return X[:, r:] - X[:, :r] @ Y
+    return solve
+
+
 def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: VehicleParams,
                      freqs_Hz: np.ndarray, n_bays: int = 120, elements_per_bay: int | None = None,
-                     transfer_bays: np.ndarray = EN15461_BAYS, residual: bool = True) -> ReceptanceResult:
+                     transfer_bays: np.ndarray = EN15461_BAYS, residual: bool = True,
+                     dense: bool = False) -> ReceptanceResult:
     """Point receptance at mid-span and above a sleeper of the middle bay of a finite track, and
     the transfer receptance from the mid-span drive point to ``transfer_bays`` sleeper bays away
     (default: the 29 EN 15461 positions). Modal rails with ``residual`` carry the static-correction
     shapes of the omitted modes (workbench.model.rail_residual) as in the time-domain engine, and the
     point receptances add the drive point's remaining residual compliance c_rem(x), as the contact
-    does. FE rails use ``rail.elements_per_bay`` unless ``elements_per_bay`` is given."""
+    does. FE rails use ``rail.elements_per_bay`` unless ``elements_per_bay`` is given. Modal rails
+    are solved by :func:`modal_solver`; ``dense`` True solves the whole assembled system instead
+    (the oracle of tests/test_receptance.py)."""
     ls = track.sleeper_spacing_m
     x_mid = (n_bays // 2) * ls                     # a bay boundary = mid-span between two sleepers
     drives = np.array([x_mid, x_mid + 0.5 * ls])
@@ -267,11 +310,13 @@ def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: 
         Of = rows(1, drives) if m.n_layers == 2 else None
         c_res = m.contact_compliance_m_per_N(drives)    # what the static-correction shapes do not carry
 
-        def solve_modal(w):
-            D = Kf + 1j * w * Cf
-            D[np.diag_indices_from(D)] -= w * w * Mf
-            return np.linalg.solve(D, F)         # LAPACK zgesv: measured 3-6x faster than scipy's zsysv here
-        solve = solve_modal
+        solve = modal_solver(m, M, f_idx, F)
+        if dense:
+            def solve_dense(w):
+                D = Kf + 1j * w * Cf
+                D[np.diag_indices_from(D)] -= w * w * Mf
+                return np.linalg.solve(D, F)     # LAPACK zgesv of the whole modal system
+            solve = solve_dense
     elif model == "reference":
         if rail.n_layers != 1:
             raise ValueError("the semi-analytical reference is a single Timoshenko rail")

@@ -186,8 +186,29 @@ def augmentation_of(rail, length_m: float, sleeper_spacing_m: float, n_modes: in
     return _AUG_CACHE[key]
 
 
-def assemble_linear(model: VariantModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Mass vector [n], stiffness [n, n] and damping [n, n] of all linear elements."""
+def sleeper_point_terms(model: VariantModel) -> list[tuple[np.ndarray, float, float]]:
+    """The linear elements that join the rail's modes through point values at the sleepers, as
+    (B [Ns, n_dof], stiffness N/m, damping N s/m): each adds k B^T B to K and c B^T B to C. The
+    pads (rail layer at the sleeper minus the sleeper) and, on a double beam with a discrete web,
+    the web springs (head minus foot). Everything else in ``assemble_linear`` couples the modal
+    coordinates mode by mode (block-diagonal) or the supports along the track (banded); these
+    terms are dense over the modes but of rank Ns each (the receptance's Woodbury split)."""
+    out = []
+    ns = model.geom.n_sleepers
+    xs = model.geom.sleeper_x_m
+    w = model.web_coefficients()
+    if model.n_layers == 2 and (w["k_disc"] > 0 or w["c_disc"] > 0):
+        out.append((model.displacement_rows(0, xs) - model.displacement_rows(1, xs), w["k_disc"], w["c_disc"]))
+    tr = model.cfg.track
+    Bp = model.displacement_rows(model.n_layers - 1, xs)
+    Bp[:, model.sleeper_index] = -np.eye(ns)          # sleeper DOFs (removed when fixed)
+    out.append((Bp, tr.pad_stiffness_N_per_m, tr.pad_damping_N_s_per_m))
+    return out
+
+
+def assemble_linear(model: VariantModel, sleeper_points: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mass vector [n], stiffness [n, n] and damping [n, n] of all linear elements;
+    ``sleeper_points`` False leaves out the terms of :func:`sleeper_point_terms`."""
     n = model.n_dof
     M = model.mass_vector()
     K = np.zeros((n, n))
@@ -215,18 +236,12 @@ def assemble_linear(model: VariantModel) -> tuple[np.ndarray, np.ndarray, np.nda
             mat[qh, qf] -= b_ * I
             mat[qf, qh] -= b_ * I
             mat[qf, qf] += c_ * I
-        if w["k_disc"] > 0 or w["c_disc"] > 0:
-            xs = model.geom.sleeper_x_m
-            Bw = model.displacement_rows(0, xs) - model.displacement_rows(1, xs)
-            K += w["k_disc"] * Bw.T @ Bw
-            C += w["c_disc"] * Bw.T @ Bw
+    if sleeper_points:
+        for B, k, c in sleeper_point_terms(model):
+            K += k * B.T @ B
+            C += c * B.T @ B
     tr = model.cfg.track
-    p = model.n_layers - 1
-    Bp = model.displacement_rows(p, model.geom.sleeper_x_m)
     si, bi = model.sleeper_index, model.ballast_index
-    Bp[:, si] = -np.eye(ns)          # sleeper DOFs (removed when fixed)
-    K += tr.pad_stiffness_N_per_m * Bp.T @ Bp
-    C += tr.pad_damping_N_s_per_m * Bp.T @ Bp
     Bb = np.zeros((ns, n))
     Bb[:, si] = np.eye(ns)
     Bb[:, bi] = -np.eye(ns)
