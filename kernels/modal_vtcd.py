@@ -23,7 +23,7 @@ Array layouts (f64 unless noted; V variants, NM modes, Ns sleepers, see kernels.
     wheel_x0  [V, 4]                rail coordinate of each wheel at t = 0, m
     sl_half   [ceil(Ns/2), Ns]      sin((k'+1) pi (i + 1/2) / Ns), first rows, even k' then odd (shared)
     sl_half_t [Ns, ceil(Ns/2)]      the same rows transposed, natural k' order (kernels.modal_rail)
-    fold_idx  [NM] int32, fold_sign [NM]   mode -> column of sl_sin, sign
+    fold_idx  [NM] int32, fold_sign [NM]   mode -> column k' of the sleeper table, sign
     obs_sin   [n_obs, NM]           sin(k pi x_o / L) at observation points, shared
     obs_sl    [n_obs_sl] int32      observation sleepers (pad force output)
     eta_r     [V, n_x]              rail irregularity table, m (positive = depression)
@@ -100,7 +100,7 @@ def table_wheel(tab: ti.template(), v: ti.i32, j: ti.i32, s: ti.f64, ds: ti.f64)
 def predict_block(v: ti.i32, flat: ti.template(), dt: ti.f64, psi: ti.f64, phi: ti.f64):
     """Zhai predictor on a state array seen flat, [V, 4 n] (rows STATE_* of n values each, the
     [V, 4, C, K] array of modes, supports or corrections as one contiguous row per variant): two
-    indices per access instead of four (measured 1.75x faster on this loop)."""
+    indices per access instead of four (1.5-1.75x faster on this loop, benchmarks/taichi_codegen.py)."""
     n = flat.shape[1] // 4
     for k in range(n):
         x, vv = zhai_predict(flat[v, STATE_X * n + k], flat[v, STATE_V * n + k], flat[v, STATE_A * n + k],
