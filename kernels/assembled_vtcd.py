@@ -32,7 +32,7 @@ import functools
 import taichi as ti
 
 from .contact import contact_force
-from .diagnostics import check_vehicle_state, output_weights
+from .diagnostics import check_vehicle_state, step_samples
 from .integrator import zhai_predict
 from .layout import (DG_STATUS, FS_ETA_X0, FS_G, FS_HEAD0, FS_KIND, FS_LE, FS_NEB, FS_PHI, FS_SPEED,
                      FS_WHEEL_DS, STATE_A, STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA,
@@ -211,15 +211,13 @@ def build_kernels(n_layers: int):
                     accelerations(v, n * dt, st, inv_m, grav, kval, cval, indptr, indices, fsc, wheel_x0, eta_r,
                                   eta_w, wheel_scr, cint, n_nodes, dx)
                     check_vehicle_state(v, n, st, wheel_scr, diag)
-                    if out_mean != 0:
-                        ka, wa, kb, wb = output_weights(n, decim)
-                        record(v, ka, wa, st, fsc, obs_dof, pad_dof, pad_kc, wheel_scr, o_force, o_veh, o_wr,
-                               o_obs, o_pad, n_nodes)
-                        if wb > 0.0:
-                            record(v, kb, wb, st, fsc, obs_dof, pad_dof, pad_kc, wheel_scr, o_force, o_veh, o_wr,
-                               o_obs, o_pad, n_nodes)
-                    elif n % decim == 0:
-                        record(v, n // decim, 1.0, st, fsc, obs_dof, pad_dof, pad_kc, wheel_scr, o_force, o_veh, o_wr,
-                               o_obs, o_pad, n_nodes)
+                    ka, wa, kb, wb = step_samples(n, decim, out_mean)
+                    for part in range(2):
+                        idx, w = ka, wa
+                        if part == 1:
+                            idx, w = kb, wb
+                        if w > 0.0:
+                            record(v, idx, w, st, fsc, obs_dof, pad_dof, pad_kc, wheel_scr, o_force, o_veh, o_wr,
+                                   o_obs, o_pad, n_nodes)
 
     return start, advance

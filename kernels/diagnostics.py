@@ -52,3 +52,17 @@ def output_weights(n: ti.i32, decim: ti.i32):
         wa = 0.5 * inv
         wb = 0.5 * inv
     return ka, wa, kb, wb
+
+
+@ti.func
+def step_samples(n: ti.i32, decim: ti.i32, out_mean: ti.i32):
+    """The output samples step n adds to, as (k_a, w_a, k_b, w_b) (a weight 0 adds nothing): the
+    box average's (output_weights) when out_mean != 0, else sample n // decim with weight 1 on
+    every decim-th step. The kernels loop over the two pairs with one call site of their record
+    function (its code is generated once: the per-process compile time grows with each copy)."""
+    ka, wa, kb, wb = n // decim, 0.0, 0, 0.0
+    if out_mean != 0:
+        ka, wa, kb, wb = output_weights(n, decim)
+    elif n % decim == 0:
+        wa = 1.0
+    return ka, wa, kb, wb

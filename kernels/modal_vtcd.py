@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import taichi as ti
 
 from .contact import contact_force
-from .diagnostics import check_vehicle_state, output_weights
+from .diagnostics import check_vehicle_state, step_samples
 from .integrator import zhai_predict
 from .layout import (DG_STATUS, SC_LS, SC_ETA_X0, SC_G, SC_NORM0, SC_NORM1, SC_SPEED, SC_WHEEL_DS,
                      SCR_FOLD_D_H, SCR_FOLD_D_P, SCR_FOLD_V_H, SCR_FOLD_V_P, SCR_LOAD_H, SCR_LOAD_P,
@@ -280,15 +280,13 @@ def build_kernels(settings: KernelSettings):
                     accelerations(v, n * dt, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_half, sl_half_t,
                                   fold_idx, fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, apar, atab, cres, wpsi, L, dx)
                     check_vehicle_state(v, n, veh, wheel_scr, diag)
-                    if out_mean != 0:
-                        ka, wa, kb, wb = output_weights(n, decim)
-                        record(v, ka, wa, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
-                               o_force, o_veh, o_wr, o_obs, o_pad, aug, atab, wpsi, obs_psi, L)
-                        if wb > 0.0:
-                            record(v, kb, wb, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
-                               o_force, o_veh, o_wr, o_obs, o_pad, aug, atab, wpsi, obs_psi, L)
-                    elif n % decim == 0:
-                        record(v, n // decim, 1.0, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
-                               o_force, o_veh, o_wr, o_obs, o_pad, aug, atab, wpsi, obs_psi, L)
+                    ka, wa, kb, wb = step_samples(n, decim, out_mean)
+                    for part in range(2):
+                        idx, w = ka, wa
+                        if part == 1:
+                            idx, w = kb, wb
+                        if w > 0.0:
+                            record(v, idx, w, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
+                                   o_force, o_veh, o_wr, o_obs, o_pad, aug, atab, wpsi, obs_psi, L)
 
     return start, advance
