@@ -110,9 +110,18 @@ def predict_block(v: ti.i32, flat: ti.template(), dt: ti.f64, psi: ti.f64, phi: 
         flat[v, STATE_AP * n + k] = flat[v, STATE_A * n + k]
 
 
+@ti.func
+def start_block(v: ti.i32, flat: ti.template()):
+    """A_{-1} = A_0 on a flat state array [V, 4 n] (rows STATE_* of n values)."""
+    n = flat.shape[1] // 4
+    for k in range(n):
+        flat[v, STATE_AP * n + k] = flat[v, STATE_A * n + k]
+
+
 @functools.cache
 def build_kernels(settings: KernelSettings):
-    """Return (start, advance) kernels for one rail layout."""
+    """Return (None, advance) for one rail layout: advance from n0 = -1 is the start
+    (workbench.engine.timeloop.time_loop)."""
     n_layers = settings.n_layers
     continuous_web = settings.web == "continuous"
     discrete_web = settings.web == "discrete"
@@ -192,6 +201,17 @@ def build_kernels(settings: KernelSettings):
             predict_block(v, aug_flat, dt, psi, phi)
 
     @ti.func
+    def zhai_start(v: ti.i32, veh: ti.template(), rail_flat: ti.template(), supp_flat: ti.template(),
+                   aug_flat: ti.template()):
+        """Zhai's start step: A_{-1} = A_0 for every state array (rows STATE_AP <- STATE_A)."""
+        for i in range(10):
+            veh[v, STATE_AP, i] = veh[v, STATE_A, i]
+        start_block(v, rail_flat)
+        start_block(v, supp_flat)
+        if ti.static(corr):
+            start_block(v, aug_flat)
+
+    @ti.func
     def record(v: ti.i32, idx: ti.i32, w: ti.f64, veh: ti.template(), rail: ti.template(), scal: ti.template(),
                obs_sin: ti.template(), obs_sl: ti.template(), scratch: ti.template(), wheel_scr: ti.template(),
                o_force: ti.template(), o_veh: ti.template(), o_wr: ti.template(), o_obs: ti.template(),
@@ -237,32 +257,6 @@ def build_kernels(settings: KernelSettings):
             o_pad[v, idx, m] += w * (scratch[v, SCR_PAD_F, obs_sl[m]])
 
     @ti.kernel
-    def start(veh: F64_3, vpar: F64_3, rail: F64_4, rpar: F64_4, supp: F64_4, scal: F64_2, wheel_x0: F64_2,
-              sl_half: F64_2, sl_half_t: F64_2, fold_idx: I32_1, fold_sign: F64_1, obs_sin: F64_2, obs_sl: I32_1,
-              eta_r: F64_2, eta_w: F64_3, scratch: F64_3, wheel_scr: F64_3, diag: I32_2,
-              o_force: F64_3, o_veh: F64_4, o_wr: F64_4, o_obs: F64_5, o_pad: F64_3,
-              aug: F64_4, apar: F64_4, atab: F64_4, cres: F64_2, wpsi: F64_3, obs_psi: F64_4,
-              L: ti.f64, dx: ti.f64, w0: ti.f64):
-        """Accelerations at t = 0, Zhai start step A_{-1} = A_0, and output sample 0 (weight w0:
-        1 for instantaneous samples, 1/decim for the box average)."""
-        for v in range(veh.shape[0]):
-            accelerations(v, 0.0, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_half, sl_half_t, fold_idx,
-                          fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, apar, atab, cres, wpsi, L, dx)
-            for i in range(10):
-                veh[v, STATE_AP, i] = veh[v, STATE_A, i]
-            for c in range(rail.shape[2]):
-                for k in range(rail.shape[3]):
-                    rail[v, STATE_AP, c, k] = rail[v, STATE_A, c, k]
-            for b in range(2):
-                for i in range(supp.shape[3]):
-                    supp[v, STATE_AP, b, i] = supp[v, STATE_A, b, i]
-            for b in range(aug.shape[2]):
-                for c in range(aug.shape[3]):
-                    aug[v, STATE_AP, b, c] = aug[v, STATE_A, b, c]
-            check_vehicle_state(v, 0, veh, wheel_scr, diag)
-            record(v, 0, w0, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr, o_force, o_veh, o_wr, o_obs, o_pad, aug, atab, wpsi, obs_psi, L)
-
-    @ti.kernel
     def advance(n0: ti.i32, count: ti.i32, decim: ti.i32, out_mean: ti.i32, dt: ti.f64, psi: ti.f64, phi: ti.f64,
                 veh: F64_3, vpar: F64_3, rail: F64_4, rpar: F64_4, supp: F64_4, scal: F64_2, wheel_x0: F64_2,
                 sl_half: F64_2, sl_half_t: F64_2, fold_idx: I32_1, fold_sign: F64_1, obs_sin: F64_2, obs_sl: I32_1,
@@ -272,13 +266,18 @@ def build_kernels(settings: KernelSettings):
                 rail_flat: F64_2, supp_flat: F64_2, aug_flat: F64_2, L: ti.f64, dx: ti.f64):
         """Steps n0+1 .. n0+count for every variant still running; outputs accumulate (zeroed
         arrays): instantaneous every decim steps, or the centred box average (out_mean = 1).
+        Step 0 (n0 = -1) is the start: accelerations at t = 0, Zhai's A_{-1} = A_0, sample 0.
+        One kernel for both (each kernel's machine code is generated again in every process).
         rail_flat, supp_flat, aug_flat: [V, -1] views of the same memory as rail, supp, aug."""
         for v in range(veh.shape[0]):
             for n in range(n0 + 1, n0 + count + 1):
                 if diag[v, DG_STATUS] < 0:
-                    predict(v, veh, rail_flat, supp_flat, aug_flat, dt, psi, phi)
+                    if n > 0:
+                        predict(v, veh, rail_flat, supp_flat, aug_flat, dt, psi, phi)
                     accelerations(v, n * dt, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_half, sl_half_t,
                                   fold_idx, fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, apar, atab, cres, wpsi, L, dx)
+                    if n == 0:
+                        zhai_start(v, veh, rail_flat, supp_flat, aug_flat)
                     check_vehicle_state(v, n, veh, wheel_scr, diag)
                     ka, wa, kb, wb = step_samples(n, decim, out_mean)
                     for part in range(2):
@@ -289,4 +288,4 @@ def build_kernels(settings: KernelSettings):
                             record(v, idx, w, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
                                    o_force, o_veh, o_wr, o_obs, o_pad, aug, atab, wpsi, obs_psi, L)
 
-    return start, advance
+    return None, advance

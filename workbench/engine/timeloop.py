@@ -1,5 +1,6 @@
-"""The time loop shared by every rail family: a start kernel, then launches of ``chunk`` steps
-each (never one launch per step), with the arrays bound to the kernels by parameter name."""
+"""The time loop shared by every rail family: a start kernel (or the advance kernel's step 0),
+then launches of ``chunk`` steps each (never one launch per step), with the arrays bound to the
+kernels by parameter name."""
 
 from __future__ import annotations
 
@@ -66,11 +67,14 @@ def time_loop(start, advance, arrays: dict, scalars: dict, n_steps: int, decim: 
     instantaneous samples. Stops early once every variant has diverged (diag status >= 0)."""
     for k in OUTPUT_KEYS:
         arrays[k][...] = 0.0                      # the kernels accumulate into the outputs
-    start(*bind(start, {**arrays, **scalars, "w0": (1.0 / decim) if output_mean else 1.0}))
     names = list(inspect.signature(advance).parameters)
     if tuple(names[:len(STEP_ARGS)]) != STEP_ARGS:
         raise KeyError(f"advance kernel must start with {STEP_ARGS}, has {names[:len(STEP_ARGS)]}")
-    rest = [{**arrays, **scalars}[n] for n in names[len(STEP_ARGS):]]
+    rest = bind(advance, {**arrays, **scalars, **dict.fromkeys(STEP_ARGS)})[len(STEP_ARGS):]
+    if start is None:                             # the advance kernel's step 0 is the start
+        advance(-1, 1, decim, int(output_mean), dt, psi, phi, *rest)
+    else:                                         # a separate start kernel (kernels before issue 13's rework)
+        start(*bind(start, {**arrays, **scalars, "w0": (1.0 / decim) if output_mean else 1.0}))
     n = 0
     while n < n_steps:
         count = min(chunk, n_steps - n)
