@@ -4,6 +4,10 @@ Reference problem (issue 2): double Timoshenko modal rail (continuous web), 60 m
 bays of 0.6 m), modes to 3 kHz, every sleeper on a three-layer support, 4 wheels, dt = 4e-6 s (the double rail's limit is 5.9e-6 s since issue 9),
 seed harmonic (0.1 m, 0.2 mm) at 300 km/h; V = 1, 8, 64 variants (pad stiffness varied).
 
+Beside the NumPy twin (the oracle) it runs a tuned NumPy baseline (benchmarks/numpy_batched.py:
+no loop over variants, folded products as BLAS GEMMs) and today's kernel against the kernel of
+BASELINE_COMMIT built from git, each side by side with its force difference.
+
 Prints variant-steps per second for each implementation, their ratio, and the floating-point
 rate reached (the folded algorithm's operation count per variant-step, divided by the time) as a
 share of this machine's dense matrix-multiply rate (NumPy/BLAS float64 GEMM, measured in the
@@ -33,6 +37,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
+from numpy_batched import run_batched  # noqa: E402
 from numpy_twin import run_twin  # noqa: E402
 
 from workbench.inputs.config import load_config_text  # noqa: E402
@@ -225,6 +230,27 @@ def best_time(fn, arrays0: dict, ti) -> float:
     return min(ts)
 
 
+def time_batched(b, bt, ti) -> tuple[float, float, float]:
+    """(best run time of the tuned NumPy baseline on batch b, its largest force difference to the
+    Taichi kernel after the same steps relative to the largest force, the Taichi kernel's run time
+    with the same instantaneous samples on batch bt: the same variants over more steps, so that
+    its launch overhead is not what is timed). NumPy runs with one BLAS thread (the Taichi rows
+    are one thread too): the ratio compares implementations, not thread counts."""
+    from threadpoolctl import threadpool_limits
+    kw = dict(n_layers=b.models[0].n_layers, web=b.web, n_steps=b.n_steps, decim=b.decim, dt=b.dt_s, psi=0.5,
+              phi=0.5, L=b.geom.length_m, dx=b.tables.dx_m)
+    best = np.inf
+    with threadpool_limits(1):
+        for _ in range(REPEATS):
+            t = time.perf_counter()
+            out = run_batched(b.arrays, **kw)
+            best = min(best, time.perf_counter() - t)
+    kw_t = dict(kw, n_steps=bt.n_steps)
+    t_ti = best_time(lambda arrays: run_arrays(arrays, **kw_t, chunk=bt.n_steps, output_mean=False), bt.arrays, ti)
+    ref = run_arrays({k: np.array(v, copy=True) for k, v in b.arrays.items()}, **kw, chunk=b.n_steps)
+    return best, float(np.max(np.abs(out["o_force"] - ref["o_force"])) / np.max(np.abs(ref["o_force"]))), t_ti
+
+
 def time_twin(b) -> float:
     best = np.inf
     for _ in range(REPEATS):
@@ -245,7 +271,7 @@ def main() -> None:
     gemm = gemm_rate()
     gemm1 = gemm_rate_one_core()
     rows, firsts, agree, base = [], [], [], []
-    bt_steps, bl_spread, kernels0 = {}, {}, None
+    bt_steps, bl_spread, kernels0, tuned = {}, {}, None, []
     for V, n_ti, n_np in ((1, 4000, 300), (8, 2000, 200), (64, 600, 60)):
         n_ti, n_np = max(20, int(n_ti * scale)), max(10, int(n_np * scale))
         bt = batch_for(V, n_ti)
@@ -259,6 +285,7 @@ def main() -> None:
         bt_steps[f"V={V}"] = n_ti
         bl_spread[f"V={V}"] = SPREAD[-1] if kernels0 is not None else 0.0
         t_np = time_twin(bn)
+        tuned.append((V, n_np, n_ti, *time_batched(bn, bt, ti)))
         r_ti, r_np = V * n_ti / t_ti, V * n_np / t_np
         rows.append((f"V={V}", r_ti, r_np, r_ti / r_np, r_ti * fl / gemm1, r_np * fl / gemm1, spread_ti))
         firsts.append(first)
@@ -314,14 +341,22 @@ def main() -> None:
           f"{geom.n_modes} modes per layer, dt = {bt.dt_s:g} s, 4 wheels")
     print(f"operation count {fl:,.0f} flop per variant-step; float64 GEMM here (numpy/BLAS, best of 5): "
           f"{gemm1 / 1e9:.1f} GFLOP/s on one core, {gemm / 1e9:.1f} GFLOP/s on all {os.cpu_count()} cores")
-    print("Taichi rows: one thread, the default output filter (box average); NumPy rows: the NumPy twin, a "
-          "per-variant oracle (instantaneous samples), not a tuned baseline; % of one core's GEMM rate")
+    print("Taichi rows: one thread, the default output filter (box average); NumPy rows: the NumPy twin, the "
+          "oracle (instantaneous samples; the tuned baseline is the next table); % of one core's GEMM rate")
     print()
     print(f"{'batch':<8} {'taichi vs/s':>12} {'spread':>7} {'numpy vs/s':>12} {'ratio':>7} {'taichi %GEMM1':>14} "
           f"{'numpy %GEMM1':>13} {'compile+warm-up s':>18} {'max |diff| / max|P|':>20}")
     for (name, a, b_, r, fa, fb, sp), first, d in zip(rows, firsts, agree):
         print(f"{name:<8} {a:12.0f} {100 * sp:6.1f}% {b_:12.0f} {r:7.1f} {100 * fa:13.1f}% {100 * fb:12.1f}% "
               f"{first:18.2f} {d:20.1e}")
+    print()
+    print("tuned NumPy baseline (benchmarks/numpy_batched.py: batched over variants, folded products as BLAS "
+          "GEMMs, one thread) against the Taichi kernel with the same instantaneous samples:")
+    print(f"{'batch':<8} {'numpy tuned vs/s':>17} {'numpy twin vs/s':>16} {'taichi vs/s':>12} {'taichi/tuned':>13} "
+          f"{'max |diff| / max|P|':>20}")
+    for (V, n_np, n_t, t_b, d_b, t_t), (_, _, r_np, *_rest) in zip(tuned, rows):
+        r_b, r_t = V * n_np / t_b, V * n_t / t_t
+        print(f"{'V=' + str(V):<8} {r_b:17.0f} {r_np:16.0f} {r_t:12.0f} {r_t / r_b:13.2f} {d_b:20.1e}")
     print()
     print(f"today's kernel against the kernel of commit {BASELINE_COMMIT} (before issue 13's kernel work), same batch, "
           "same process, default output filter:")
