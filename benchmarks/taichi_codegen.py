@@ -43,18 +43,6 @@ def best(fn, reps: int = 5) -> float:
 
 
 @ti.kernel
-def predictor_4d(n: ti.i32, a: ti.types.ndarray(dtype=ti.f64, ndim=4)):
-    for v in range(a.shape[0]):
-        for _ in range(n):
-            for c in range(a.shape[2]):
-                for k in range(a.shape[3]):
-                    acc, acc_prev, vel = a[v, 2, c, k], a[v, 3, c, k], a[v, 1, c, k]
-                    a[v, 0, c, k] += vel * DT + (0.5 + PSI) * DT * DT * acc - PSI * DT * DT * acc_prev
-                    a[v, 1, c, k] = vel + (1.0 + PHI) * DT * acc - PHI * DT * acc_prev
-                    a[v, 3, c, k] = acc
-
-
-@ti.kernel
 def predictor_flat(n: ti.i32, a: ti.types.ndarray(dtype=ti.f64, ndim=2)):
     for v in range(a.shape[0]):
         m = a.shape[1] // 4
@@ -66,8 +54,9 @@ def predictor_flat(n: ti.i32, a: ti.types.ndarray(dtype=ti.f64, ndim=2)):
                 a[v, 3 * m + k] = acc
 
 
-def lanes_kernel(W: int):
-    vec = ti.types.vector(W, ti.f64)
+def predictor_kernel(W: int | None):
+    """The predictor over a [V, 4, C, K] ndarray of scalars (W None) or of W-variant lanes."""
+    vec = ti.f64 if W is None else ti.types.vector(W, ti.f64)
 
     @ti.kernel
     def predictor_lanes(n: ti.i32, a: ti.types.ndarray(dtype=vec, ndim=4)):
@@ -118,11 +107,12 @@ def main() -> None:
     per = V * C * K * STEPS
     rows = []
     a4 = rng.standard_normal((V, 4, C, K)) * 1e-3
-    rows.append(("predictor, [V, 4, C, K] ndarray", best(lambda: predictor_4d(STEPS, a4)) / per * 1e9))
+    plain = predictor_kernel(None)
+    rows.append(("predictor, [V, 4, C, K] ndarray", best(lambda: plain(STEPS, a4)) / per * 1e9))
     flat = a4.reshape(V, -1)
     rows.append(("predictor, flat [V, 4 C K] view", best(lambda: predictor_flat(STEPS, flat)) / per * 1e9))
     for W in (4, 8):
-        k = lanes_kernel(W)
+        k = predictor_kernel(W)
         al = np.ascontiguousarray(np.moveaxis(a4.reshape(V // W, W, 4, C, K), 1, -1))
         rows.append((f"predictor, variant lanes W = {W}", best(lambda: k(STEPS, al)) / per * 1e9))
 

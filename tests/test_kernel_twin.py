@@ -33,12 +33,9 @@ def random_batch(rail: str, extra: str, seed: int, n: int = 3, layers: int = 3):
     return out
 
 
-@pytest.mark.parametrize("rail,extra,layers", [("single", "", 3), ("single", "", 2), ("single", "", 1),
-                                               ("double", "", 3), ("double", DISCRETE, 3)])
-def test_kernel_equals_numpy_twin(taichi_cpu, rail, extra, layers):
-    """Oracle: tests/numpy_twin.run_twin, element by element within 1e-9 relative to each array's
-    largest magnitude (round-off over a few hundred steps is ~1e-13)."""
-    b = prepare(random_batch(rail, extra, seed=layers + 10 * len(extra), layers=layers))
+def assert_kernel_equals_twin(b):
+    """Run batch b through the kernel (one process) and tests/numpy_twin.run_twin; every array of
+    KEYS must agree within 1e-9 of its largest magnitude. Returns the kernel's result."""
     start = {k: np.array(v, copy=True) for k, v in b.arrays.items()}
     run0 = b.variants[0].run
     tw = run_twin(start, b.models[0].n_layers, b.web, b.n_steps, b.decim, b.dt_s, run0.alpha, run0.beta,
@@ -46,8 +43,17 @@ def test_kernel_equals_numpy_twin(taichi_cpu, rail, extra, layers):
     r = run_batch(b, workers=1)
     for key in KEYS:
         a, t = r.arrays[key], tw[key]
-        scale = max(np.max(np.abs(t)), 1e-300)
-        assert np.max(np.abs(a - t)) <= 1e-9 * scale, key
+        assert np.max(np.abs(a - t)) <= 1e-9 * max(np.max(np.abs(t)), 1e-300), key
+    return r
+
+
+@pytest.mark.parametrize("rail,extra,layers", [("single", "", 3), ("single", "", 2), ("single", "", 1),
+                                               ("double", "", 3), ("double", DISCRETE, 3)])
+def test_kernel_equals_numpy_twin(taichi_cpu, rail, extra, layers):
+    """Oracle: tests/numpy_twin.run_twin, element by element within 1e-9 relative to each array's
+    largest magnitude (round-off over a few hundred steps is ~1e-13)."""
+    b = prepare(random_batch(rail, extra, seed=layers + 10 * len(extra), layers=layers))
+    r = assert_kernel_equals_twin(b)
     assert np.all(r.arrays["o_force"][:, :, 0].max(axis=1) > 1.2 * r.arrays["o_force"][:, 0, 0])  # harmonic felt
 
 
@@ -59,14 +65,7 @@ def test_kernel_equals_numpy_twin_on_an_odd_sleeper_count(taichi_cpu, rail, extr
     cfgs = [with_override(c, "rail.length_m", 27.0) for c in random_batch(rail, extra, seed=7, n=2)]
     b = prepare(cfgs)
     assert b.geom.n_sleepers % 2 == 1
-    start = {k: np.array(v, copy=True) for k, v in b.arrays.items()}
-    run0 = b.variants[0].run
-    tw = run_twin(start, b.models[0].n_layers, b.web, b.n_steps, b.decim, b.dt_s, run0.alpha, run0.beta,
-                  b.geom.length_m, b.tables.dx_m, b.geom.sleeper_x_m)
-    r = run_batch(b, workers=1)
-    for key in KEYS:
-        a, t = r.arrays[key], tw[key]
-        assert np.max(np.abs(a - t)) <= 1e-9 * max(np.max(np.abs(t)), 1e-300), key
+    assert_kernel_equals_twin(b)
 
 
 @pytest.mark.parametrize("rail,extra,layers", [("double", "", 3), ("double", DISCRETE, 3), ("single", "", 2),
@@ -127,13 +126,7 @@ def test_kernel_equals_twin_with_every_excitation_kind(taichi_cpu):
                                   wheel=dataclasses.replace(base.excitation.wheel, **doc["excitation"]["wheel"]))
         variants.append(dataclasses.replace(base, label=f"e{i}", excitation=exc))
     b = prepare(variants)
-    start = {k: np.array(v, copy=True) for k, v in b.arrays.items()}
-    tw = run_twin(start, 1, b.web, b.n_steps, b.decim, b.dt_s, 0.5, 0.5, b.geom.length_m, b.tables.dx_m,
-                  b.geom.sleeper_x_m)
-    r = run_batch(b, workers=1)
-    for key in KEYS:
-        a, t = r.arrays[key], tw[key]
-        assert np.max(np.abs(a - t)) <= 1e-9 * max(np.max(np.abs(t)), 1e-300), key
+    r = assert_kernel_equals_twin(b)
     F = r.arrays["o_force"]
     assert np.all(F.max(axis=1)[:, 0] - F.min(axis=1)[:, 0] > 500.0)    # every variant is excited
 
