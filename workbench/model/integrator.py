@@ -32,39 +32,45 @@ def amplification_matrix(h: float, zeta: float, psi: float = 0.5, phi: float = 0
     return np.vstack([x1, v1, a_n])
 
 
-def spectral_radius(h: float, zeta: float, psi: float = 0.5, phi: float = 0.5) -> float:
-    return float(np.max(np.abs(np.linalg.eigvals(amplification_matrix(h, zeta, psi, phi)))))
+def spectral_radius(h, zeta, psi: float = 0.5, phi: float = 0.5):
+    """Spectral radius of the amplification matrix; h and zeta broadcast together (arrays give
+    an array: one batched eigenvalue call for all of them)."""
+    h, zeta = np.broadcast_arrays(np.asarray(h, dtype=float), np.asarray(zeta, dtype=float))
+    z = np.zeros_like(h)
+    one = np.ones_like(h)
+    a_n = np.stack([-one, -2.0 * zeta, z], axis=-1)                  # [..., 3]
+    e_prev = np.stack([z, z, one], axis=-1)
+    hh = h[..., None]
+    x1 = np.stack([one, h, z], axis=-1) + (0.5 + psi) * hh * hh * a_n - psi * hh * hh * e_prev
+    v1 = np.stack([z, one, z], axis=-1) + (1.0 + phi) * hh * a_n - phi * hh * e_prev
+    rho = np.max(np.abs(np.linalg.eigvals(np.stack([x1, v1, a_n], axis=-2))), axis=-1)
+    return float(rho) if rho.ndim == 0 else rho
 
 
-def _stable(h: float, zeta: float, psi: float, phi: float) -> bool:
+def _stable(h, zeta, psi: float, phi: float):
     return spectral_radius(h, zeta, psi, phi) <= 1.0 + 1e-9
 
 
 @functools.lru_cache(maxsize=64)
 def _limit_table(psi: float, phi: float) -> tuple[np.ndarray, np.ndarray]:
+    """h_max(zeta) on a fixed zeta grid: for every zeta at once, the first unstable h of the
+    geometric scan h = 1e-3 * 1.1^k (< 10; the stable set starts at h = 0), then 50 bisection
+    steps between the last stable and the first unstable h (10 where none is unstable)."""
     zetas = np.concatenate([np.linspace(0.0, 0.1, 11), np.linspace(0.12, 1.0, 23), np.geomspace(1.1, 100.0, 20)])
-    hs = np.empty_like(zetas)
-    for i, z in enumerate(zetas):
-        # scan upward for the first unstable h (the stable set starts at h = 0), then bisect
-        lo, hi = 1e-6, None
-        h = 1e-3
-        while h < 10.0:
-            if not _stable(h, z, psi, phi):
-                hi = h
-                break
-            lo = h
-            h *= 1.1
-        if hi is None:
-            hs[i] = 10.0
-            continue
-        for _ in range(50):
-            mid = 0.5 * (lo + hi)
-            if _stable(mid, z, psi, phi):
-                lo = mid
-            else:
-                hi = mid
-        hs[i] = lo
-    return zetas, hs
+    grid = [1e-3]
+    while grid[-1] * 1.1 < 10.0:
+        grid.append(grid[-1] * 1.1)
+    grid = np.array(grid)
+    stable = _stable(grid[None, :], zetas[:, None], psi, phi)        # [n_zeta, n_h]
+    first = np.where(~stable.all(axis=1), np.argmin(stable, axis=1), -1)
+    lo = np.where(first > 0, grid[np.maximum(first - 1, 0)], 1e-6)
+    hi = np.where(first >= 0, grid[np.maximum(first, 0)], 10.0)
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        ok = _stable(mid, zetas, psi, phi)
+        lo = np.where(ok, mid, lo)
+        hi = np.where(ok, hi, mid)
+    return zetas, np.where(first >= 0, lo, 10.0)
 
 
 def stability_limit_wdt(zeta: np.ndarray | float, psi: float = 0.5, phi: float = 0.5) -> np.ndarray:
