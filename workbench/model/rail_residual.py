@@ -154,6 +154,15 @@ def _cos_series_1_over_n2(t: np.ndarray) -> np.ndarray:
     return np.pi**2 / 6 - np.pi * t / 2 + t * t / 4
 
 
+def _sin2_series(w: np.ndarray, k: np.ndarray, n: int) -> np.ndarray:
+    """sum_k w_k sin^2(pi i k / n) at i = 0..n, by sin^2 = (1 - cos(2 pi i k / n)) / 2: the
+    cosine sum is the real part of a length-n FFT of the weights folded onto k mod n (exact
+    up to round-off; the direct sum would take len(k) (n + 1) sines)."""
+    folded = np.bincount(np.mod(k, n), weights=w, minlength=n)
+    c = np.fft.fft(folded).real
+    return 0.5 * (np.sum(w) - np.r_[c, c[0]])
+
+
 def build_augmentation(rail: RailParams, length_m: float, sleeper_spacing_m: float, n_modes: int) -> Augmentation:
     """Static-correction sets and c_rem for a rail of N_s = L / l_s bays and NM retained modes."""
     L, ls, nm = length_m, sleeper_spacing_m, n_modes
@@ -207,12 +216,10 @@ def build_augmentation(rail: RailParams, length_m: float, sleeper_spacing_m: flo
     kmax = nm + 2 * ns * REST_PERIODS
     k_rest = np.arange(nm + 1, kmax + 1)
     F00 = static_flexibility(rail, k_rest * np.pi / L)[0, 0]
-    full = np.empty_like(x)
-    for s in range(0, len(x), 512):
-        a = alpha[s:s + 512, None]
-        shear = (np.pi * a[:, 0] - a[:, 0] ** 2) / 2 - np.sum(np.sin(a * k_ret) ** 2 / k_ret**2, axis=1)
-        rest = np.sum(np.sin(a * k_rest) ** 2 * (F00 - C0 / k_rest**2), axis=1)
-        full[s:s + 512] = (2 / L) * (C0 * shear + rest)
+    n_grid = TABLE_POINTS * ns                            # x_i = i L / n_grid: alpha_i = pi i / n_grid
+    shear = (np.pi * alpha - alpha**2) / 2 - _sin2_series(1.0 / k_ret**2, k_ret, n_grid)
+    rest = _sin2_series(F00 - C0 / k_rest**2, k_rest, n_grid)
+    full = (2 / L) * (C0 * shear + rest)
     carried = np.zeros_like(x)
     aug0 = Augmentation(sets=tuple(sets), length_m=L, sleeper_spacing_m=ls, cres_m_per_N=np.zeros(1))
     for si, st in enumerate(sets):
