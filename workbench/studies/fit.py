@@ -592,7 +592,7 @@ def _run_group(cfgs: list[RunConfig], stats: dict) -> list[tuple[Any, dict, int]
     stable, a different mode count) is split in halves, down to single variants."""
     import warnings
 
-    from ..engine.runner import prepare, run_batch
+    from ..engine.runner import prepare, run_batch, suggested_workers
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -602,7 +602,9 @@ def _run_group(cfgs: list[RunConfig], stats: dict) -> list[tuple[Any, dict, int]
             return [None]
         h = len(cfgs) // 2
         return _run_group(cfgs[:h], stats) + _run_group(cfgs[h:], stats)
-    r = run_batch(b, workers=1, raise_on_divergence=False)
+    # one worker per core when the stepping pays for starting them (runner.suggested_workers);
+    # workers give bit-identical results (tests/test_kernel_twin.py)
+    r = run_batch(b, workers=suggested_workers(b), raise_on_divergence=False)
     stats["n_batches"] += 1
     stats["n_variants"] += len(cfgs)
     from kernels import layout as LY
