@@ -149,9 +149,10 @@ BASELINE_COMMIT = "eef0cdb"   # the modal kernel as landed before issue 13's ker
 
 
 def baseline_kernels(b):
-    """(start, advance) of the modal kernel at BASELINE_COMMIT for batch ``b``'s layout, built from
-    the files git holds for that commit (copied into a temporary package ``kernels_baseline``, since
-    Taichi reads kernel source from real files); None without the repository's history."""
+    """The modal kernel at BASELINE_COMMIT for batch ``b``'s layout, built from the files git
+    holds for that commit (copied into a temporary package ``kernels_baseline``, since Taichi reads
+    kernel source from real files), as one advance callable for today's time loop
+    (:func:`one_kernel`); None without the repository's history."""
     import importlib
     import subprocess
     import tempfile
@@ -168,8 +169,26 @@ def baseline_kernels(b):
         return None
     sys.path.insert(0, str(pkg.parent))
     mod = importlib.import_module("kernels_baseline.modal_vtcd")
-    return mod.build_kernels(mod.KernelSettings(n_layers=b.models[0].n_layers, web=b.web,
-                                                static_correction=any(m.aug is not None for m in b.models)))
+    return one_kernel(*mod.build_kernels(mod.KernelSettings(n_layers=b.models[0].n_layers, web=b.web,
+                                                            static_correction=any(m.aug is not None for m in b.models))))
+
+
+def one_kernel(start, advance):
+    """The baseline's separate start kernel behind today's convention (workbench.engine.timeloop:
+    the advance launch from n0 = -1 is the start): same signature as its advance kernel."""
+    import functools
+    import inspect
+    names = list(inspect.signature(advance).parameters)
+    start_names = list(inspect.signature(start).parameters)
+
+    @functools.wraps(advance)
+    def launch(*args):
+        if args[0] != -1:
+            return advance(*args)
+        values = dict(zip(names, args))
+        values["w0"] = 1.0 / values["decim"] if values["out_mean"] else 1.0
+        return start(*[values[n] for n in start_names])
+    return launch
 
 
 def baseline_arrays(b) -> dict:
@@ -183,12 +202,12 @@ def time_baseline(b, ti, kernels) -> tuple[float, float]:
     """(best run time of the baseline kernel, its largest force difference to today's kernel after
     the same steps relative to the largest force), default output filter."""
     from workbench.engine.timeloop import time_loop
-    start, advance = kernels
-    args = ({"L": b.geom.length_m, "dx": b.tables.dx_m}, b.n_steps, b.decim, b.dt_s, 0.5, 0.5, b.n_steps)
-    warm = baseline_arrays(dataclasses.replace(b, n_steps=b.decim))
-    time_loop(start, advance, warm, args[0], b.decim, b.decim, b.dt_s, 0.5, 0.5, b.decim, output_mean=True)
-    t = best_time(lambda arrays: time_loop(start, advance, arrays, *args, output_mean=True), baseline_arrays(b), ti)
-    old = time_loop(start, advance, baseline_arrays(b), *args, output_mean=True)
+    scalars = {"L": b.geom.length_m, "dx": b.tables.dx_m}
+    args = (scalars, b.n_steps, b.decim, b.dt_s, 0.5, 0.5, b.n_steps)
+    time_loop(kernels, baseline_arrays(b), scalars, b.decim, b.decim, b.dt_s, 0.5, 0.5, b.decim,
+              output_mean=True)                                    # compile + warm-up, not timed
+    t = best_time(lambda arrays: time_loop(kernels, arrays, *args, output_mean=True), baseline_arrays(b), ti)
+    old = time_loop(kernels, baseline_arrays(b), *args, output_mean=True)
     kw = dict(n_layers=b.models[0].n_layers, web=b.web, n_steps=b.n_steps, decim=b.decim, dt=b.dt_s, psi=0.5, phi=0.5,
               L=b.geom.length_m, dx=b.tables.dx_m, chunk=b.n_steps, output_mean=True)
     new = run_arrays({k: np.array(v, copy=True) for k, v in b.arrays.items()}, **kw)

@@ -111,8 +111,8 @@ def interior_compliance(v: ti.i32, cint: ti.template(), fsc: ti.template(), xi: 
 
 @functools.cache
 def build_kernels(n_layers: int):
-    """Return (None, advance) for FE rails with n_layers beam layers: advance from n0 = -1 is the
-    start (accelerations at t = 0, Zhai's A_{-1} = A_0, sample 0), as in kernels.modal_vtcd."""
+    """Return the advance kernel for FE rails with n_layers beam layers: its launch from n0 = -1
+    is the start (accelerations at t = 0, Zhai's A_{-1} = A_0, sample 0), as in kernels.modal_vtcd."""
 
     @ti.func
     def accelerations(v: ti.i32, t: ti.f64, st: ti.template(), inv_m: ti.template(), grav: ti.template(),
@@ -212,4 +212,4 @@ def build_kernels(n_layers: int):
                             record(v, idx, w, st, fsc, obs_dof, pad_dof, pad_kc, wheel_scr, o_force, o_veh, o_wr,
                                    o_obs, o_pad, n_nodes)
 
-    return None, advance
+    return advance

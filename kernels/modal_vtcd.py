@@ -120,7 +120,7 @@ def start_block(v: ti.i32, flat: ti.template()):
 
 @functools.cache
 def build_kernels(settings: KernelSettings):
-    """Return (None, advance) for one rail layout: advance from n0 = -1 is the start
+    """Return the advance kernel for one rail layout: its launch from n0 = -1 is the start
     (workbench.engine.timeloop.time_loop)."""
     n_layers = settings.n_layers
     continuous_web = settings.web == "continuous"
@@ -215,8 +215,7 @@ def build_kernels(settings: KernelSettings):
     def record(v: ti.i32, idx: ti.i32, w: ti.f64, veh: ti.template(), rail: ti.template(), scal: ti.template(),
                obs_sin: ti.template(), obs_sl: ti.template(), scratch: ti.template(), wheel_scr: ti.template(),
                o_force: ti.template(), o_veh: ti.template(), o_wr: ti.template(), o_obs: ti.template(),
-               o_pad: ti.template(), aug: ti.template(), atab: ti.template(), wpsi: ti.template(),
-               obs_psi: ti.template(), L: ti.f64):
+               o_pad: ti.template(), aug: ti.template(), wpsi: ti.template(), obs_psi: ti.template()):
         for i in range(10):
             o_veh[v, idx, 0, i] += w * (veh[v, STATE_X, i])
             o_veh[v, idx, 1, i] += w * (veh[v, STATE_V, i])
@@ -286,6 +285,6 @@ def build_kernels(settings: KernelSettings):
                             idx, w = kb, wb
                         if w > 0.0:
                             record(v, idx, w, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
-                                   o_force, o_veh, o_wr, o_obs, o_pad, aug, atab, wpsi, obs_psi, L)
+                                   o_force, o_veh, o_wr, o_obs, o_pad, aug, wpsi, obs_psi)
 
-    return None, advance
+    return advance

@@ -207,7 +207,7 @@ class ReceptanceResult:
 def _modal_track(rail: RailParams, track: TrackParams, vehicle: VehicleParams, n_bays: int, residual: bool = True):
     from ..inputs.params import ContactParams, ExcitationParams, RunConfig, RunParams
     from ..model.rail_modal import choose_n_modes
-    from ..model.system import assemble_linear, build_variant_model
+    from ..model.system import build_variant_model
     ls = track.sleeper_spacing_m
     L = n_bays * ls
     g = geometry(L, ls, choose_n_modes(rail, L, ls))
@@ -215,13 +215,12 @@ def _modal_track(rail: RailParams, track: TrackParams, vehicle: VehicleParams, n
                     contact=ContactParams(residual_flexibility=residual),
                     excitation=ExcitationParams(), run=RunParams(speed_m_per_s=0.0, duration_s=1.0))
     m = build_variant_model(cfg, g, np.full(4, L / 2))
-    M, K, C = assemble_linear(m)
     free = m.free_mask()
     free[:10] = False
-    return m, M, K, C, free
+    return m, free
 
 
-def modal_solver(m, M: np.ndarray, f_idx: np.ndarray, F: np.ndarray):
+def modal_solver(m, f_idx: np.ndarray, F: np.ndarray):
     """solve(w) -> A(w)^-1 F for the modal track's free DOFs f_idx, A = K + i w C - w^2 M, by the
     Woodbury identity on A = A0 + U Z U^T: A0 holds every element that couples the modal
     coordinates mode by mode or the supports along the track (sparse, nearly block-diagonal: one
@@ -230,7 +229,7 @@ def modal_solver(m, M: np.ndarray, f_idx: np.ndarray, F: np.ndarray):
     A^-1 F = X_F - X_U (I + Z U^T X_U)^-1 Z U^T X_F with [X_U, X_F] = A0^-1 [U, F]: one r x r
     dense solve instead of the n x n one (n ~ 7 Ns for a single rail)."""
     from ..model.system import assemble_linear, sleeper_point_terms
-    _, K0, C0 = assemble_linear(m, sleeper_points=False)
+    M, K0, C0 = assemble_linear(m, sleeper_points=False)
     ix = np.ix_(f_idx, f_idx)
     K0, C0 = K0[ix], C0[ix]
     # one CSC pattern for K0, C0 and the mass: per frequency only the values are combined
@@ -299,9 +298,8 @@ def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: 
             return spla.splu((K + 1j * w * C - w * w * Mm).tocsc()).solve(F)
         solve = solve_fe
     elif model.startswith("modal-"):
-        m, M, K, C, free = _modal_track(rail, track, vehicle, n_bays, residual)
+        m, free = _modal_track(rail, track, vehicle, n_bays, residual)
         f_idx = np.nonzero(free)[0]
-        Kf, Cf, Mf = K[np.ix_(f_idx, f_idx)], C[np.ix_(f_idx, f_idx)], M[f_idx]
 
         def rows(layer, xx):
             return m.displacement_rows(layer, xx)[:, f_idx]
@@ -310,13 +308,18 @@ def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: 
         Of = rows(1, drives) if m.n_layers == 2 else None
         c_res = m.contact_compliance_m_per_N(drives)    # what the static-correction shapes do not carry
 
-        solve = modal_solver(m, M, f_idx, F)
         if dense:
+            from ..model.system import assemble_linear
+            M, K, C = assemble_linear(m)
+            Kf, Cf, Mf = K[np.ix_(f_idx, f_idx)], C[np.ix_(f_idx, f_idx)], M[f_idx]
+
             def solve_dense(w):
                 D = Kf + 1j * w * Cf
                 D[np.diag_indices_from(D)] -= w * w * Mf
                 return np.linalg.solve(D, F)     # LAPACK zgesv of the whole modal system
             solve = solve_dense
+        else:
+            solve = modal_solver(m, f_idx, F)
     elif model == "reference":
         if rail.n_layers != 1:
             raise ValueError("the semi-analytical reference is a single Timoshenko rail")

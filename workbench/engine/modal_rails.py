@@ -149,24 +149,22 @@ def run_arrays(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, 
         raise ValueError(f"n_steps = {n_steps} at dt = {dt:g} s takes variant {v}'s leading wheel to x = "
                          f"{reach[v]:.3f} m, beyond the rail (L = {L:.3f} m)")
     from kernels.modal_vtcd import KernelSettings, build_kernels
-    start, advance = build_kernels(KernelSettings(n_layers=n_layers, web=web, static_correction=static_correction))
-    return time_loop(start, advance, arrays, {"L": L, "dx": dx, **flat_views(arrays)}, n_steps, decim, dt, psi,
+    advance = build_kernels(KernelSettings(n_layers=n_layers, web=web, static_correction=static_correction))
+    return time_loop(advance, arrays, {"L": L, "dx": dx, **flat_views(arrays)}, n_steps, decim, dt, psi,
                      phi, chunk, progress, on_chunk, output_mean)
 
 
 def flat_views(arrays: dict) -> dict:
     """rail_flat, supp_flat, aug_flat: [V, -1] views sharing the memory of rail, supp, aug (the
-    predictor's layout, kernels.modal_vtcd.predict_block); a copy would leave the state unchanged,
-    so anything but a view is refused."""
+    predictor's layout, kernels.modal_vtcd.predict_block). Only a C-contiguous array reshapes to
+    a view (anything else would give a copy, and the predictor would update the copy), so
+    anything else is refused."""
     out = {}
     for k in ("rail", "supp", "aug"):
         a = arrays[k]
         if not a.flags.c_contiguous:
             raise ValueError(f"array {k!r} must be C-contiguous (shape {a.shape}): the kernel reads it flat")
-        flat = a.reshape(a.shape[0], -1)
-        if not np.shares_memory(flat, a):
-            raise ValueError(f"array {k!r}: no flat view of it")
-        out[f"{k}_flat"] = flat
+        out[f"{k}_flat"] = a.reshape(a.shape[0], -1)
     return out
 
 

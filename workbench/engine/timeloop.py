@@ -1,6 +1,6 @@
-"""The time loop shared by every rail family: a start kernel (or the advance kernel's step 0),
-then launches of ``chunk`` steps each (never one launch per step), with the arrays bound to the
-kernels by parameter name."""
+"""The time loop shared by every rail family: the advance kernel's step 0 (the start), then
+launches of ``chunk`` steps each (never one launch per step), with the arrays bound to the
+kernel by parameter name."""
 
 from __future__ import annotations
 
@@ -58,10 +58,12 @@ def check_launch(arrays: dict, per_variant_keys: tuple[str, ...], n_steps: int, 
                              "(runner.make_arrays) for this step count")
 
 
-def time_loop(start, advance, arrays: dict, scalars: dict, n_steps: int, decim: int, dt: float, psi: float,
+def time_loop(advance, arrays: dict, scalars: dict, n_steps: int, decim: int, dt: float, psi: float,
               phi: float, chunk: int, progress: Callable[[int], None] | None = None,
               on_chunk: Callable[[dict, int], None] | None = None, output_mean: bool = False) -> dict:
-    """Run ``n_steps`` Zhai steps in place on ``arrays``. ``scalars``: the family's kernel scalars
+    """Run ``n_steps`` Zhai steps in place on ``arrays`` with the family's ``advance`` kernel, whose
+    launch from n0 = -1 over one step is the start (accelerations at t = 0, A_{-1} = A_0, sample
+    0). ``scalars``: the family's kernel scalars
     by name (rail length, table step, node count). ``output_mean``: outputs are centred box averages
     over each output interval (first and last samples over the half interval inside the run), else
     instantaneous samples. Stops early once every variant has diverged (diag status >= 0)."""
@@ -71,10 +73,7 @@ def time_loop(start, advance, arrays: dict, scalars: dict, n_steps: int, decim: 
     if tuple(names[:len(STEP_ARGS)]) != STEP_ARGS:
         raise KeyError(f"advance kernel must start with {STEP_ARGS}, has {names[:len(STEP_ARGS)]}")
     rest = bind(advance, {**arrays, **scalars, **dict.fromkeys(STEP_ARGS)})[len(STEP_ARGS):]
-    if start is None:                             # the advance kernel's step 0 is the start
-        advance(-1, 1, decim, int(output_mean), dt, psi, phi, *rest)
-    else:                                         # a separate start kernel (kernels before issue 13's rework)
-        start(*bind(start, {**arrays, **scalars, "w0": (1.0 / decim) if output_mean else 1.0}))
+    advance(-1, 1, decim, int(output_mean), dt, psi, phi, *rest)   # step 0: the start
     n = 0
     while n < n_steps:
         count = min(chunk, n_steps - n)
