@@ -31,7 +31,9 @@ def _doc(**fit_over) -> dict:
                {"claim": "Peak force", "metric": "peak_wheel_rail_force_N", "kind": "change", "model": "double",
                 "baseline": "single", "paper": 9.0},
                {"claim": "Attenuation", "metric": "force_attenuation_time_s", "kind": "change", "model": "double",
-                "baseline": "single", "expect": "decrease"}]},
+                "baseline": "single", "expect": "decrease"},
+               {"claim": "Spectrum", "metric": "peak_wheel_rail_force_N", "kind": "value", "model": "double",
+                "paper_text": "Figure 10 only"}]},
            "fit": {"popsize": 5, "maxiter": 3, "seed": 1,
                    "parameters": [{"path": PAD, "lower": 3e7, "upper": 3e8, "scale": "log", "unit": "N/m"},
                                   {"path": "rail.web.stiffness_N_per_m2", "lower": 1e9, "upper": 2e10}],
@@ -96,8 +98,15 @@ BAD_CASES = {
     "unknown model": (lambda d: d["fit"]["targets"].__setitem__(0, {"metric": "peak_wheel_rail_force_N",
                                                                     "model": "triple", "baseline": "single",
                                                                     "paper": 9.0}), "fit.targets[0].model"),
-    "claim without a number": (lambda d: d["fit"]["targets"].__setitem__(0, {"claim": "Attenuation"}),
-                               "fit.targets[0].paper"),
+    "claim with neither number nor expect": (lambda d: d["fit"]["targets"].__setitem__(0, {"claim": "Spectrum"}),
+                                             "fit.targets[0].paper"),
+    "unknown expect": (lambda d: d["fit"]["targets"].__setitem__(0, {"claim": "Attenuation", "expect": "larger"}),
+                       "fit.targets[0].expect"),
+    "expect on a value": (lambda d: d["fit"]["targets"].__setitem__(0, {"claim": "Spectrum", "expect": "increase"}),
+                          "fit.targets[0].kind"),
+    "negative min_effect": (lambda d: d["fit"]["targets"].__setitem__(0, {"claim": "Attenuation",
+                                                                          "min_effect": -1.0}),
+                            "fit.targets[0].min_effect"),
     "unknown key in [fit]": (lambda d: d["fit"].update(popsiz=5), "fit.popsiz"),
     "unknown key in a parameter": (lambda d: d["fit"]["parameters"][0].update(bound=1.0), "fit.parameters[0].bound"),
     "unknown key in a target": (lambda d: d["fit"]["targets"][0].update(wieght=1.0), "fit.targets[0].wieght"),
@@ -262,6 +271,49 @@ def test_implied_quantities_and_plausibility():
     assert verdicts[(PAD, "single")] == "above"
 
 
+@pytest.mark.parametrize("expect, min_effect, tol", [("increase", 10.0, 3.0), ("decrease", 1.0, 2.0),
+                                                    ("close", 1.0, 5.0)])
+def test_an_inequality_target_agrees_exactly_where_the_report_says_agrees(expect, min_effect, tol, two_models):
+    """Oracle: the report's verdict rule for a claim with ``expect`` (workbench.studies.paper.
+    evaluate_claims, one case): "increase" agrees iff ours >= min_effect, "decrease" iff
+    ours <= -min_effect, "close" iff |ours| <= tolerance. The target's residual must satisfy
+    |r| <= 1 exactly there, be 0 one tolerance inside the edge of an increase / decrease, grow by
+    1 per tolerance outside, and be continuous (no jump at the edge)."""
+    doc = _doc(targets=[{"claim": "Attenuation", "expect": expect, "min_effect": min_effect, "tolerance": tol}])
+    t = F.parse_fit_spec(doc, two_models).targets[0]
+    assert (t.expect, t.min_effect, t.tolerance, t.paper) == (expect, min_effect, tol, None)
+    report_agrees = {"increase": lambda x: x >= min_effect, "decrease": lambda x: x <= -min_effect,
+                     "close": lambda x: abs(x) <= tol}[expect]
+    xs = np.linspace(-40.0, 40.0, 8001)
+    for x in xs:
+        assert (abs(t.residual(x)) <= 1.0 + 1e-12) == report_agrees(x) or abs(abs(t.residual(x)) - 1) < 1e-9, x
+    r = np.array([t.residual(x) for x in xs])
+    assert np.max(np.abs(np.diff(r))) <= (xs[1] - xs[0]) / tol * (1 + 1e-9)
+    if expect == "increase":
+        assert t.residual(min_effect) == pytest.approx(-1.0) and t.residual(min_effect + tol) == 0.0
+        assert t.residual(min_effect - 2 * tol) == pytest.approx(-3.0)
+        assert t.reachable([0.0, min_effect + 0.5]) and not t.reachable([-5.0, min_effect - 0.1])
+    elif expect == "decrease":
+        assert t.residual(-min_effect) == pytest.approx(1.0) and t.residual(-min_effect - tol) == 0.0
+    else:
+        assert t.residual(tol) == pytest.approx(1.0) and t.residual(-2 * tol) == pytest.approx(-2.0)
+        assert t.reachable([12.0, 4.0]) and not t.reachable([12.0, -6.0])
+    assert t.goal_text.endswith(f"({expect})")
+
+
+def test_the_random_study_fits_its_three_claims_as_inequalities():
+    """Oracle: studies/paper-random.toml's [[paper.claims]] (no numbers): 0-200 Hz "close" within
+    5 %, 200-1000 Hz "increase" by at least 1 % (the report's default), pinned-pinned "increase"
+    by at least 10 %; on seed 1 of the irregularity at both sizes."""
+    from workbench.studies.study import load_study
+    for size in ("quick", "full"):
+        spec = load_study("paper-random", size=size).fit
+        got = [(t.metric, t.expect, t.min_effect, t.tolerance, t.model, t.baseline) for t in spec.targets]
+        assert got == [("rms 0-200 Hz", "close", 1.0, 5.0, "double[seed=1]", "single[seed=1]"),
+                       ("rms 200-1000 Hz", "increase", 1.0, 3.0, "double[seed=1]", "single[seed=1]"),
+                       ("rms pinned-pinned", "increase", 10.0, 3.0, "double[seed=1]", "single[seed=1]")]
+
+
 def test_a_change_target_is_the_percent_change_against_its_baseline(taichi_cpu):
     """Oracle: the report's definition, 100 (m / b - 1), from the two models' values evaluated as
     separate value targets; both models run in the same launch (same rail model)."""
@@ -325,6 +377,14 @@ kind = "change"
 model = "double"
 baseline = "single"
 paper = 9.0
+[[paper.claims]]
+claim = "Peak force, no number"
+metric = "peak_wheel_rail_force_N"
+kind = "change"
+model = "double"
+baseline = "single"
+expect = "close"
+tolerance = 50.0
 [fit]
 sensitivity_points = 2
 [[fit.parameters]]
@@ -333,6 +393,8 @@ lower = 1.714e8
 upper = 1.714e10
 [[fit.targets]]
 claim = "Peak force"
+[[fit.targets]]
+claim = "Peak force, no number"
 '''
 
 
@@ -363,6 +425,14 @@ def test_railbench_fit_writes_the_sensitivity_and_both_web_scans_and_the_report_
     row = doc["sensitivity"][0]
     np.testing.assert_allclose(cont["ours"][-1][0], row["ours"][-1], rtol=1e-9, atol=1e-9)
     assert doc["scans"][1]["ours"] != cont["ours"]          # the discrete web answers differently
+    # the inequality target ("close" within 50 %): residual ours / 50, the same change as the number's
+    for ours, res in zip(cont["ours"], cont["residuals"]):
+        assert res == pytest.approx([(ours[0] - 9.0) / 3.0, ours[1] / 50.0], rel=1e-12)
+        assert ours[1] == pytest.approx(ours[0], rel=1e-12)
+    assert [t["goal_text"] for t in doc["targets"]] == ["+9 %", "within ±50 % (close)"]
+    from workbench.studies.fit_run import summary_sentences
+    met = [all(abs(x) <= 1 for x in r) for r in cont["residuals"]]
+    assert ("every claim agrees at cut-on" in summary_sentences(doc)[0]) == any(met)
     assert "Web scan, continuous web" in r.output and "Web scan, discrete web" in r.output
     with monkeypatch.context() as mp:
         mp.setattr(runner_mod, "prepare", lambda *a, **k: (_ for _ in ()).throw(AssertionError("ran again")))
@@ -374,6 +444,7 @@ def test_railbench_fit_writes_the_sensitivity_and_both_web_scans_and_the_report_
     assert r.exit_code == 0, r.output
     html = (tmp_path / "rep" / "tiny-fit.html").read_text()
     assert '<section id="implications">' in html and "What the paper&#39;s numbers imply" in html
+    assert "within ±50 % (close)" in html
     for fig in ("implications-web-scan", "implications-sensitivity"):
         assert (tmp_path / "rep" / "tiny-fit_figures" / f"{fig}.png").is_file(), fig
 

@@ -43,6 +43,25 @@ def test_random_sample_matches_its_spectrum(name, band, method):
     assert abs(np.std(z) / band_rms_m(sp, lo, hi) - 1) < 0.03
 
 
+@pytest.mark.parametrize("n", [16, 1000, 50_001])
+def test_blocked_harmonic_sum_equals_term_by_term(n):
+    """Oracle: the term-by-term sum sum_k a_k cos(2 pi f_k x + phi_k) (harmonic_sum_direct). The
+    blocked complex product (cos(A + B) = Re e^{iA} e^{iB}, exact identity) must equal it within
+    1e-12 of sum |a_k| on uniform grids of several lengths (n not a multiple of the block), with
+    the seed study's band (0.05-50 m) and a grid starting away from zero; a non-uniform grid
+    takes the direct path and is equal to it bit for bit."""
+    from workbench.inputs.irregularity import harmonic_sum, harmonic_sum_direct
+    rng = np.random.default_rng(5)
+    f = np.geomspace(1 / 50.0, 1 / 0.05, 400)
+    a = rng.uniform(0.1, 1.0, f.size) * 1e-3
+    ph = rng.uniform(0, 2 * math.pi, f.size)
+    x = 37.5 + np.arange(n) * 8.3e-4
+    ref = harmonic_sum_direct(x, f, a, ph)
+    assert np.max(np.abs(harmonic_sum(x, f, a, ph) - ref)) < 1e-12 * a.sum()
+    xn = np.sort(rng.uniform(0.0, 5.0, n))
+    np.testing.assert_array_equal(harmonic_sum(xn, f, a, ph), harmonic_sum_direct(xn, f, a, ph))
+
+
 def test_random_sample_is_seeded():
     sp = spectrum("china-tbt3352")
     s = np.arange(0.0, 500.0, 0.25)

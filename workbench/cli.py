@@ -487,7 +487,7 @@ def _fit_tables(doc: dict) -> list:
     for r in doc["sensitivity"]:
         t.add_row(escape(f"{r['parameter']} [{r['unit']}]"), escape(r["target"]),
                   escape(f"{r['per_decade']:+.3g} {r['slope_unit']}"), f"{r['span']:.3g} {r['target_unit']}",
-                  f"{r['paper']:+g} {r['target_unit']}")
+                  r["goal_text"])
     out.append(t)
     names = [x["name"] for x in doc["targets"]]
     for sc in doc["scans"]:
@@ -509,7 +509,7 @@ def _fit_tables(doc: dict) -> list:
         for c in ("claim", "paper", "ours", "residual [tolerances]"):
             t.add_column(c, justify="left" if c == "claim" else "right")
         for x in fit["targets"]:
-            t.add_row(escape(x["claim"]), f"{x['paper']:+g} {x['unit']}", f"{x['ours']:+.3g} {x['unit']}",
+            t.add_row(escape(x["claim"]), escape(x["goal_text"]), f"{x['ours']:+.3g} {x['unit']}",
                       f"{x['residual']:+.2f}")
         out.append(t)
         t = Table(title="Best-fit parameters against the cited ranges", title_justify="left", header_style="bold")

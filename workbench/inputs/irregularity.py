@@ -38,11 +38,7 @@ def random_profile(sp: Spectrum, s_m: np.ndarray, min_wavelength_m: float, max_w
         df = np.diff(edges)
         amp = np.sqrt(2.0 * sp.s_f(fc) * df)
         phase = rng.uniform(0.0, 2 * math.pi, n_components)
-        out = np.zeros_like(s_m)
-        for i in range(0, n_components, 256):          # bounded memory: 256 components at a time
-            sl = slice(i, i + 256)
-            out += np.cos(2 * math.pi * np.outer(s_m - s_m[0], fc[sl]) + phase[sl]) @ amp[sl]
-        return out
+        return harmonic_sum(s_m - s_m[0] if s_m.size else s_m, fc, amp, phase)
     if method == "ifft":
         n = len(s_m)
         dx = s_m[1] - s_m[0]
@@ -55,6 +51,42 @@ def random_profile(sp: Spectrum, s_m: np.ndarray, min_wavelength_m: float, max_w
         X = 0.5 * n * amp * np.exp(1j * phase)
         return np.fft.irfft(X, n)
     raise RailbenchInputError("excitation.method", method, "allowed: 'harmonic', 'ifft'")
+
+
+def harmonic_sum_direct(x_m: np.ndarray, f_per_m: np.ndarray, amp_m: np.ndarray, phase_rad: np.ndarray) -> np.ndarray:
+    """sum_k amp_k cos(2 pi f_k x + phase_k) at every x [m], term by term (the oracle of
+    :func:`harmonic_sum`; N x K cosines, 256 components at a time for bounded memory)."""
+    out = np.zeros_like(x_m, dtype=float)
+    for i in range(0, len(f_per_m), 256):
+        sl = slice(i, i + 256)
+        out += np.cos(2 * math.pi * np.outer(x_m, f_per_m[sl]) + phase_rad[sl]) @ amp_m[sl]
+    return out
+
+
+def harmonic_sum(x_m: np.ndarray, f_per_m: np.ndarray, amp_m: np.ndarray, phase_rad: np.ndarray) -> np.ndarray:
+    """sum_k amp_k cos(2 pi f_k x_j + phase_k) on a uniform grid x_j = x_0 + j dx [m], as one
+    complex matrix product. With j = J B + b (blocks of B = ceil(sqrt(N)) points),
+
+        out[J B + b] = Re sum_k (amp_k e^{i (phase_k + 2 pi f_k (x_0 + J B dx))}) e^{i 2 pi f_k b dx},
+
+    an [N/B, K] x [K, B] product: 2 sqrt(N) K complex exponentials instead of N K cosines. Every
+    phase is computed directly from the grid position (no recurrence), so the rounding is that
+    of the term-by-term sum (equal within ~1e-13 of the profile's amplitude; test). Falls back to
+    :func:`harmonic_sum_direct` on a non-uniform grid."""
+    x = np.asarray(x_m, dtype=float)
+    n = x.size
+    if n < 16:
+        return harmonic_sum_direct(x, f_per_m, amp_m, phase_rad)
+    dx = (x[-1] - x[0]) / (n - 1)
+    if not (dx > 0 and np.allclose(np.diff(x), dx, rtol=1e-9, atol=0.0)):
+        return harmonic_sum_direct(x, f_per_m, amp_m, phase_rad)
+    B = int(math.ceil(math.sqrt(n)))
+    nJ = -(-n // B)
+    w = 2 * math.pi * np.asarray(f_per_m, dtype=float)                 # [K] rad/m
+    starts = x[0] + np.arange(nJ) * (B * dx)                            # [nJ] m, block starts
+    left = np.asarray(amp_m, dtype=float) * np.exp(1j * (np.outer(starts, w) + phase_rad))   # [nJ, K]
+    right = np.exp(1j * np.outer(np.arange(B) * dx, w)).T               # [K, B]
+    return (left @ right).real.reshape(-1)[:n]
 
 
 MAX_PROFILE_BYTES = 256 * 2**20

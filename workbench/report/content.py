@@ -122,6 +122,17 @@ def _range_position(value: float, par: dict) -> float:
     return (value - lo) / (hi - lo)
 
 
+def _goal_lines(ax, target: dict) -> None:
+    """The claim on a panel (dotted red): the paper's number, the edge of an inequality
+    ("increase" / "decrease"), or the +-tolerance band of "close"."""
+    label = f"paper {target['goal_text']}"
+    if target.get("expect") == "close":
+        tol = float(target["tolerance"])
+        ax.axhspan(-tol, tol, color="#b22222", alpha=0.08, label=label)
+    else:
+        ax.axhline(float(target["goal"]), color="#b22222", lw=1.0, ls=":", label=label)
+
+
 def _sensitivity_figure(doc: dict, names: list[str]) -> Fig:
     """One panel per claim: the claim against each parameter's position in its range, one
     parameter at a time (the sensitivity table's values), with the paper's number."""
@@ -135,7 +146,7 @@ def _sensitivity_figure(doc: dict, names: list[str]) -> Fig:
         for i, r in enumerate(rows):
             x = [_range_position(v, pars[r["parameter"]]) for v in r["values"]]
             ax.plot(x, r["ours"], marker="o", ms=3.5, color=colours[i % len(colours)], label=r["parameter"])
-        ax.axhline(tj["paper"], color="#b22222", lw=1.0, ls=":", label=f"paper {tj['paper']:+g} {tj['unit']}")
+        _goal_lines(ax, tj)
         ax.axhline(0.0, color="k", lw=0.6)
         ax.set_xlabel("position in the cited range (0: lower, 1: upper bound)")
         ax.set_ylabel(f"{'change to the baseline' if tj['kind'] == 'change' else tj['metric']} [{tj['unit']}]")
@@ -144,7 +155,8 @@ def _sensitivity_figure(doc: dict, names: list[str]) -> Fig:
         ax.legend(fontsize=7, loc="best")
     return Fig("implications-sensitivity", fig,
                "Each claim against each parameter across its cited range, one parameter at a time, the others "
-               "at the range centres; dotted red: the paper's number. A claim whose red line no curve reaches is "
+               "at the range centres; red: the paper's claim (dotted: its number or the edge of an increase / "
+               "decrease; shaded: the band of 'close'). A claim whose red line no curve reaches is "
                "out of reach one parameter at a time.")
 
 
@@ -164,7 +176,7 @@ def _implications(doc: dict | None) -> Section | None:
            if doc.get("fit") else "(at the full size, railbench paper --full) a differential-evolution fit.")))
     s.blocks.append(Table(["parameter", "claim", "change per decade", "span across the range", "paper"],
                           [[f"{r['parameter']} [{r['unit']}]", r["target"], f"{r['per_decade']:+.3g} {r['slope_unit']}",
-                            f"{r['span']:.3g} {r['target_unit']}", f"{r['paper']:+g} {r['target_unit']}"]
+                            f"{r['span']:.3g} {r['target_unit']}", r["goal_text"]]
                            for r in doc["sensitivity"]],
                           "One parameter at a time across its range, the others at the range centres "
                           "(geometric mean): " + ", ".join(f"{k} = {v:.3g}" for k, v in doc["reference"].items())
@@ -179,8 +191,7 @@ def _implications(doc: dict | None) -> Section | None:
             for sc in doc["scans"]:
                 ax.semilogx(sc["web_cut_on_Hz"], [row[j] for row in sc["ours"]], styles.get(sc["web_kind"], ":"),
                             marker="o", ms=3.5, color="#1f4e9c", label=f"{sc['web_kind']} web")
-            paper = doc["targets"][j]["paper"]
-            ax.axhline(paper, color="#b22222", lw=1.0, ls=":", label=f"paper {paper:+g} {doc['targets'][j]['unit']}")
+            _goal_lines(ax, doc["targets"][j])
             ax.axhline(0.0, color="k", lw=0.6)
             ax.set_xlabel("web antiphase cut-on [Hz]")
             tj = doc["targets"][j]
@@ -192,7 +203,7 @@ def _implications(doc: dict | None) -> Section | None:
                             "Each claim against the web's head-foot antiphase cut-on frequency "
                             "(sqrt(k_web (1/m_h + 1/m_f)) / 2 pi), for the continuous web and the seed's literal "
                             "discrete web (springs at the sleepers), other parameters at the range centres; "
-                            "dotted red: the paper's number."))
+                            "red: the paper's claim (dotted: number or edge of an inequality; shaded: 'close')."))
         rows = []
         for sc in doc["scans"]:
             for k, f, ours, m in zip(sc["stiffness_N_per_m2"], sc["web_cut_on_Hz"], sc["ours"], sc["misfit"]):
@@ -205,7 +216,7 @@ def _implications(doc: dict | None) -> Section | None:
     fit = doc.get("fit")
     if fit:
         s.blocks.append(Table(["claim", "paper", "best fit", "residual [tolerances]"],
-                              [[x["claim"], f"{x['paper']:+g} {x['unit']}", f"{x['ours']:+.3g} {x['unit']}",
+                              [[x["claim"], x["goal_text"], f"{x['ours']:+.3g} {x['unit']}",
                                 f"{x['residual']:+.2f}"] for x in fit["targets"]],
                               f"Best fit after {fit['generations']} generation(s), {fit['n_evaluations']} members "
                               f"(misfit {fit['misfit']:.3g}): " + ", ".join(f"{k} = {v:.3g}" for k, v in fit["best"].items())

@@ -65,13 +65,15 @@ import numpy as np
 
 from ..analysis.compare import claim_metrics, metric_unit, percent_change
 from ..errors import RailbenchInputError
-from .paper import DEFAULT_TOLERANCE
+from .paper import CLOSE_PP, DEFAULT_TOLERANCE
 from ..inputs.params import RunConfig, field_unit, to_dict, with_override
 
 FIT_KEYS = {"parameters", "targets", "popsize", "maxiter", "seed", "tol", "mutation", "recombination", "init",
             "sensitivity_points", "time_step_share"}
 PARAMETER_KEYS = {"path", "lower", "upper", "scale", "unit", "models"}
-TARGET_KEYS = {"claim", "metric", "model", "baseline", "case", "kind", "paper", "weight", "tolerance", "frequency_Hz"}
+TARGET_KEYS = {"claim", "metric", "model", "baseline", "case", "kind", "paper", "expect", "min_effect", "weight",
+               "tolerance", "frequency_Hz"}
+EXPECTS = ("increase", "decrease", "close")
 INITS = ("latinhypercube", "sobol", "halton", "random")
 # Misfit of a member whose run failed (unstable step, divergence, non-finite metric): finite, so
 # that differential evolution's convergence test (the spread of the misfits) stays defined.
@@ -121,16 +123,31 @@ class FitParameter:
 class FitTarget:
     """One claim to reproduce. ``kind = "change"``: ``metric`` of ``model`` against ``baseline``
     in percent, 100 (m / b - 1), like the report; ``"value"``: the metric of ``model`` itself in
-    its SI unit. ``paper``: the paper's number (% or the metric's unit). The residual is
-    (ours - paper) / tolerance for a change (tolerance in percentage points, default 3) and
-    (ours / paper - 1) / tolerance for a value (relative tolerance, default 0.25): 1 is the edge of
-    the report's "agrees". ``weight`` multiplies its squared residual in the misfit."""
+    its SI unit. ``weight`` multiplies its squared residual in the misfit. The residual r is in
+    units of the claim's tolerance, and |r| <= 1 is exactly the report's "agrees"
+    (workbench.studies.paper.evaluate_claims) for every kind of target:
+
+    * a number, ``paper`` (% or the metric's unit): r = (ours - paper) / tolerance for a change
+      (percentage points, default 3) and (ours / paper - 1) / tolerance for a value (relative,
+      default 0.25);
+    * a qualitative claim, ``expect`` (kind "change" only; the random study's claims have no
+      number), an inequality:
+
+      - "increase" (at least ``min_effect`` %, default 1): r = min(0, (ours - min_effect) / tol - 1),
+        i.e. 0 from min_effect + tol up, -1 at min_effect, below -1 short of it;
+      - "decrease": the mirror image, r = max(0, (ours + min_effect) / tol + 1);
+      - "close" (within +-tolerance %, default 5): r = ours / tolerance.
+
+      An inequality's residual is graded over one tolerance inside its edge, so that the optimiser
+      prefers a margin over a bare pass and the misfit stays continuous."""
 
     metric: str
     model: str
     baseline: str | None
     kind: str
-    paper: float
+    paper: float | None = None
+    expect: str | None = None
+    min_effect: float = 1.0
     weight: float = 1.0
     tolerance: float = 3.0
     claim: str = ""
@@ -146,10 +163,53 @@ class FitTarget:
         """Unit of ``ours`` and ``paper``: % for a change, else the metric's SI unit."""
         return "%" if self.kind == "change" else metric_unit(self.metric)
 
+    @property
+    def goal(self) -> float:
+        """The value the claim asks for [unit]: the paper's number, or the edge of an inequality
+        (+min_effect for "increase", -min_effect for "decrease", 0 for "close")."""
+        if self.expect is None:
+            return float(self.paper)
+        return {"increase": self.min_effect, "decrease": -self.min_effect, "close": 0.0}[self.expect]
+
+    @property
+    def goal_text(self) -> str:
+        """The claim in a table cell: "+37.5 %", ">= +10 % (increase)", "within +-5 % (close)"."""
+        u = self.unit
+        if self.expect is None:
+            return f"{self.paper:+g} {u}"
+        if self.expect == "increase":
+            return f"≥ {self.min_effect:+g} {u} (increase)"
+        if self.expect == "decrease":
+            return f"≤ {-self.min_effect:+g} {u} (decrease)"
+        return f"within ±{self.tolerance:g} {u} (close)"
+
     def residual(self, ours: float) -> float:
+        if self.expect == "increase":
+            return min(0.0, (ours - self.min_effect) / self.tolerance - 1.0)
+        if self.expect == "decrease":
+            return max(0.0, (ours + self.min_effect) / self.tolerance + 1.0)
+        if self.expect == "close":
+            return ours / self.tolerance
         if self.kind == "change":
             return (ours - self.paper) / self.tolerance
         return (ours / self.paper - 1.0) / self.tolerance if self.paper else (ours - self.paper) / self.tolerance
+
+    def reachable(self, values: Sequence[float]) -> bool:
+        """Whether the claim is met somewhere in the envelope of ``values`` (finite values of the
+        claim found across the ranges): the paper's number inside [min, max]; an inequality met
+        (|residual| <= 1) by one of them."""
+        vals = [float(v) for v in values if v is not None and math.isfinite(v)]
+        if not vals:
+            return False
+        if self.expect is None:
+            return min(vals) - 1e-12 <= self.paper <= max(vals) + 1e-12
+        return any(abs(self.residual(v)) <= 1.0 for v in vals)
+
+    def summary(self) -> dict:
+        """JSON-ready description (fit documents): the fields, ``name``, ``unit``, ``goal`` and
+        ``goal_text``."""
+        return {**dataclasses.asdict(self), "name": self.name, "unit": self.unit, "goal": self.goal,
+                "goal_text": self.goal_text}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -457,8 +517,8 @@ def _parse_target(t: Any, where: str, models: Mapping[str, RunConfig], claims: l
             raise RailbenchInputError(f"{where}.claim", t["claim"], "must name one claim: the study has "
                                       f"{len(matches)} with this text; add case = {{axis = level}} to pick one")
         c = matches[0]
-        merged.update({k: c[k] for k in ("claim", "metric", "model", "baseline", "case", "kind", "paper", "tolerance",
-                                         "frequency_Hz") if k in c})
+        merged.update({k: c[k] for k in ("claim", "metric", "model", "baseline", "case", "kind", "paper", "expect",
+                                         "min_effect", "tolerance", "frequency_Hz") if k in c})
     merged.update(t)
     metrics = allowed_metrics(compare)
     metric = merged.get("metric")
@@ -480,16 +540,30 @@ def _parse_target(t: Any, where: str, models: Mapping[str, RunConfig], claims: l
         if key not in models:
             raise RailbenchInputError(f"{where}.{k}", key, "allowed: " + ", ".join(models))
         resolved[k] = key
-    if "paper" not in merged:
+    paper, expect, effect = None, None, 1.0
+    if "paper" in merged:
+        paper = _number(merged["paper"], f"{where}.paper")
+        if kind == "value" and paper == 0:
+            raise RailbenchInputError(f"{where}.paper", paper, "allowed: != 0 for kind = 'value' (relative residual)")
+    elif "expect" in merged:
+        expect = merged["expect"]
+        if expect not in EXPECTS:
+            raise RailbenchInputError(f"{where}.expect", expect, "allowed: one of " + ", ".join(map(repr, EXPECTS)))
+        if kind != "change":
+            raise RailbenchInputError(f"{where}.kind", kind, "allowed: 'change' for a claim with 'expect' (an "
+                                      "inequality on the percent change against the baseline)")
+        effect = _number(merged.get("min_effect", 1.0), f"{where}.min_effect")
+        if effect < 0:
+            raise RailbenchInputError(f"{where}.min_effect", effect, "allowed: >= 0 [%]")
+    else:
         raise RailbenchInputError(f"{where}.paper", None, "missing: a fit needs the paper's number (% for kind = "
-                                  "'change'); claims with only 'expect' or 'paper_text' cannot be fitted")
-    paper = _number(merged["paper"], f"{where}.paper")
-    if kind == "value" and paper == 0:
-        raise RailbenchInputError(f"{where}.paper", paper, "allowed: != 0 for kind = 'value' (relative residual)")
+                                  "'change') or an 'expect' (increase, decrease, close); claims with only "
+                                  "'paper_text' cannot be fitted")
     weight = _number(merged.get("weight", 1.0), f"{where}.weight")
     if weight <= 0:
         raise RailbenchInputError(f"{where}.weight", weight, "allowed: > 0")
-    tol = _number(merged.get("tolerance", DEFAULT_TOLERANCE[kind]), f"{where}.tolerance")
+    default_tol = CLOSE_PP if expect == "close" else DEFAULT_TOLERANCE[kind]
+    tol = _number(merged.get("tolerance", default_tol), f"{where}.tolerance")
     if tol <= 0:
         raise RailbenchInputError(f"{where}.tolerance", tol, "allowed: > 0 (percentage points for a change, "
                                   "relative for a value)")
@@ -503,7 +577,8 @@ def _parse_target(t: Any, where: str, models: Mapping[str, RunConfig], claims: l
     if not isinstance(claim, str):
         raise RailbenchInputError(f"{where}.claim", claim, "must be text")
     return FitTarget(metric=metric, model=resolved["model"], baseline=resolved.get("baseline"), kind=kind,
-                     paper=paper, weight=weight, tolerance=tol, claim=claim, frequency_Hz=freq)
+                     paper=paper, expect=expect, min_effect=effect, weight=weight, tolerance=tol, claim=claim,
+                     frequency_Hz=freq)
 
 
 def check_spec(spec: FitSpec, models: Mapping[str, RunConfig]) -> None:
@@ -530,6 +605,11 @@ def check_spec(spec: FitSpec, models: Mapping[str, RunConfig]) -> None:
                 raise RailbenchInputError(f"{where}.{k}", name, "allowed: " + ", ".join(models))
         if t.weight <= 0 or t.tolerance <= 0:
             raise RailbenchInputError(f"{where}.weight", t.weight, "weight and tolerance must be > 0")
+        if t.expect is None and (t.paper is None or not math.isfinite(t.paper)):
+            raise RailbenchInputError(f"{where}.paper", t.paper, "must be a finite number, or give 'expect'")
+        if t.expect is not None and (t.expect not in EXPECTS or t.kind != "change" or t.min_effect < 0):
+            raise RailbenchInputError(f"{where}.expect", t.expect, "allowed: one of " + ", ".join(map(repr, EXPECTS))
+                                      + ", with kind = 'change' and min_effect >= 0")
 
 
 # ------------------------------------------------------------------------------------------
@@ -859,7 +939,7 @@ def fit(spec: FitSpec, models: Mapping[str, RunConfig], cache_path: str | Path |
     targets = []
     for t, ours in zip(spec.targets, row[1]):
         targets.append({"claim": t.name, "metric": t.metric, "kind": t.kind, "unit": t.unit, "paper": t.paper,
-                        "ours": ours, "residual": t.residual(ours), "weight": t.weight, "tolerance": t.tolerance})
+                        "goal": t.goal, "goal_text": t.goal_text, "ours": ours, "residual": t.residual(ours), "weight": t.weight, "tolerance": t.tolerance})
     best = {p.path: float(v) for p, v in zip(spec.parameters, x)}
     return FitResult(spec=spec, best=best, misfit=row[0], targets=targets, generations=max(0, counts["calls"] - 1),
                      n_evaluations=counts["evaluations"], n_variants=counts["n_variants"],
@@ -927,7 +1007,8 @@ def sensitivity(spec: FitSpec, models: Mapping[str, RunConfig], points: int | No
             ok = np.isfinite(y) & ~ev.failed[sel]
             slope = float(np.polyfit(abscissa[ok], y[ok], 1)[0]) if ok.sum() >= 2 else float("nan")
             rows.append({"parameter": p.path, "unit": p.unit, "target": t.name, "target_unit": t.unit,
-                         "values": xs.tolist(), "ours": y.tolist(), "paper": t.paper,
+                         "values": xs.tolist(), "ours": y.tolist(), "paper": t.paper, "goal": t.goal,
+                         "goal_text": t.goal_text,
                          "per_decade": slope, "slope_unit": f"{t.unit} per decade" if per_decade
                          else f"{t.unit} per {p.unit}",
                          "span": float(np.nanmax(y) - np.nanmin(y)) if ok.any() else float("nan"),
@@ -940,7 +1021,7 @@ def sensitivity_markdown(rows: list[dict]) -> str:
     lines = ["| parameter | claim | change per decade | span across range | paper |", "|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| `{r['parameter']}` [{r['unit']}] | {r['target']} | {r['per_decade']:+.3g} {r['slope_unit']} "
-                     f"| {r['span']:.3g} {r['target_unit']} | {r['paper']:g} {r['target_unit']} |")
+                     f"| {r['span']:.3g} {r['target_unit']} | {r['goal_text']} |")
     return "\n".join(lines)
 
 

@@ -59,7 +59,8 @@ def _scan_doc(spec, models, kind: str, values: np.ndarray) -> dict:
     from ..inputs.params import with_override
     cut_on = [implied_quantities(with_override(models[double], WEB_PATH, float(v)))["web_cut_on_Hz"] for v in values]
     return {"web_kind": kind, "stiffness_N_per_m2": [float(v) for v in values], "web_cut_on_Hz": cut_on,
-            "ours": ev.ours.tolist(), "misfit": ev.misfit.tolist(), "failed": ev.failed.tolist()}
+            "ours": ev.ours.tolist(), "residuals": ev.residuals.tolist(), "misfit": ev.misfit.tolist(),
+            "failed": ev.failed.tolist()}
 
 
 def _needs(row: dict, spec, ref: dict) -> str:
@@ -71,7 +72,7 @@ def _needs(row: dict, spec, ref: dict) -> str:
         if par.lower > 0 else float("nan")
     if not (math.isfinite(slope) and slope != 0 and math.isfinite(ours_ref) and par.lower > 0):
         return ""
-    need = ref[par.path] * 10.0 ** ((row["paper"] - ours_ref) / slope)
+    need = ref[par.path] * 10.0 ** ((row["goal"] - ours_ref) / slope)
     where = "inside" if par.lower <= need <= par.upper else "outside"
     return (f"`{par.path}` would need about {need:.3g} {par.unit} ({where} the range {par.lower:.3g} .. "
             f"{par.upper:.3g} {par.unit}; log-linear extrapolation of {slope:+.3g} {row['slope_unit']})")
@@ -93,12 +94,13 @@ def conflicts(spec, sens: list[dict], scans: list[dict], fit_doc: dict | None, r
             res = next((x for x in fit_doc["targets"] if x["claim"] == t.name), None)
             if res is not None and abs(res["residual"]) <= 1.0:
                 continue
-        if lo - 1e-12 <= t.paper <= hi + 1e-12 and fit_doc is None:
+        reach = t.reachable(vals)
+        if reach and fit_doc is None:
             continue
-        s = (f"{t.name}: the paper's {t.paper:+.3g} {unit} lies outside everything found across the ranges "
+        s = (f"{t.name}: the paper's {t.goal_text} lies outside everything found across the ranges "
              f"({lo:+.3g} .. {hi:+.3g} {unit}, one parameter at a time and the web scans of both kinds)"
-             if not lo <= t.paper <= hi else
-             f"{t.name}: the paper's {t.paper:+.3g} {unit} is inside the one-at-a-time envelope "
+             if not reach else
+             f"{t.name}: the paper's {t.goal_text} is inside the one-at-a-time envelope "
              f"({lo:+.3g} .. {hi:+.3g} {unit}) but not met together with the other claims at the best fit")
         if top is not None:
             need = _needs(top, spec, ref)
@@ -164,7 +166,7 @@ def run_fit_study(study, out: str | Path, overwrite: bool = False, sensitivity_o
         "format": FORMAT, "study": study.name, "size": study.size, "hash": key,
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "parameters": [dataclasses.asdict(p) for p in spec.parameters],
-        "targets": [{**dataclasses.asdict(t), "name": t.name, "unit": t.unit} for t in spec.targets],
+        "targets": [t.summary() for t in spec.targets],
         "reference": ref, "implied_reference": implied_ref,
         "sensitivity": sens, "scans": scans, "fit": fit_doc,
         "conflicts": conflicts(spec, sens, scans, fit_doc, ref),
@@ -208,11 +210,15 @@ def summary_sentences(doc: dict) -> list[str]:
         misfit = np.asarray(sc["misfit"], dtype=float)
         units = [t["unit"] for t in doc["targets"]]
         parts = [f"{n}: {np.nanmin(ours[:, j]):+.3g} .. {np.nanmax(ours[:, j]):+.3g} {units[j]} (paper "
-                 f"{doc['targets'][j]['paper']:+g} {units[j]})" for j, n in enumerate(names)]
+                 f"{doc['targets'][j]['goal_text']})" for j, n in enumerate(names)]
         k = int(np.nanargmin(misfit))
+        res = np.asarray(sc.get("residuals", []), dtype=float)
+        met = [f"{x:.0f}" for x, r in zip(f, res) if np.all(np.abs(r) <= 1.0)] if res.size else []
         out.append(f"{sc['web_kind'].capitalize()} web, cut-on {f.min():.0f}-{f.max():.0f} Hz (other parameters "
                    f"at the range centres): " + "; ".join(parts) + f". Closest to the paper: cut-on {f[k]:.0f} Hz "
-                   f"(misfit {misfit[k]:.3g}; 1 per claim is the edge of 'agrees').")
+                   f"(misfit {misfit[k]:.3g}; 1 per claim is the edge of 'agrees')"
+                   + (f"; every claim agrees at cut-on {', '.join(met)} Hz." if met else
+                      ("; at no scanned cut-on do all claims agree." if res.size else ".")))
     fit = doc.get("fit")
     if fit:
         agree = all(abs(x["residual"]) <= 1.0 for x in fit["targets"])
