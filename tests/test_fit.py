@@ -205,11 +205,12 @@ def test_differential_evolution_recovers_two_parameters_from_synthetic_targets(t
 def test_a_rerun_resumes_from_its_cache_without_running(taichi_cpu, tmp_path):
     """Oracle: the first run of the same seeded fit. The rerun, given the first run's cache file,
     must propose the same members (same seed and misfits), find each in the cache and run no
-    variant, and end at the same best point."""
+    variant, and end at the same best point. The cache's folder need not exist yet (``railbench
+    fit --out new/folder``)."""
     models = F.fix_time_steps(F.parse_fit_spec(_recovery_doc({METRICS[0]: 1e4}, 5, 2, 7), {"single": _tiny()}),
                               {"single": _tiny()})
     doc = _recovery_doc({METRICS[0]: 1.0e4}, 5, 2, 7)
-    cache = tmp_path / "fit-cache.json"
+    cache = tmp_path / "not" / "yet" / "fit-cache.json"
     first = F.run_fit(doc, models, cache_path=cache)
     assert first.n_variants == 10 * (first.generations + 1) and cache.is_file()
     again = F.run_fit(doc, models, cache_path=cache)
@@ -244,6 +245,31 @@ def test_sensitivity_is_the_change_per_decade_and_independent_of_the_batch(taich
         assert r["per_decade"] == pytest.approx((ends[1] - ends[0]) / math.log10(p.upper / p.lower), rel=1e-9)
         assert r["slope_unit"].endswith("per decade")
     assert "| parameter |" in F.sensitivity_markdown(rows)
+
+
+def test_identical_runs_are_run_once_and_equal_to_running_them_again(taichi_cpu, two_models):
+    """Oracle: the same members evaluated without sharing (a fresh memo per call). A scan of the
+    web stiffness over 3 values runs the double rail 3 times and the single rail -- which has no
+    web -- once (4 variants, not 6); the centre value given twice runs once more nowhere; a
+    second call with the shared memo runs nothing; all three give equal values to 1e-12."""
+    doc = {"compare": {"window": "boxcar"},
+           "fit": {"parameters": [{"path": "rail.web.stiffness_N_per_m2", "lower": 1e9, "upper": 2e10}],
+                   "targets": [{"metric": "peak_wheel_rail_force_N", "model": "double", "baseline": "single",
+                                "kind": "change", "paper": 5.0}]}}
+    spec = F.parse_fit_spec(doc, two_models)
+    models = F.fix_time_steps(spec, two_models)
+    X = np.array([[1e9], [4e9], [4e9], [2e10]])
+    memo: dict = {}
+    ev = F.evaluate(spec, models, X, memo=memo)
+    assert ev.n_variants == 4 and len(memo) == 4
+    again = F.evaluate(spec, models, X, memo=memo)
+    assert again.n_variants == 0 and again.n_batches == 0
+    alone = [F.evaluate(spec, models, x[None, :]) for x in X]
+    assert all(a.n_variants == 2 for a in alone)
+    ref = np.array([a.ours[0, 0] for a in alone])
+    np.testing.assert_allclose(ev.ours[:, 0], ref, rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(again.ours, ev.ours)
+    assert ev.ours[1, 0] == ev.ours[2, 0] and len(set(ev.ours[:, 0])) == 3
 
 
 def test_implied_quantities_and_plausibility():

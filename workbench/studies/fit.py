@@ -722,11 +722,24 @@ def _metric_id(t: FitTarget) -> str:
     return f"force_amplitude_N@{t.frequency_Hz}" if t.metric == "force_amplitude_N" else t.metric
 
 
-def evaluate(spec: FitSpec, models: Mapping[str, RunConfig], X: np.ndarray) -> Evaluation:
+def config_key(cfg: RunConfig) -> str:
+    """Everything that enters a variant's run except its label (exact float reprs): two jobs with
+    the same key give the same metrics (a variant's results do not depend on the rest of its
+    batch at a fixed time step; tests/test_fit.py)."""
+    return repr((cfg.vehicle, cfg.track, cfg.rail, cfg.contact, cfg.excitation, cfg.run))
+
+
+def evaluate(spec: FitSpec, models: Mapping[str, RunConfig], X: np.ndarray,
+             memo: dict[str, dict[str, float] | None] | None = None) -> Evaluation:
     """Evaluate the population X [S, N] (values in each parameter's unit): one variant per member
     and per model the targets need, all run together -- one kernel launch per group of variants
     that must share a launch (workbench.engine.runner.batch_key: rail model, web kind, time step, ...).
-    Returns the targets' values, residuals and the weighted misfit per member."""
+    Returns the targets' values, residuals and the weighted misfit per member.
+
+    Identical runs are run once: jobs with the same :func:`config_key` (the single rail of every
+    web-stiffness point, the reference point shared by each parameter's sweep) share one variant.
+    ``memo`` {config key: metrics, None where the run failed}, when given, carries finished runs
+    across calls with the same ``spec`` (sensitivity and web scans) and is updated."""
     from ..engine.runner import batch_key
     t0 = time.perf_counter()
     X = np.atleast_2d(np.asarray(X, dtype=float))
@@ -740,17 +753,22 @@ def evaluate(spec: FitSpec, models: Mapping[str, RunConfig], X: np.ndarray) -> E
                 jobs.append((s, k, member_config(spec, models, k, X[s], label=f"member {s}: {k}")))
             except RailbenchInputError:
                 failed[s] = True
+    memo = {} if memo is None else memo
+    ckeys = [config_key(c) for _, _, c in jobs]
+    todo: dict[str, int] = {}                       # config key -> the job that runs it
+    for j, ck in enumerate(ckeys):
+        if ck not in memo and ck not in todo:
+            todo[ck] = j
     groups: dict[tuple, list[int]] = {}
-    for j, (_, _, c) in enumerate(jobs):
-        groups.setdefault(batch_key(c), []).append(j)
+    for j in todo.values():
+        groups.setdefault(batch_key(jobs[j][2]), []).append(j)
     stats = {"n_batches": 0, "n_variants": 0}
-    metrics: dict[tuple[int, str], dict[str, float]] = {}
     for idx in groups.values():
         done = _run_group([jobs[j][2] for j in idx], stats)     # runner.prepare pins BLAS to one thread
         ok = [(j, d) for j, d in zip(idx, done) if d is not None]
         for j, d in zip(idx, done):
             if d is None:
-                failed[jobs[j][0]] = True
+                memo[ckeys[j]] = None
         # compare_file per kernel launch (one batch: one time axis)
         by_batch: dict[int, list[tuple[int, Any]]] = {}
         for j, d in ok:
@@ -759,7 +777,13 @@ def evaluate(spec: FitSpec, models: Mapping[str, RunConfig], X: np.ndarray) -> E
             vals = _metric_values([d for _, d in members], [jobs[j][1] for j, _ in members],
                                   [jobs[j][0] for j, _ in members], spec.targets, spec.compare)
             for (j, _), v in zip(members, vals):
-                metrics[(jobs[j][0], jobs[j][1])] = v
+                memo[ckeys[j]] = v
+    metrics: dict[tuple[int, str], dict[str, float]] = {}
+    for (s, k, _), ck in zip(jobs, ckeys):
+        if memo[ck] is None:
+            failed[s] = True
+        else:
+            metrics[(s, k)] = memo[ck]
     nT = len(spec.targets)
     ours = np.full((S, nT), np.nan)
     res = np.full((S, nT), np.nan)
@@ -877,6 +901,7 @@ class _Cache:
     def save(self) -> None:
         if self.path is None:
             return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.path.with_name(self.path.name + ".tmp")
         tmp.write_text(json.dumps({"key": self.key, "rows": self.rows}))
         os.replace(tmp, self.path)
@@ -972,7 +997,7 @@ def reference_point(spec: FitSpec, reference: Mapping[str, float] | None = None)
 
 
 def sensitivity(spec: FitSpec, models: Mapping[str, RunConfig], points: int | None = None,
-                reference: Mapping[str, float] | None = None) -> list[dict]:
+                reference: Mapping[str, float] | None = None, memo: dict | None = None) -> list[dict]:
     """One-at-a-time sensitivity: each parameter at ``points`` values across its range (evenly in
     the optimiser's coordinate), the others at the reference (:func:`reference_point`); every
     point of every parameter in one :func:`evaluate` call (one launch per rail model).
@@ -982,7 +1007,8 @@ def sensitivity(spec: FitSpec, models: Mapping[str, RunConfig], points: int | No
     each), ``paper``, ``per_decade``: the least-squares slope of ``ours`` against log10 of the
     parameter, i.e. the claim's change per decade of the parameter [target_unit per decade]
     (for a linear-scale parameter with lower <= 0: per unit of the parameter, ``slope_unit`` says
-    which), ``span``: max - min of ``ours`` across the range, ``misfit``: the member misfits."""
+    which), ``span``: max - min of ``ours`` across the range, ``misfit``: the member misfits.
+    ``memo``: finished runs shared with other calls (:func:`evaluate`)."""
     n = int(points or spec.sensitivity_points)
     models = fix_time_steps(spec, models)
     x0 = reference_point(spec, reference)
@@ -994,7 +1020,7 @@ def sensitivity(spec: FitSpec, models: Mapping[str, RunConfig], points: int | No
             x[j] = float(p.to_physical(u))
             X.append(x)
             owner.append(j)
-    ev = evaluate(spec, models, np.array(X))
+    ev = evaluate(spec, models, np.array(X), memo=memo)
     owner = np.array(owner)
     rows = []
     for j, p in enumerate(spec.parameters):
@@ -1026,7 +1052,7 @@ def sensitivity_markdown(rows: list[dict]) -> str:
 
 
 def scan(spec: FitSpec, models: Mapping[str, RunConfig], path: str, values: Sequence[float],
-         reference: Mapping[str, float] | None = None) -> Evaluation:
+         reference: Mapping[str, float] | None = None, memo: dict | None = None) -> Evaluation:
     """1-D scan: the fit parameter ``path`` at each of ``values`` (its unit), the others at the
     reference, as one :func:`evaluate` call. Scanning the web stiffness for both web kinds: give
     both as models (``double-continuous``, ``double-discrete``) and one target per kind."""
@@ -1041,7 +1067,7 @@ def scan(spec: FitSpec, models: Mapping[str, RunConfig], path: str, values: Sequ
     models = fix_time_steps(spec, models)
     X = np.tile(reference_point(spec, reference), (vals.size, 1))
     X[:, j] = vals
-    return evaluate(spec, models, X)
+    return evaluate(spec, models, X, memo=memo)
 
 
 # ------------------------------------------------------------------------------------------

@@ -52,9 +52,9 @@ def _other_web(models: dict) -> tuple[str, dict] | None:
                        else c) for k, c in models.items()}
 
 
-def _scan_doc(spec, models, kind: str, values: np.ndarray) -> dict:
+def _scan_doc(spec, models, kind: str, values: np.ndarray, memo: dict | None = None) -> dict:
     from .fit import implied_quantities, scan
-    ev = scan(spec, models, WEB_PATH, values)
+    ev = scan(spec, models, WEB_PATH, values, memo=memo)
     double = next(k for k in spec.model_keys() if models[k].rail.n_layers == 2)
     from ..inputs.params import with_override
     cut_on = [implied_quantities(with_override(models[double], WEB_PATH, float(v)))["web_cut_on_Hz"] for v in values]
@@ -140,16 +140,17 @@ def run_fit_study(study, out: str | Path, overwrite: bool = False, sensitivity_o
     say(f"sensitivity: {spec.n_parameters} parameter(s) x {spec.sensitivity_points} values, one batch per model")
     swapped = _other_web(models)                  # before the steps are fixed: its own web, its own step
     models = F.fix_time_steps(spec, models)       # once: sensitivity, scans and fit reuse the fixed steps
-    sens = F.sensitivity(spec, models)
+    memo: dict = {}                               # runs shared by the sensitivity and both scans
+    sens = F.sensitivity(spec, models, memo=memo)
     scans = []
     web = next((p for p in spec.parameters if p.path == WEB_PATH), None)
     if web is not None:
         values = web.to_physical(np.linspace(0.0, 1.0, SCAN_POINTS))
         own = next(c.rail.web.kind for c in models.values() if c.rail.n_layers == 2 and c.rail.web is not None)
         say(f"web scans: {SCAN_POINTS} stiffnesses, {own} and the other web kind")
-        scans.append(_scan_doc(spec, models, own, values))
+        scans.append(_scan_doc(spec, models, own, values, memo))
         if swapped is not None:
-            scans.append(_scan_doc(spec, swapped[1], swapped[0], values))
+            scans.append(_scan_doc(spec, swapped[1], swapped[0], values, memo))
     fit_doc = None
     if not sensitivity_only:
         say(f"differential evolution: population {spec.popsize * spec.n_parameters}, up to {spec.maxiter} "
