@@ -6,6 +6,7 @@ margins), 0.02 s at 300 km/h over one 0.1 m harmonic, output at 5 kHz."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 
 import numpy as np
@@ -489,3 +490,61 @@ def test_a_bad_fit_section_stops_the_study_before_anything_runs(tmp_path):
         r = CliRunner().invoke(app, args)
         assert r.exit_code == 2 and "fit.parameters[0].path" in r.output, (args, r.output)
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_a_fit_document_written_before_inequality_targets_still_renders():
+    """Oracle: the document format of the previous version (targets and sensitivity rows with
+    ``paper`` only, scans without ``residuals``): the report's section, the CLI tables and the
+    index sentences show the paper's number as before instead of failing."""
+    from workbench.cli import _fit_tables
+    from workbench.report.content import _implications
+    from workbench.studies.fit_run import goal_of, summary_sentences
+    par = {"path": PAD, "lower": 3e7, "upper": 3e8, "scale": "log", "unit": "N/m"}
+    tgt = {"name": "Peak force (double vs single)", "unit": "%", "kind": "change", "metric": "peak_wheel_rail_force_N",
+           "paper": 9.0}
+    row = {"parameter": PAD, "unit": "N/m", "target": tgt["name"], "target_unit": "%", "values": [3e7, 3e8],
+           "ours": [1.0, 4.0], "paper": 9.0, "per_decade": 3.0, "slope_unit": "% per decade", "span": 3.0,
+           "misfit": [7.1, 2.8]}
+    scan = {"web_kind": "continuous", "stiffness_N_per_m2": [1e9, 2e9], "web_cut_on_Hz": [2400.0, 3400.0],
+            "ours": [[8.0], [5.0]], "misfit": [0.11, 1.78], "failed": [False, False]}
+    doc = {"targets": [tgt], "parameters": [par], "sensitivity": [row], "scans": [scan], "fit": None,
+           "reference": {PAD: 9.5e7}, "conflicts": []}
+    assert goal_of(tgt) == (9.0, "+9 %") and goal_of(row) == (9.0, "+9 %")
+    assert _implications(doc) is not None
+    assert len(_fit_tables(doc)) == 2
+    assert "(paper +9 %)" in summary_sentences(doc)[0]
+
+
+def test_a_joint_fit_is_each_studys_own_evaluation_with_one_track(taichi_cpu, two_models):
+    """Oracle: each study's own evaluation. Two "studies" on the same tiny rails but different
+    [compare] windows (boxcar, hann) and claims; the joint evaluation of one parameter vector
+    must give each claim exactly the value its own study gives (each model's metrics with its
+    study's window), the parameter must act on every model of both studies, and bounds that
+    differ between the studies are refused naming the path."""
+    def part(window, paper, web):
+        doc = {"compare": {"window": window},
+               "fit": {"parameters": [{"path": PAD, "lower": 3e7, "upper": 3e8}]
+                       + ([{"path": "rail.web.stiffness_N_per_m2", "lower": 1e9, "upper": 2e10}] if web else []),
+                       "targets": [{"metric": "rms 0-200 Hz", "model": "double", "baseline": "single", "kind": "change",
+                                    "paper": paper}]}}
+        return F.parse_fit_spec(doc, two_models)
+    a, b = part("boxcar", 5.0, True), part("hann", 1.0, False)
+    spec, models = F.joint_spec([("A", a, two_models), ("B", b, two_models)])
+    assert [p.path for p in spec.parameters] == [PAD, "rail.web.stiffness_N_per_m2"]
+    assert set(spec.parameters[0].models) == {"A:single", "A:double", "B:single", "B:double"}
+    assert set(spec.parameters[1].models) == {"A:double", "B:double"}     # the web of B's double as well
+    assert spec.compare_of("B:double")["window"] == "hann" and spec.compare_of("A:single")["window"] == "boxcar"
+    assert [t.claim for t in spec.targets] == ["A: rms 0-200 Hz", "B: rms 0-200 Hz"]
+    x = np.array([[1.2e8, 4e9]])
+    models = F.fix_time_steps(spec, models)
+    joint = F.evaluate(spec, models, x)
+    own_a = F.evaluate(a, {"single": models["A:single"], "double": models["A:double"]}, x)
+    own_b = F.evaluate(dataclasses.replace(b, parameters=a.parameters),
+                       {"single": models["B:single"], "double": models["B:double"]}, x)
+    assert joint.ours[0, 0] == own_a.ours[0, 0] and joint.ours[0, 1] == own_b.ours[0, 0]
+    assert joint.ours[0, 0] != joint.ours[0, 1]                           # the windows differ
+    bad = part("hann", 1.0, False)
+    bad = dataclasses.replace(bad, parameters=(dataclasses.replace(bad.parameters[0], upper=1e9),))
+    with pytest.raises(RailbenchInputError) as exc:
+        F.joint_spec([("A", a, two_models), ("B", bad, two_models)])
+    assert PAD in exc.value.field

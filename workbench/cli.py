@@ -479,6 +479,8 @@ def _fit_tables(doc: dict) -> list:
     """The fit document (workbench.studies.fit_run) as rich Tables: sensitivity, web scans, best fit."""
     from rich.markup import escape
     from rich.table import Table
+
+    from .studies.fit_run import goal_of
     out = []
     t = Table(title="Sensitivity: each claim's change per decade of each parameter (others at the range centre)",
               title_justify="left", header_style="bold")
@@ -487,7 +489,7 @@ def _fit_tables(doc: dict) -> list:
     for r in doc["sensitivity"]:
         t.add_row(escape(f"{r['parameter']} [{r['unit']}]"), escape(r["target"]),
                   escape(f"{r['per_decade']:+.3g} {r['slope_unit']}"), f"{r['span']:.3g} {r['target_unit']}",
-                  r["goal_text"])
+                  goal_of(r)[1])
     out.append(t)
     names = [x["name"] for x in doc["targets"]]
     for sc in doc["scans"]:
@@ -509,7 +511,7 @@ def _fit_tables(doc: dict) -> list:
         for c in ("claim", "paper", "ours", "residual [tolerances]"):
             t.add_column(c, justify="left" if c == "claim" else "right")
         for x in fit["targets"]:
-            t.add_row(escape(x["claim"]), escape(x["goal_text"]), f"{x['ours']:+.3g} {x['unit']}",
+            t.add_row(escape(x["claim"]), escape(goal_of(x)[1]), f"{x['ours']:+.3g} {x['unit']}",
                       f"{x['residual']:+.2f}")
         out.append(t)
         t = Table(title="Best-fit parameters against the cited ranges", title_justify="left", header_style="bold")
@@ -524,7 +526,8 @@ def _fit_tables(doc: dict) -> list:
 
 @app.command()
 def fit(
-    study: Annotated[str, typer.Argument(help="study name (railbench study list) or file with a [fit] table")],
+    study: Annotated[list[str], typer.Argument(help="study name (railbench study list) or file with a [fit] table; "
+                                               "two or more: one joint fit of all their claims with one track")],
     out: Annotated[Path, typer.Option("--out", help="folder for the fit document (JSON)")] = Path("results"),
     quick: Annotated[bool, typer.Option("--quick", help="the reduced size (\\[size.quick])")] = False,
     sensitivity_only: Annotated[bool, typer.Option("--sensitivity-only", help="the sensitivity table and web "
@@ -535,17 +538,24 @@ def fit(
     does not print, misfit scans against the web stiffness for both web kinds, and a
     differential-evolution fit (one batch of variants per generation) with the best set, the
     residual of each claim, the implied physical quantities and a plausibility verdict per
-    parameter (docs/fit.md)."""
+    parameter (docs/fit.md). Several studies: one joint fit, each member one track for every
+    study's claims (pad, ballast, web the same everywhere)."""
     from rich.console import Console
 
-    from .studies.fit_run import run_fit_study
+    from .studies.fit_run import run_fit_study, run_joint_fit
     from .studies.study import load_study
     try:
-        s = load_study(study, "quick" if quick else "full")
-        if s.fit is None:
-            raise RailbenchInputError("STUDY", study, "has no [fit] table (docs/fit.md)")
-        path, doc = run_fit_study(s, out, overwrite=overwrite, sensitivity_only=sensitivity_only,
-                                  progress=lambda m: typer.echo(m, err=True))
+        loaded = [load_study(name, "quick" if quick else "full") for name in study]
+        for name, s in zip(study, loaded):
+            if s.fit is None:
+                raise RailbenchInputError("STUDY", name, "has no [fit] table (docs/fit.md)")
+        say = (lambda m: typer.echo(m, err=True))
+        if len(loaded) == 1:
+            path, doc = run_fit_study(loaded[0], out, overwrite=overwrite, sensitivity_only=sensitivity_only,
+                                      progress=say)
+        else:
+            path, doc = run_joint_fit(loaded, out, overwrite=overwrite, sensitivity_only=sensitivity_only,
+                                      progress=say)
     except RailbenchInputError as exc:
         _fail(str(exc))
     import shutil

@@ -125,12 +125,14 @@ def _range_position(value: float, par: dict) -> float:
 def _goal_lines(ax, target: dict) -> None:
     """The claim on a panel (dotted red): the paper's number, the edge of an inequality
     ("increase" / "decrease"), or the +-tolerance band of "close"."""
-    label = f"paper {target['goal_text']}"
+    from ..studies.fit_run import goal_of
+    goal, text = goal_of(target)
+    label = f"paper {text}"
     if target.get("expect") == "close":
         tol = float(target["tolerance"])
         ax.axhspan(-tol, tol, color="#b22222", alpha=0.08, label=label)
     else:
-        ax.axhline(float(target["goal"]), color="#b22222", lw=1.0, ls=":", label=label)
+        ax.axhline(goal, color="#b22222", lw=1.0, ls=":", label=label)
 
 
 def _sensitivity_figure(doc: dict, names: list[str]) -> Fig:
@@ -166,6 +168,7 @@ def _implications(doc: dict | None) -> Section | None:
     residuals, implied quantities and plausibility verdicts, and the conflicts."""
     if not doc:
         return None
+    from ..studies.fit_run import goal_of
     s = Section("implications")
     names = [t["name"] for t in doc["targets"]]
     s.blocks.append(Para(
@@ -176,7 +179,7 @@ def _implications(doc: dict | None) -> Section | None:
            if doc.get("fit") else "(at the full size, railbench paper --full) a differential-evolution fit.")))
     s.blocks.append(Table(["parameter", "claim", "change per decade", "span across the range", "paper"],
                           [[f"{r['parameter']} [{r['unit']}]", r["target"], f"{r['per_decade']:+.3g} {r['slope_unit']}",
-                            f"{r['span']:.3g} {r['target_unit']}", r["goal_text"]]
+                            f"{r['span']:.3g} {r['target_unit']}", goal_of(r)[1]]
                            for r in doc["sensitivity"]],
                           "One parameter at a time across its range, the others at the range centres "
                           "(geometric mean): " + ", ".join(f"{k} = {v:.3g}" for k, v in doc["reference"].items())
@@ -216,7 +219,7 @@ def _implications(doc: dict | None) -> Section | None:
     fit = doc.get("fit")
     if fit:
         s.blocks.append(Table(["claim", "paper", "best fit", "residual [tolerances]"],
-                              [[x["claim"], x["goal_text"], f"{x['ours']:+.3g} {x['unit']}",
+                              [[x["claim"], goal_of(x)[1], f"{x['ours']:+.3g} {x['unit']}",
                                 f"{x['residual']:+.2f}"] for x in fit["targets"]],
                               f"Best fit after {fit['generations']} generation(s), {fit['n_evaluations']} members "
                               f"(misfit {fit['misfit']:.3g}): " + ", ".join(f"{k} = {v:.3g}" for k, v in fit["best"].items())

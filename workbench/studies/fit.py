@@ -233,6 +233,11 @@ class FitSpec:
     sensitivity_points: int = 5
     time_step_share: float | None = None     # share of the box's smallest stability limit (None: the runner's 0.8)
     compare: dict = field(default_factory=dict, hash=False)
+    model_compare: dict = field(default_factory=dict, hash=False)   # {model key: [compare]} of a joint fit
+
+    def compare_of(self, model: str) -> dict:
+        """The [compare] settings the metrics of ``model`` use (its study's, in a joint fit)."""
+        return self.model_compare.get(model, self.compare)
 
     @property
     def n_parameters(self) -> int:
@@ -596,8 +601,9 @@ def check_spec(spec: FitSpec, models: Mapping[str, RunConfig]) -> None:
         _check_parameter(p, where, models)
     for i, t in enumerate(spec.targets):
         where = f"fit.targets[{i}]"
-        if t.metric not in allowed_metrics(spec.compare):
-            raise RailbenchInputError(f"{where}.metric", t.metric, "allowed: " + ", ".join(allowed_metrics(spec.compare)))
+        allowed = allowed_metrics(spec.compare_of(t.model))
+        if t.metric not in allowed:
+            raise RailbenchInputError(f"{where}.metric", t.metric, "allowed: " + ", ".join(allowed))
         if t.kind not in ("change", "value"):
             raise RailbenchInputError(f"{where}.kind", t.kind, "allowed: one of 'change', 'value'")
         for k, name in (("model", t.model), ("baseline", t.baseline if t.kind == "change" else t.model)):
@@ -737,7 +743,8 @@ def evaluate(spec: FitSpec, models: Mapping[str, RunConfig], X: np.ndarray,
     Returns the targets' values, residuals and the weighted misfit per member.
 
     Identical runs are run once: jobs with the same :func:`config_key` (the single rail of every
-    web-stiffness point, the reference point shared by each parameter's sweep) share one variant.
+    web-stiffness point, the reference point shared by each parameter's sweep) and the same metric
+    settings (the studies of a joint fit may differ in their [compare]) share one variant.
     ``memo`` {config key: metrics, None where the run failed}, when given, carries finished runs
     across calls with the same ``spec`` (sensitivity and web scans) and is updated."""
     from ..engine.runner import batch_key
@@ -754,14 +761,15 @@ def evaluate(spec: FitSpec, models: Mapping[str, RunConfig], X: np.ndarray,
             except RailbenchInputError:
                 failed[s] = True
     memo = {} if memo is None else memo
-    ckeys = [config_key(c) for _, _, c in jobs]
+    cmps = {k: json.dumps(spec.compare_of(k), sort_keys=True, default=str) for k in keys}
+    ckeys = [config_key(c) + "|" + cmps[k] for _, k, c in jobs]      # same run and same metric settings
     todo: dict[str, int] = {}                       # config key -> the job that runs it
     for j, ck in enumerate(ckeys):
         if ck not in memo and ck not in todo:
             todo[ck] = j
     groups: dict[tuple, list[int]] = {}
-    for j in todo.values():
-        groups.setdefault(batch_key(jobs[j][2]), []).append(j)
+    for j in todo.values():                         # one launch per batch key and per study's [compare]
+        groups.setdefault((batch_key(jobs[j][2]), cmps[jobs[j][1]]), []).append(j)
     stats = {"n_batches": 0, "n_variants": 0}
     for idx in groups.values():
         done = _run_group([jobs[j][2] for j in idx], stats)     # runner.prepare pins BLAS to one thread
@@ -775,7 +783,8 @@ def evaluate(spec: FitSpec, models: Mapping[str, RunConfig], X: np.ndarray,
             by_batch.setdefault(id(d[0]), []).append((j, d))
         for members in by_batch.values():
             vals = _metric_values([d for _, d in members], [jobs[j][1] for j, _ in members],
-                                  [jobs[j][0] for j, _ in members], spec.targets, spec.compare)
+                                  [jobs[j][0] for j, _ in members], spec.targets,
+                                  spec.compare_of(jobs[members[0][0]][1]))
             for (j, _), v in zip(members, vals):
                 memo[ckeys[j]] = v
     metrics: dict[tuple[int, str], dict[str, float]] = {}
@@ -1154,6 +1163,51 @@ def plausibility(best_configs: Mapping[str, RunConfig], spec: FitSpec, ranges: M
             out.append({"quantity": q, "model": key, "value": v, "unit": unit, "lower": lo, "upper": hi,
                         "verdict": verdict, "sources": src, "note": note})
     return out
+
+
+def joint_spec(parts: Sequence[tuple[str, FitSpec, Mapping[str, RunConfig]]]) -> tuple[FitSpec, dict[str, RunConfig]]:
+    """One fit over several studies' claims with *one* track: ``parts`` are (study name, its
+    validated FitSpec, its models). The models are renamed ``<study>:<key>``; the targets keep
+    their claims, named with the study; every parameter (the union by path) acts on every model
+    of every study that has the field, so that a member is one track for all the claims. A path
+    given by two studies must have the same bounds, scale and unit. Each model's metrics use its
+    own study's [compare] settings. Optimiser: the largest popsize and maxiter, the first seed,
+    the smallest tol, sensitivity_points and time_step_share of the parts."""
+    if len(parts) < 2:
+        raise RailbenchInputError("STUDY", [p[0] for p in parts], "a joint fit needs two or more studies")
+    models: dict[str, RunConfig] = {}
+    model_compare: dict[str, dict] = {}
+    targets: list[FitTarget] = []
+    by_path: dict[str, tuple[str, FitParameter]] = {}
+    for name, spec, ms in parts:
+        for k, cfg in ms.items():
+            models[f"{name}:{k}"] = cfg
+            model_compare[f"{name}:{k}"] = dict(spec.compare)
+        for t in spec.targets:
+            targets.append(dataclasses.replace(t, model=f"{name}:{t.model}",
+                                               baseline=f"{name}:{t.baseline}" if t.baseline else None,
+                                               claim=f"{name}: {t.claim or t.metric}"))
+        for p in spec.parameters:
+            if p.path in by_path:
+                first, q = by_path[p.path]
+                if (q.lower, q.upper, q.scale, q.unit) != (p.lower, p.upper, p.scale, p.unit):
+                    raise RailbenchInputError(f"{name}: fit.parameters.{p.path}", f"{p.lower:g} .. {p.upper:g} {p.scale}",
+                                              f"must equal {first}'s {q.lower:g} .. {q.upper:g} {q.scale} [{q.unit}] "
+                                              "in a joint fit (one track for every claim)")
+            else:
+                by_path[p.path] = (name, p)
+    params = tuple(_check_parameter(dataclasses.replace(p, models=()), f"fit.parameters.{p.path}", models)
+                   for _, p in by_path.values())
+    specs = [sp for _, sp, _ in parts]
+    shares = [sp.time_step_share for sp in specs if sp.time_step_share is not None]
+    spec = FitSpec(parameters=params, targets=tuple(targets), popsize=max(sp.popsize for sp in specs),
+                   maxiter=max(sp.maxiter for sp in specs), seed=specs[0].seed, tol=min(sp.tol for sp in specs),
+                   mutation=specs[0].mutation, recombination=specs[0].recombination, init=specs[0].init,
+                   sensitivity_points=min(sp.sensitivity_points for sp in specs),
+                   time_step_share=min(shares) if shares else None, compare=dict(specs[0].compare),
+                   model_compare=model_compare)
+    check_spec(spec, models)
+    return spec, models
 
 
 def run_fit(doc: Mapping[str, Any], models: Mapping[str, RunConfig], cache_path: str | Path | None = None,

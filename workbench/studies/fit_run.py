@@ -118,14 +118,37 @@ def run_fit_study(study, out: str | Path, overwrite: bool = False, sensitivity_o
     is reused when it has what is asked (a fit, or the sensitivity part only); a different one is
     replaced only with ``overwrite``."""
     from . import fit as F
-    from ..schema.files import atomic_write_bytes
     if study.fit is None:
         raise RailbenchInputError("STUDY", study.name, "has no [fit] table (docs/fit.md)")
+    return _run(study.name, study.size, study.fit, F.study_models(study), fit_path(out, study), overwrite,
+                sensitivity_only, progress)
+
+
+def run_joint_fit(studies: list, out: str | Path, overwrite: bool = False, sensitivity_only: bool = False,
+                  progress: Callable[[str], None] | None = None) -> tuple[Path, dict]:
+    """:func:`run_fit_study` for the claims of several studies with one track
+    (workbench.studies.fit.joint_spec): every member is one set of parameters applied to every
+    study's models. Writes ``<out>/joint-<study>+<study>.<size>.fit.json``."""
+    from . import fit as F
+    for st in studies:
+        if st.fit is None:
+            raise RailbenchInputError("STUDY", st.name, "has no [fit] table (docs/fit.md)")
+    sizes = {st.size for st in studies}
+    if len(sizes) != 1:
+        raise RailbenchInputError("--quick", sorted(sizes), "every study of a joint fit must have the same size")
+    spec, models = F.joint_spec([(st.name, st.fit, F.study_models(st)) for st in studies])
+    name = "joint-" + "+".join(st.name for st in studies)
+    size = sizes.pop()
+    path = Path(out) / f"{name}{'.quick' if size == 'quick' else ''}.fit.json"
+    return _run(name, size, spec, models, path, overwrite, sensitivity_only, progress)
+
+
+def _run(name: str, size: str, spec, models: dict, path: Path, overwrite: bool, sensitivity_only: bool,
+         progress: Callable[[str], None] | None) -> tuple[Path, dict]:
+    from . import fit as F
+    from ..schema.files import atomic_write_bytes
     say = progress or (lambda _msg: None)
-    spec = study.fit
-    models = F.study_models(study)
     key = F.spec_hash(spec, models)
-    path = fit_path(out, study)
     if path.exists():
         old = load_fit_doc(path) or {}
         if old.get("hash") == key and (sensitivity_only or old.get("fit") is not None):
@@ -164,7 +187,7 @@ def run_fit_study(study, out: str | Path, overwrite: bool = False, sensitivity_o
                    "plausibility": F.plausibility(res.best_configs, spec)}
     implied_ref = {k: F.implied_quantities(F.member_config(spec, models, k, ref_x)) for k in spec.model_keys()}
     doc: dict[str, Any] = {
-        "format": FORMAT, "study": study.name, "size": study.size, "hash": key,
+        "format": FORMAT, "study": name, "size": size, "hash": key,
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "parameters": [dataclasses.asdict(p) for p in spec.parameters],
         "targets": [t.summary() for t in spec.targets],
@@ -185,6 +208,15 @@ def _jsonable(x):
     if isinstance(x, tuple):
         return list(x)
     return str(x)
+
+
+def goal_of(d: dict) -> tuple[float, str]:
+    """(goal value, goal text) of a target, sensitivity row or best-fit entry of a fit document;
+    documents written before inequality targets existed have only ``paper``."""
+    if "goal_text" in d:
+        return float(d["goal"]), str(d["goal_text"])
+    unit = d.get("target_unit", d.get("unit", ""))          # a sensitivity row: "unit" is the parameter's
+    return float(d["paper"]), f"{float(d['paper']):+g} {unit}"
 
 
 def load_fit_doc(path: str | Path) -> dict | None:
@@ -211,7 +243,7 @@ def summary_sentences(doc: dict) -> list[str]:
         misfit = np.asarray(sc["misfit"], dtype=float)
         units = [t["unit"] for t in doc["targets"]]
         parts = [f"{n}: {np.nanmin(ours[:, j]):+.3g} .. {np.nanmax(ours[:, j]):+.3g} {units[j]} (paper "
-                 f"{doc['targets'][j]['goal_text']})" for j, n in enumerate(names)]
+                 f"{goal_of(doc['targets'][j])[1]})" for j, n in enumerate(names)]
         k = int(np.nanargmin(misfit))
         res = np.asarray(sc.get("residuals", []), dtype=float)
         met = [f"{x:.0f}" for x, r in zip(f, res) if np.all(np.abs(r) <= 1.0)] if res.size else []
