@@ -548,3 +548,38 @@ def test_a_joint_fit_is_each_studys_own_evaluation_with_one_track(taichi_cpu, tw
     with pytest.raises(RailbenchInputError) as exc:
         F.joint_spec([("A", a, two_models), ("B", bad, two_models)])
     assert PAD in exc.value.field
+
+
+def test_railbench_fit_of_two_studies_writes_one_joint_document(taichi_cpu, tmp_path):
+    """Oracle: the single-study document of each part. ``railbench fit A B --sensitivity-only``
+    writes joint-A+B.fit.json whose targets are both studies' claims (named with the study) and
+    whose sensitivity value of each claim at the web's upper bound equals that study's own
+    document's (same member, same step rules; 1e-9); a study without [fit] is refused by name."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from workbench.cli import app
+    a = tmp_path / "tiny-a.toml"
+    a.write_text(TINY_STUDY.replace('name = "tiny-fit"', 'name = "tiny-a"'))
+    b = tmp_path / "tiny-b.toml"
+    b.write_text(TINY_STUDY.replace('name = "tiny-fit"', 'name = "tiny-b"').replace('window = "boxcar"',
+                                                                                 'window = "hann"'))
+    cli = CliRunner()
+    out = tmp_path / "out"
+    r = cli.invoke(app, ["fit", str(a), str(b), "--sensitivity-only", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    doc = json.loads((out / "joint-tiny-a+tiny-b.fit.json").read_text())
+    assert [t["name"].split(":")[0] for t in doc["targets"]] == ["tiny-a", "tiny-a", "tiny-b", "tiny-b"]
+    for part in (a, b):
+        r = cli.invoke(app, ["fit", str(part), "--sensitivity-only", "--out", str(out)])
+        assert r.exit_code == 0, r.output
+        own = json.loads((out / f"{part.stem}.fit.json").read_text())
+        for row in own["sensitivity"]:
+            joint = next(x for x in doc["sensitivity"] if x["target"].startswith(f"{part.stem}: ")
+                         and x["target"].split(" (")[0].endswith(row["target"].split(" (")[0]))
+            np.testing.assert_allclose(joint["ours"], row["ours"], rtol=1e-9, atol=1e-9)
+    c = tmp_path / "no-fit.toml"
+    c.write_text(TINY_STUDY.replace('name = "tiny-fit"', 'name = "no-fit"').split("[fit]")[0])
+    r = cli.invoke(app, ["fit", str(a), str(c), "--out", str(out)])
+    assert r.exit_code == 2 and "no [fit] table" in r.output, r.output
