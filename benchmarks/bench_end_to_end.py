@@ -115,16 +115,24 @@ def main() -> None:
             note="stability cache cleared: the whole set-up")
     n_lo, n_hi = (4, 24) if args.quick else (10, 70)
     discrete = with_override(with_override(double, "rail.web.kind", "discrete"), "rail.web.stiffness_N_per_m2", 4.2857e9)
+    def per_point(model, cfg, **kw):
+        t_lo, _ = timed(lambda: track_receptance(model, cfg.rail, cfg.track, cfg.vehicle,
+                                                 np.geomspace(20.0, 3000.0, n_lo), n_bays=120, **kw), reps)
+        t_hi, spread = timed(lambda: track_receptance(model, cfg.rail, cfg.track, cfg.vehicle,
+                                                      np.geomspace(20.0, 3000.0, n_hi), n_bays=120, **kw), reps)
+        per = (t_hi - t_lo) / (n_hi - n_lo)
+        return per, spread, t_lo - n_lo * per
+
     for name, cfg, model in (("modal single", single, single.rail.model), ("modal double", double, double.rail.model),
                              ("modal double, discrete web", discrete, double.rail.model),
                              ("FE single", single, "fe-timoshenko"), ("FE double", double, "fe-double-timoshenko")):
-        t_lo, _ = timed(lambda: track_receptance(model, cfg.rail, cfg.track, cfg.vehicle,
-                                                 np.geomspace(20.0, 3000.0, n_lo), n_bays=120), reps)
-        t_hi, spread = timed(lambda: track_receptance(model, cfg.rail, cfg.track, cfg.vehicle,
-                                                      np.geomspace(20.0, 3000.0, n_hi), n_bays=120), reps)
-        per = (t_hi - t_lo) / (n_hi - n_lo)
+        per, spread, setup = per_point(model, cfg)
         row(f"receptance {name}, 120 bays, per point ({n_hi} - {n_lo} points)", 1e3 * per, spread, "ms/point",
-            f"target <= 5 ms; set-up {t_lo - n_lo * per:.2f} s")
+            f"target <= 5 ms; set-up {setup:.2f} s")
+        if model.startswith("modal-"):                 # side by side: A0 by one sparse LU (the previous path)
+            old, _, _ = per_point(model, cfg, split_blocks=False)
+            row("  ... A0's blocks batched dense vs one sparse LU of A0", old / per, 0.0, "x",
+                f"one LU: {1e3 * old:.2f} ms/point")
     cu = cuda_row(args.quick)
     if cu == "SKIP":
         print(f"{'CUDA: modal kernel, reference problem, V = 4096':<58} skipped: no CUDA device on this machine")

@@ -250,9 +250,10 @@ def test_log_spaced_grid_peak_refinement_and_band_means():
 def test_modal_woodbury_solve_equals_the_dense_solve(rail, extra, layers):
     """Oracle: the whole assembled modal system solved densely (LAPACK zgesv, ``dense=True``) - the
     default path splits it into a sparse block-diagonal part and the sleeper-point terms of rank
-    N_s (pads) or 2 N_s (pads and a discrete web) and applies the Woodbury identity. The two are
-    the same linear algebra, so they agree to round-off: within 1e-9 of each receptance's
-    largest value, at frequencies through the support resonances and around pinned-pinned, with
+    N_s (pads) or 2 N_s (pads and a discrete web) and applies the Woodbury identity, with A0's
+    small independent blocks solved as batched dense systems (or, ``split_blocks=False``, all of
+    A0 by one sparse LU). They are the same linear algebra, so they agree to round-off: within
+    1e-9 of each receptance's largest value, at frequencies through the support resonances and around pinned-pinned, with
     the supports' three layers or the sleepers held fixed."""
     from workbench.inputs.params import with_override
     c = configs(rail=rail, cutoff=3000.0, extra=extra)[0]
@@ -261,7 +262,9 @@ def test_modal_woodbury_solve_equals_the_dense_solve(rail, extra, layers):
     model = "modal-timoshenko" if rail == "single" else "modal-double-timoshenko"
     a = track_receptance(model, c.rail, c.track, c.vehicle, f, n_bays=60)
     b = track_receptance(model, c.rail, c.track, c.vehicle, f, n_bays=60, dense=True)
-    for x, y in ((a.point_m_per_N, b.point_m_per_N), (a.transfer_m_per_N, b.transfer_m_per_N),
-                 (a.foot_point_m_per_N, b.foot_point_m_per_N)):
-        if y is not None:
-            assert np.max(np.abs(x - y)) <= 1e-9 * np.max(np.abs(y))
+    one_lu = track_receptance(model, c.rail, c.track, c.vehicle, f, n_bays=60, split_blocks=False)
+    for r in (a, one_lu):
+        for x, y in ((r.point_m_per_N, b.point_m_per_N), (r.transfer_m_per_N, b.transfer_m_per_N),
+                     (r.foot_point_m_per_N, b.foot_point_m_per_N)):
+            if y is not None:
+                assert np.max(np.abs(x - y)) <= 1e-9 * np.max(np.abs(y))

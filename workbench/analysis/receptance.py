@@ -220,39 +220,73 @@ def _modal_track(rail: RailParams, track: TrackParams, vehicle: VehicleParams, n
     return m, free
 
 
-def modal_solver(m, f_idx: np.ndarray, F: np.ndarray):
+SMALL_BLOCK = 8        # connected blocks of A0 up to this size are solved as batched dense systems
+
+
+def modal_solver(m, f_idx: np.ndarray, F: np.ndarray, split_blocks: bool = True):
     """solve(w) -> A(w)^-1 F for the modal track's free DOFs f_idx, A = K + i w C - w^2 M, by the
     Woodbury identity on A = A0 + U Z U^T: A0 holds every element that couples the modal
-    coordinates mode by mode or the supports along the track (sparse, nearly block-diagonal: one
-    sparse LU per frequency), U [n, r] the sleeper-point rows of the pads and of a discrete web
+    coordinates mode by mode or the supports along the track (sparse, block-diagonal), U [n, r]
+    the sleeper-point rows of the pads and of a discrete web
     (workbench.model.system.sleeper_point_terms; r = Ns or 2 Ns) and Z = diag(k + i w c). Then
     A^-1 F = X_F - X_U (I + Z U^T X_U)^-1 Z U^T X_F with [X_U, X_F] = A0^-1 [U, F]: one r x r
-    dense solve instead of the n x n one (n ~ 7 Ns for a single rail)."""
+    dense solve instead of the n x n one (n ~ 7 Ns for a single rail).
+
+    A0 falls apart into independent blocks (the connected components of its sparsity graph: a
+    mode with its partner in the other layer and the correction shapes it couples to, 1-3 DOFs;
+    the sleeper-ballast chain along the track). Blocks of up to SMALL_BLOCK DOFs are solved as
+    batched dense systems, the rest by one sparse LU in natural order; U^T X uses only the rows
+    where U is non-zero (the pad-side layer and the sleepers). Equal to the dense solve of the
+    whole system within 1e-9 (tests/test_receptance.py). ``split_blocks`` False: one sparse LU
+    for the whole of A0 (the previous path, kept for the benchmark's side-by-side row)."""
+    from scipy.sparse.csgraph import connected_components
+
     from ..model.system import assemble_linear, sleeper_point_terms
     M, K0, C0 = assemble_linear(m, sleeper_points=False)
+    n = len(f_idx)
     ix = np.ix_(f_idx, f_idx)
     K0, C0 = K0[ix], C0[ix]
-    # one CSC pattern for K0, C0 and the mass: per frequency only the values are combined
-    pattern = sp.csc_matrix(((K0 != 0) | (C0 != 0) | np.eye(len(f_idx), dtype=bool)).astype(float))
-    rows = pattern.indices
-    cols = np.repeat(np.arange(len(f_idx)), np.diff(pattern.indptr))
-    k_val, c_val = K0[rows, cols], C0[rows, cols]
-    m_val = np.where(rows == cols, M[f_idx][cols], 0.0)
+    Mf = np.asarray(M[f_idx], dtype=float)                 # lumped: the diagonal mass [kg or kg m^2]
+    coupled = (K0 != 0) | (C0 != 0)
+    _, label = connected_components(sp.csr_matrix(coupled), directed=False)
+    sizes = np.bincount(label)
+    members = np.argsort(label, kind="stable")
+    starts = np.r_[0, np.cumsum(sizes)]
+    blocks = []                                            # (idx [nb, s], K [nb, s, s], C, M) per block size
+    small = SMALL_BLOCK if split_blocks else 0
+    for size in sorted(set(sizes[sizes <= small].tolist())):
+        comps = np.nonzero(sizes == size)[0]
+        idx = np.stack([members[starts[c]:starts[c] + size] for c in comps])
+        blocks.append((idx, K0[idx[:, :, None], idx[:, None, :]], C0[idx[:, :, None], idx[:, None, :]],
+                       Mf[idx][:, :, None] * np.eye(size)))
+    big = np.sort(np.concatenate([members[starts[c]:starts[c + 1]] for c in np.nonzero(sizes > small)[0]]
+                                 or [np.zeros(0, dtype=int)]))
+    if big.size:                                           # one CSC pattern; per frequency only the values
+        bix = np.ix_(big, big)
+        pattern = sp.csc_matrix((coupled[bix] | np.eye(big.size, dtype=bool)).astype(float))
+        rows = pattern.indices
+        cols = np.repeat(np.arange(big.size), np.diff(pattern.indptr))
+        kb, cb = K0[bix][rows, cols], C0[bix][rows, cols]
+        mb = np.where(rows == cols, Mf[big][cols], 0.0)
     terms = sleeper_point_terms(m)
     U = np.hstack([B[:, f_idx].T for B, _, _ in terms])
     kz = np.concatenate([np.full(B.shape[0], k) for B, k, _ in terms])
     cz = np.concatenate([np.full(B.shape[0], c) for B, _, c in terms])
     r = U.shape[1]
-    Ut = np.ascontiguousarray(U.T)                 # real: U^T X as two real products (half the work)
+    on = np.nonzero(np.any(U != 0, axis=1))[0]             # rows U touches
+    Ut = np.ascontiguousarray(U[on].T)                     # real: U^T X as two real products (half the work)
     rhs = np.hstack([U, F]).astype(complex)
 
     def solve(w):
-        A0 = sp.csc_matrix((k_val + 1j * w * c_val - w * w * m_val, pattern.indices, pattern.indptr),
-                           shape=pattern.shape)
-        # natural order: the modal blocks and the sleeper-ballast chain factor without fill (COLAMD,
-        # MMD: 10-40 % slower here)
-        X = spla.splu(A0, permc_spec="NATURAL").solve(rhs)
-        S = Ut @ X.real + 1j * (Ut @ X.imag)      # [r, r + n_rhs]: U^T A0^-1 [U, F]
+        X = np.empty((n, rhs.shape[1]), dtype=complex)
+        for idx, Kb, Cb, Mb in blocks:
+            X[idx] = np.linalg.inv(Kb + 1j * w * Cb - w * w * Mb) @ rhs[idx]    # 5x a batched solve here
+        if big.size:
+            # natural order: the sleeper-ballast chain factors without fill (COLAMD, MMD: slower here)
+            A0 = sp.csc_matrix((kb + 1j * w * cb - w * w * mb, pattern.indices, pattern.indptr), shape=pattern.shape)
+            X[big] = spla.splu(A0, permc_spec="NATURAL").solve(rhs[big])
+        Xo = X[on]
+        S = Ut @ Xo.real + 1j * (Ut @ Xo.imag)            # [r, r + n_rhs]: U^T A0^-1 [U, F]
         z = (kz + 1j * w * cz)[:, None]
         Y = np.linalg.solve(np.eye(r) + z * S[:, :r], z * S[:, r:])
         return X[:, r:] - X[:, :r] @ Y
@@ -262,7 +296,7 @@ def modal_solver(m, f_idx: np.ndarray, F: np.ndarray):
 def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: VehicleParams,
                      freqs_Hz: np.ndarray, n_bays: int = 120, elements_per_bay: int | None = None,
                      transfer_bays: np.ndarray = EN15461_BAYS, residual: bool = True,
-                     dense: bool = False) -> ReceptanceResult:
+                     dense: bool = False, split_blocks: bool = True) -> ReceptanceResult:
     """Point receptance at mid-span and above a sleeper of the middle bay of a finite track, and
     the transfer receptance from the mid-span drive point to ``transfer_bays`` sleeper bays away
     (default: the 29 EN 15461 positions). Modal rails with ``residual`` carry the static-correction
@@ -270,7 +304,7 @@ def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: 
     point receptances add the drive point's remaining residual compliance c_rem(x), as the contact
     does. FE rails use ``rail.elements_per_bay`` unless ``elements_per_bay`` is given. Modal rails
     are solved by :func:`modal_solver`; ``dense`` True solves the whole assembled system instead
-    (the oracle of tests/test_receptance.py)."""
+    (the oracle of tests/test_receptance.py); ``split_blocks`` is :func:`modal_solver`'s."""
     ls = track.sleeper_spacing_m
     x_mid = (n_bays // 2) * ls                     # a bay boundary = mid-span between two sleepers
     drives = np.array([x_mid, x_mid + 0.5 * ls])
@@ -319,7 +353,7 @@ def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: 
                 return np.linalg.solve(D, F)     # LAPACK zgesv of the whole modal system
             solve = solve_dense
         else:
-            solve = modal_solver(m, f_idx, F)
+            solve = modal_solver(m, f_idx, F, split_blocks)
     elif model == "reference":
         if rail.n_layers != 1:
             raise ValueError("the semi-analytical reference is a single Timoshenko rail")
