@@ -583,3 +583,33 @@ def test_railbench_fit_of_two_studies_writes_one_joint_document(taichi_cpu, tmp_
     c.write_text(TINY_STUDY.replace('name = "tiny-fit"', 'name = "no-fit"').split("[fit]")[0])
     r = cli.invoke(app, ["fit", str(a), str(c), "--out", str(out)])
     assert r.exit_code == 2 and "no [fit] table" in r.output, r.output
+
+
+def test_the_index_page_shows_a_current_joint_fit_and_ignores_a_stale_one(tmp_path):
+    """Oracle: the joint specification's own hash (workbench.studies.fit.spec_hash of joint_spec
+    of the quick harmonic and random studies). A joint fit document in the output folder is
+    shown on the index page of ``railbench paper`` only when it holds a fit made with today's
+    specification; a missing or stale one (other hash) is not; nothing is run."""
+    import json
+
+    from workbench.report.reportindex import write_index
+    from workbench.studies.fit_run import FORMAT, JOINT_PAPER_STUDIES, current_joint_doc, joint_fit_path
+    from workbench.studies.study import load_study
+    studies = [load_study(n, "quick") for n in JOINT_PAPER_STUDIES]
+    assert current_joint_doc(studies, tmp_path) is None
+    spec, models = F.joint_spec([(st.name, st.fit, F.study_models(st)) for st in studies])
+    fit = {"targets": [{"claim": t.name, "unit": t.unit, "goal": t.goal, "goal_text": t.goal_text, "ours": t.goal,
+                        "residual": 0.0} for t in spec.targets],
+           "plausibility": [{"quantity": PAD, "value": 1.3e8, "unit": "N/m", "verdict": "inside"}]}
+    doc = {"format": FORMAT, "study": "joint-paper-harmonic+paper-random", "size": "quick",
+           "hash": F.spec_hash(spec, models), "targets": [t.summary() for t in spec.targets], "scans": [],
+           "sensitivity": [], "fit": fit, "conflicts": []}
+    path = joint_fit_path(studies, tmp_path)
+    assert path.name == "joint-paper-harmonic+paper-random.quick.fit.json"
+    path.write_text(json.dumps(doc))
+    assert current_joint_doc(studies, tmp_path) == path
+    page = write_index(tmp_path / "report" / "index.html", [], [path]).read_text()
+    assert "joint fit: paper-harmonic + paper-random" in page and "railbench fit paper-harmonic paper-random --quick" in page
+    assert "The fit reproduces every targeted claim" in page
+    path.write_text(json.dumps({**doc, "hash": "0" * 64}))
+    assert current_joint_doc(studies, tmp_path) is None

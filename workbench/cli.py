@@ -576,7 +576,8 @@ def paper(
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress bars")] = False,
 ) -> None:
     """The main job: run the seed paper's studies (harmonic, polygon, random, receptance), compare
-    the models and write one report per study plus an index page."""
+    the models and write one report per study plus an index page (at the full size also the joint
+    fit of the harmonic and random claims with one track, docs/fit.md)."""
     from .report.report import write_report
     from .report.reportindex import write_index
     size = "full" if full else "quick"
@@ -599,7 +600,22 @@ def paper(
             reports.append((name, path, write_report(path, out / "report", overwrite=overwrite)))
         except RailbenchInputError as exc:
             _fail(str(exc))
-    write_index(index, reports)
+    # one track for the harmonic and random claims (docs/fit.md): run at the full size (~25 min);
+    # at the quick size shown when `railbench fit paper-harmonic paper-random --quick` left a current one
+    from .studies.fit_run import JOINT_PAPER_STUDIES, current_joint_doc, run_joint_fit
+    from .studies.study import load_study
+    joints = []
+    try:
+        joint = [load_study(n, size) for n in JOINT_PAPER_STUDIES]
+        if full:
+            typer.echo(f"== joint fit: {' + '.join(JOINT_PAPER_STUDIES)} (full)", err=True)
+            joints.append(run_joint_fit(joint, out, overwrite=overwrite, progress=None if quiet else (
+                lambda m: typer.echo(f"fit: {m}", err=True)))[0])
+        elif (p := current_joint_doc(joint, out)) is not None:
+            joints.append(p)
+    except RailbenchInputError as exc:
+        _fail(str(exc))
+    write_index(index, reports, joints)
     typer.echo(f"report: {index}")
 
 

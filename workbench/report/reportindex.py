@@ -14,10 +14,11 @@ table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:
 th{background:#eee}.agrees{color:#176017}.disagrees{color:#a01010}"""
 
 
-def write_index(path: Path, reports: list[tuple[str, Path, dict]]) -> Path:
-    """``reports``: (study name, study file, write_report's result) per study. Laid out by the
-    Jinja2 template workbench/report/templates/index.html.j2; written under a temporary name, fsynced
-    and renamed."""
+def write_index(path: Path, reports: list[tuple[str, Path, dict]], joint_fits: list[Path] = ()) -> Path:
+    """``reports``: (study name, study file, write_report's result) per study; ``joint_fits``: fit
+    documents of joint fits (workbench.studies.fit_run.run_joint_fit), shown after the studies'
+    own. Laid out by the Jinja2 template workbench/report/templates/index.html.j2; written under a
+    temporary name, fsynced and renamed."""
     import jinja2
 
     from ..studies.fit_run import load_fit_doc, summary_sentences
@@ -33,6 +34,14 @@ def write_index(path: Path, reports: list[tuple[str, Path, dict]]) -> Path:
         doc = load_fit_doc(Path(h5).parent / f"{Path(h5).stem}.fit.json")
         if doc:
             fits.append({"name": name, "sentences": summary_sentences(doc)})
+    for jp in joint_fits:
+        doc = load_fit_doc(jp)
+        if doc:
+            studies_in = doc["study"].removeprefix("joint-").split("+")
+            lead = (f"One track for the claims of {' and '.join(studies_in)} together (railbench fit "
+                    f"{' '.join(studies_in)}{' --quick' if doc.get('size') == 'quick' else ''}): every member "
+                    "applies the same pad, ballast and web to every study's models.")
+            fits.append({"name": "joint fit: " + " + ".join(studies_in), "sentences": [lead] + summary_sentences(doc)})
     env = jinja2.Environment(loader=jinja2.PackageLoader("workbench.report", "templates"), autoescape=True,
                              undefined=jinja2.StrictUndefined)
     page = env.get_template("index.html.j2").render(css=CSS, studies=studies, claims=claims, fits=fits)

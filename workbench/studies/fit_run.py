@@ -138,9 +138,28 @@ def run_joint_fit(studies: list, out: str | Path, overwrite: bool = False, sensi
         raise RailbenchInputError("--quick", sorted(sizes), "every study of a joint fit must have the same size")
     spec, models = F.joint_spec([(st.name, st.fit, F.study_models(st)) for st in studies])
     name = "joint-" + "+".join(st.name for st in studies)
-    size = sizes.pop()
-    path = Path(out) / f"{name}{'.quick' if size == 'quick' else ''}.fit.json"
-    return _run(name, size, spec, models, path, overwrite, sensitivity_only, progress)
+    return _run(name, sizes.pop(), spec, models, joint_fit_path(studies, out), overwrite, sensitivity_only, progress)
+
+
+JOINT_PAPER_STUDIES = ("paper-harmonic", "paper-random")      # the studies whose claims one track can meet
+
+
+def joint_fit_path(studies: list, out: str | Path) -> Path:
+    """Where :func:`run_joint_fit` writes the document of ``studies`` (all of one size)."""
+    size = studies[0].size
+    return Path(out) / f"joint-{'+'.join(st.name for st in studies)}{'.quick' if size == 'quick' else ''}.fit.json"
+
+
+def current_joint_doc(studies: list, out: str | Path) -> Path | None:
+    """The joint fit document of ``studies`` in ``out`` if it exists, holds a fit and was made
+    with today's specification and models (same hash); None otherwise. Runs nothing."""
+    from . import fit as F
+    path = joint_fit_path(studies, out)
+    doc = load_fit_doc(path)
+    if not doc or doc.get("fit") is None or any(st.fit is None for st in studies):
+        return None
+    spec, models = F.joint_spec([(st.name, st.fit, F.study_models(st)) for st in studies])
+    return path if doc.get("hash") == F.spec_hash(spec, models) else None
 
 
 def _run(name: str, size: str, spec, models: dict, path: Path, overwrite: bool, sensitivity_only: bool,
