@@ -133,6 +133,10 @@ def main() -> None:
             old, _, _ = per_point(model, cfg, split_blocks=False)
             row("  ... A0's blocks batched dense vs one sparse LU of A0", old / per, 0.0, "x",
                 f"one LU: {1e3 * old:.2f} ms/point")
+        else:                                          # side by side: pivoted SuperLU, COLAMD (the previous path)
+            old, _, _ = per_point(model, cfg, dense=True)
+            row("  ... track-ordered unpivoted LU vs pivoted COLAMD LU", old / per, 0.0, "x",
+                f"pivoted: {1e3 * old:.2f} ms/point")
     cu = cuda_row(args.quick)
     if cu == "SKIP":
         print(f"{'CUDA: modal kernel, reference problem, V = 4096':<58} skipped: no CUDA device on this machine")

@@ -268,3 +268,36 @@ def test_modal_woodbury_solve_equals_the_dense_solve(rail, extra, layers):
                      (r.foot_point_m_per_N, b.foot_point_m_per_N)):
             if y is not None:
                 assert np.max(np.abs(x - y)) <= 1e-9 * np.max(np.abs(y))
+
+
+@pytest.mark.parametrize("model,extra", [("fe-timoshenko", ""), ("fe-double-timoshenko", ""),
+                                         ("fe-double-timoshenko", DISCRETE), ("fe-euler", "")])
+def test_fe_ordered_unpivoted_solve_equals_the_pivoted_solve(model, extra):
+    """Oracle: SuperLU's default factorisation (COLAMD order, partial pivoting; ``dense=True``).
+    The default path orders the DOFs along the track and factorises without pivoting, checking
+    every solve's residual: the same linear system, so the receptances agree to round-off (1e-9 of
+    the largest value) through the support resonances and pinned-pinned. With the residual check
+    made impossible to pass (``residual_tol = -1``) every point falls back to the pivoted
+    factorisation and still gives the same answer - the fall-back path is exercised, not assumed."""
+    from workbench.analysis.receptance import fe_solver
+    from workbench.model.fe_rail import assemble_fe_track
+    rail = "double" if "double" in model else "single"
+    c = configs(rail=rail, cutoff=3000.0, extra=extra)[0]
+    f = np.array([30.0, 95.0, 240.0, 480.0, 900.0, 1020.0, 1060.0, 1100.0, 1500.0, 2500.0])
+    a = track_receptance(model, c.rail, c.track, c.vehicle, f, n_bays=40, elements_per_bay=8)
+    b = track_receptance(model, c.rail, c.track, c.vehicle, f, n_bays=40, elements_per_bay=8, dense=True)
+    for x, y in ((a.point_m_per_N, b.point_m_per_N), (a.transfer_m_per_N, b.transfer_m_per_N),
+                 (a.foot_point_m_per_N, b.foot_point_m_per_N)):
+        if y is not None:
+            assert np.max(np.abs(x - y)) <= 1e-9 * np.max(np.abs(y))
+    fe = assemble_fe_track(model, c.rail, c.track, 40, 8)
+    ls = c.track.sleeper_spacing_m
+    F = np.column_stack([fe.load_vector(0, 20 * ls), fe.load_vector(0, 20.5 * ls)]).astype(complex)
+    ref = fe_solver(fe, F, ordered=False)
+    fast, forced = fe_solver(fe, F), fe_solver(fe, F, residual_tol=-1.0)
+    for w in 2 * np.pi * f:
+        u0 = ref(w)
+        for s in (fast, forced):
+            assert np.max(np.abs(s(w) - u0)) <= 1e-9 * np.max(np.abs(u0))
+    assert (fast.stats.unpivoted, fast.stats.pivoted) == (len(f), 0)
+    assert (forced.stats.unpivoted, forced.stats.pivoted) == (0, len(f))

@@ -371,3 +371,45 @@ def test_report_renders_in_headless_chromium(smoke_report, tmp_path):
     n_png = len(smoke_report["figures"])
     assert res["images"] == n_png and res["sections"] == len(_section_ids(smoke_report["html"].read_text()))
     assert res["bad"] == [], res["bad"]
+
+
+def _joint_doc(study_names, size, residuals):
+    from workbench.studies.fit_run import FORMAT
+    targets = [{"claim": f"{s}: claim {i}", "unit": "%", "goal": 9.0, "goal_text": "+9 %", "ours": 9.0 + r,
+                "residual": r} for i, (s, r) in enumerate(zip(study_names, residuals))]
+    return {"format": FORMAT, "study": "joint-" + "+".join(dict.fromkeys(study_names)), "size": size,
+            "hash": "0" * 64, "targets": [], "scans": [], "sensitivity": [], "conflicts": [],
+            "fit": {"targets": targets, "generations": 3, "n_evaluations": 36, "misfit": 0.25,
+                    "best": {"track.pad_stiffness_N_per_m": 1.42e8},
+                    "plausibility": [{"quantity": "track.pad_stiffness_N_per_m", "model": "all", "value": 1.42e8,
+                                      "unit": "N/m", "lower": 5e7, "upper": 1e9, "verdict": "inside"}]}}
+
+
+def test_study_report_shows_the_joint_fits_its_study_is_in(tmp_path):
+    """Oracle: the joint fit documents written beside the result file, by their names and their
+    study lists (workbench.studies.fit_run.joint_docs_beside). The report of study ``rec`` shows
+    the joint fit of rec + other (its section "implications", both studies' claims and residuals,
+    the best-fit value), not a joint fit without ``rec``, not one of the other size, and none when
+    the caller passes ``joint_fits=[]`` (as ``railbench paper`` does when the document is stale)."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from workbench.cli import app
+    from workbench.report.report import write_report
+    h5p = tmp_path / "rec.h5"
+    cfg = DATA.parent.parent / "data" / "configs" / "seed_harmonic_double.toml"
+    r = CliRunner().invoke(app, ["receptance", str(cfg), "--out", str(h5p), "--fmin", "100", "--fmax", "1500",
+                                 "--df", "50", "--bays", "30", "--models", "modal-timoshenko"])
+    assert r.exit_code == 0, r.output
+    (tmp_path / "joint-rec+other.fit.json").write_text(json.dumps(_joint_doc(["rec", "other"], "full", [0.31, -1.7])))
+    (tmp_path / "joint-x+other.fit.json").write_text(json.dumps(_joint_doc(["x", "other"], "full", [0.77, 0.5])))
+    (tmp_path / "joint-rec+x.quick.fit.json").write_text(json.dumps(_joint_doc(["rec", "x"], "quick", [0.93, 0.5])))
+    text = write_report(h5p, tmp_path / "report")["html"].read_text(encoding="utf-8")
+    assert _section_ids(text) == ["summary", "implications", "receptance", "variants", "provenance"]
+    assert "this study and of other together" in text and "railbench fit rec other)" in text
+    assert "+0.31" in text and "-1.70" in text and "1.42e+08" in text
+    assert "does not meet all 2 claims" in text                  # |-1.7| > 1: the second claim disagrees
+    assert "+0.77" not in text and "+0.93" not in text            # not rec's, not this size's
+    text = write_report(h5p, tmp_path / "report2", joint_fits=[])["html"].read_text(encoding="utf-8")
+    assert "implications" not in _section_ids(text)

@@ -587,23 +587,22 @@ def paper(
     if index.exists() and not overwrite:
         _fail(f"--out = {str(out)!r}: the report {index} exists; pass --overwrite to replace the reports "
               "(finished study results are reused either way)")
+    from .studies.fit_run import JOINT_PAPER_STUDIES, current_joint_doc, run_fit_study, run_joint_fit
+    from .studies.study import load_study
+    done = []
     for name in PAPER_STUDIES:
         typer.echo(f"== {name} ({size})", err=True)
         path = _run_study_cli(name, out, "cpu", workers, None, None, not full, overwrite, quiet)
         try:
-            from .studies.study import load_study
             st = load_study(name, size)
             if st.fit is not None:                # quick: sensitivity and web scans; full: the fit as well
-                from .studies.fit_run import run_fit_study
                 run_fit_study(st, out, overwrite=overwrite, sensitivity_only=not full,
                               progress=None if quiet else (lambda m: typer.echo(f"fit: {m}", err=True)))
-            reports.append((name, path, write_report(path, out / "report", overwrite=overwrite)))
         except RailbenchInputError as exc:
             _fail(str(exc))
+        done.append((name, path))
     # one track for the harmonic and random claims (docs/fit.md): run at the full size (~25 min);
     # at the quick size shown when `railbench fit paper-harmonic paper-random --quick` left a current one
-    from .studies.fit_run import JOINT_PAPER_STUDIES, current_joint_doc, run_joint_fit
-    from .studies.study import load_study
     joints = []
     try:
         joint = [load_study(n, size) for n in JOINT_PAPER_STUDIES]
@@ -613,6 +612,8 @@ def paper(
                 lambda m: typer.echo(f"fit: {m}", err=True)))[0])
         elif (p := current_joint_doc(joint, out)) is not None:
             joints.append(p)
+        for name, path in done:                   # the reports show the joint fits their study is in
+            reports.append((name, path, write_report(path, out / "report", overwrite=overwrite, joint_fits=joints)))
     except RailbenchInputError as exc:
         _fail(str(exc))
     write_index(index, reports, joints)

@@ -293,6 +293,66 @@ def modal_solver(m, f_idx: np.ndarray, F: np.ndarray, split_blocks: bool = True)
     return solve
 
 
+FE_RESIDUAL_TOL = 1e-9     # relative residual above which an unpivoted FE factorisation is redone with pivoting
+
+
+class FESolverStats:
+    """Counts of an FE solver's factorisations: ``unpivoted`` accepted, ``pivoted`` fall-backs."""
+
+    def __init__(self):
+        self.unpivoted = 0
+        self.pivoted = 0
+
+
+def fe_solver(fe, F: np.ndarray, ordered: bool = True, residual_tol: float = FE_RESIDUAL_TOL):
+    """solve(w) -> A(w)^-1 F for an FE track, A = K + i w C - w^2 M (complex symmetric, sparse).
+
+    ``ordered``: the DOFs are put in order along the track (FETrack.free_dof_x_m; the matrix is
+    then banded, about one bay of DOFs wide) and factorised by SuperLU in that order without
+    pivoting (symmetric mode), on a CSC pattern built once (per frequency only the values). No
+    pivoting is not guaranteed stable for an indefinite A, so every solve is checked: if the
+    relative residual max|A u - F| / max|F| exceeds ``residual_tol`` (or the factorisation
+    breaks down), the point is solved again by SuperLU's default pivoted factorisation. 2.6x
+    faster than that default on the 120-bay double rail (benchmarks/bench_end_to_end.py).
+    ``ordered`` False: the default pivoted SuperLU (COLAMD order) at every point, the previous
+    path and the oracle of tests/test_receptance.py. ``solve.stats`` counts both kinds."""
+    K, C, M = fe.K.tocsc(), fe.C.tocsc(), fe.M.tocsc()
+    n = K.shape[0]
+    stats = FESolverStats()
+
+    def pivoted(w):
+        stats.pivoted += 1
+        return spla.splu((K + 1j * w * C - w * w * M).tocsc()).solve(F)
+    if not ordered:
+        pivoted.stats = stats
+        return pivoted
+    order = np.lexsort((np.arange(n), fe.free_dof_x_m()))          # new position -> old DOF
+    pattern = (abs(K) + abs(C) + abs(M) + sp.eye(n, format="csc"))[order][:, order].tocsc()
+    pattern.sort_indices()
+    rows = pattern.indices
+    cols = np.repeat(np.arange(n), np.diff(pattern.indptr))
+    kv, cv, mv = (np.asarray(A[order][:, order].tocsc()[rows, cols]).ravel() for A in (K, C, M))
+    Fo = np.asarray(F, dtype=complex)[order]
+    scale = max(float(np.max(np.abs(F))), 1e-300)
+
+    def solve(w):
+        A = sp.csc_matrix((kv + 1j * w * cv - w * w * mv, pattern.indices, pattern.indptr), shape=(n, n))
+        try:
+            lu = spla.splu(A, permc_spec="NATURAL", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
+            y = lu.solve(Fo)
+            ok = np.max(np.abs(A @ y - Fo)) <= residual_tol * scale     # NaN compares False
+        except RuntimeError:                                             # exactly singular pivot
+            ok = False
+        if not ok:
+            return pivoted(w)
+        stats.unpivoted += 1
+        u = np.empty_like(y)
+        u[order] = y
+        return u
+    solve.stats = stats
+    return solve
+
+
 def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: VehicleParams,
                      freqs_Hz: np.ndarray, n_bays: int = 120, elements_per_bay: int | None = None,
                      transfer_bays: np.ndarray = EN15461_BAYS, residual: bool = True,
@@ -303,8 +363,10 @@ def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: 
     shapes of the omitted modes (workbench.model.rail_residual) as in the time-domain engine, and the
     point receptances add the drive point's remaining residual compliance c_rem(x), as the contact
     does. FE rails use ``rail.elements_per_bay`` unless ``elements_per_bay`` is given. Modal rails
-    are solved by :func:`modal_solver`; ``dense`` True solves the whole assembled system instead
-    (the oracle of tests/test_receptance.py); ``split_blocks`` is :func:`modal_solver`'s."""
+    are solved by :func:`modal_solver`, FE rails by :func:`fe_solver`; ``dense`` True solves a
+    modal track's whole assembled system densely instead, and an FE track by SuperLU's default
+    pivoted factorisation at every point (the oracles of tests/test_receptance.py);
+    ``split_blocks`` is :func:`modal_solver`'s."""
     ls = track.sleeper_spacing_m
     x_mid = (n_bays // 2) * ls                     # a bay boundary = mid-span between two sleepers
     drives = np.array([x_mid, x_mid + 0.5 * ls])
@@ -326,11 +388,7 @@ def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: 
         Oh = np.array([fe.load_vector(0, x) for x in np.r_[drives, x_mid + t_off, x_end]])
         Of = np.array([fe.load_vector(1, x) for x in drives]) if fe.n_layers == 2 else None
         c_res = np.zeros(2)
-        K, C, Mm = fe.K.tocsc(), fe.C.tocsc(), fe.M.tocsc()
-
-        def solve_fe(w):
-            return spla.splu((K + 1j * w * C - w * w * Mm).tocsc()).solve(F)
-        solve = solve_fe
+        solve = fe_solver(fe, F, ordered=not dense)
     elif model.startswith("modal-"):
         m, free = _modal_track(rail, track, vehicle, n_bays, residual)
         f_idx = np.nonzero(free)[0]

@@ -187,6 +187,17 @@ class FETrack:
         F[idx] = N
         return F[self.free]
 
+    def free_dof_x_m(self) -> np.ndarray:
+        """[n_free] position along the track [m] of every free DOF: a rail DOF at its node, a
+        sleeper and its ballast block at the sleeper's node."""
+        nn, ns = len(self.node_x_m), len(self.sleeper_nodes)
+        rail = 2 * nn * self.n_layers
+        x = np.empty(self.n_all)
+        x[:rail] = self.node_x_m[(np.arange(rail) // 2) % nn]
+        x[rail:rail + ns] = self.node_x_m[self.sleeper_nodes]
+        x[rail + ns:] = self.node_x_m[self.sleeper_nodes]
+        return x[self.free]
+
     def displacement_at(self, u_free: np.ndarray, layer: int, x_m: float) -> complex:
         full = np.zeros(self.n_all, dtype=u_free.dtype)
         full[self.free] = u_free

@@ -7,6 +7,7 @@ import datetime as _dt
 import json
 import math
 import textwrap
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -162,12 +163,50 @@ def _sensitivity_figure(doc: dict, names: list[str]) -> Fig:
                "out of reach one parameter at a time.")
 
 
-def _implications(doc: dict | None) -> Section | None:
+def _joint_blocks(doc: dict, study: str) -> list:
+    """The part of the implications section for one joint fit document that includes ``study``:
+    what was fitted together, every claim's residual at the one best-fit track (this study's and
+    the others'), and the plausibility of that track."""
+    from ..studies.fit_run import goal_of, joint_studies_of
+    others = [n for n in joint_studies_of(doc) if n != study]
+    fit = doc["fit"]
+    agree = all(abs(x["residual"]) <= 1.0 for x in fit["targets"])
+    mine = [x for x in fit["targets"] if x["claim"].startswith(f"{study}: ")]
+    blocks = [Para(
+        f"One track for the claims of this study and of {' and '.join(others)} together (railbench fit "
+        f"{' '.join(joint_studies_of(doc))}{' --quick' if doc.get('size') == 'quick' else ''}): every member applies "
+        "the same parameters to every study's models, each study's claims measured with its own [compare] settings. "
+        + (f"The best track meets all {len(fit['targets'])} claims" if agree else
+           f"The best track does not meet all {len(fit['targets'])} claims")
+        + f" (misfit {fit['misfit']:.3g}); this study's {len(mine)}: "
+        + "; ".join(f"{x['claim'].removeprefix(study + ': ')} {x['ours']:+.3g} {x['unit']} (paper {goal_of(x)[1]})"
+                    for x in mine) + ".")]
+    blocks.append(Table(["study", "claim", "paper", "joint best fit", "residual [tolerances]"],
+                        [[x["claim"].split(": ", 1)[0], x["claim"].split(": ", 1)[-1], goal_of(x)[1],
+                          f"{x['ours']:+.3g} {x['unit']}", f"{x['residual']:+.2f}"] for x in fit["targets"]],
+                        f"Joint fit of {' + '.join(joint_studies_of(doc))} ({doc.get('size', 'full')} size) after "
+                        f"{fit['generations']} generation(s), {fit['n_evaluations']} members: "
+                        + ", ".join(f"{k} = {v:.3g}" for k, v in fit["best"].items()) + "."))
+    blocks.append(Table(["quantity", "model", "value", "cited range", "verdict"],
+                        [[x["quantity"], x["model"], f"{x['value']:.3g} {x['unit']}",
+                          f"{x['lower']:.3g} .. {x['upper']:.3g}" if x["lower"] is not None else "–", x["verdict"]]
+                         for x in fit["plausibility"]],
+                        "The joint best-fit track against the cited ranges."))
+    return blocks
+
+
+def _implications(doc: dict | None, joints: Sequence[dict] = (), study: str = "") -> Section | None:
     """Section from the study's fit document (workbench.studies.fit_run, ``<stem>.fit.json`` beside the
     study file): sensitivity table, web scans of both web kinds (figure), the best fit with its
-    residuals, implied quantities and plausibility verdicts, and the conflicts."""
+    residuals, implied quantities and plausibility verdicts, and the conflicts; then, per joint fit
+    document in ``joints`` that includes ``study``, one track for several studies' claims."""
     if not doc:
-        return None
+        if not joints:
+            return None
+        s = Section("implications")
+        for j in joints:
+            s.blocks.extend(_joint_blocks(j, study))
+        return s
     from ..studies.fit_run import goal_of
     s = Section("implications")
     names = [t["name"] for t in doc["targets"]]
@@ -239,6 +278,8 @@ def _implications(doc: dict | None) -> Section | None:
         s.blocks.append(Bullets(doc["conflicts"]))
     else:
         s.blocks.append(Para("Every claim is reached by some parameter set inside the cited ranges."))
+    for j in joints:
+        s.blocks.extend(_joint_blocks(j, study))
     return s
 
 
@@ -412,9 +453,10 @@ def _provenance_section(rf) -> Section:
     return s
 
 
-def build_sections(rf, fit_doc: dict | None = None) -> list[Section]:
+def build_sections(rf, fit_doc: dict | None = None, joint_docs: Sequence[dict] = (), study: str = "") -> list[Section]:
     """Every section of the report of ``rf`` (a workbench.schema.results.ResultFile), in order;
-    ``fit_doc``: the study's fit document (workbench.studies.fit_run), if any."""
+    ``fit_doc``: the study's fit document (workbench.studies.fit_run), if any; ``joint_docs``: the
+    joint fit documents that include the study named ``study``."""
     from ..analysis.compare import compare_file
     tables = {}
     if rf.variants:
@@ -425,6 +467,6 @@ def build_sections(rf, fit_doc: dict | None = None) -> list[Section]:
         from ..studies.paper import evaluate_claims
         claims = evaluate_claims(rf)
     th, sp = _case_sections(rf)
-    secs = [_summary(rf, tables, claims), _paper(claims), _implications(fit_doc), th, sp, _receptance(rf), _bands(rf, tables),
+    secs = [_summary(rf, tables, claims), _paper(claims), _implications(fit_doc, joint_docs, study), th, sp, _receptance(rf), _bands(rf, tables),
             _differences(rf, tables), _variants(rf), _provenance_section(rf)]
     return [s for s in secs if s is not None]

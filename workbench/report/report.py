@@ -11,6 +11,7 @@ provenance)::
 from __future__ import annotations
 
 import io
+from collections.abc import Sequence
 from pathlib import Path
 
 
@@ -24,11 +25,14 @@ from .pdf import write_pdf
 DPI = 110
 
 
-def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = False) -> dict:
+def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = False,
+                 joint_fits: Sequence[str | Path] | None = None) -> dict:
     """Write ``<out_dir>/<stem>.html``, ``<out_dir>/<stem>.pdf`` and the figures as PNG under
     ``<out_dir>/<stem>_figures/``; returns {"html": Path, "pdf": Path, "figures": [Path, ...]}.
     Refuses to replace existing outputs unless ``overwrite``; every file is written under a
-    temporary name in its folder and renamed."""
+    temporary name in its folder and renamed. The section "What the paper's numbers imply" reads
+    the study's own fit document beside the HDF5 file and the joint fit documents ``joint_fits``
+    that include the study (None: those beside the file, workbench.studies.fit_run.joint_docs_beside)."""
     from ..schema.results import load
     from ..schema.files import check_writable_folder, staged_files, temp_name
     h5_path = Path(h5_path)
@@ -51,8 +55,12 @@ def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = Fal
     if fig_dir.is_dir():
         check_writable_folder(fig_dir, "--out", fig_dir)
     rf = load(h5_path)                                            # the one checker, then the data
-    from ..studies.fit_run import load_fit_doc
-    sections = build_sections(rf, load_fit_doc(h5_path.parent / f"{stem}.fit.json"))
+    from ..studies.fit_run import joint_docs_beside, joint_studies_of, load_fit_doc
+    study = stem.removesuffix(".quick")
+    joints = [d for d in (load_fit_doc(Path(p)) for p in (joint_docs_beside(h5_path) if joint_fits is None
+                                                           else joint_fits))
+              if d and d.get("fit") and study in joint_studies_of(d)]
+    sections = build_sections(rf, load_fit_doc(h5_path.parent / f"{stem}.fit.json"), joints, study)
     figs = [b for s in sections for b in s.blocks if isinstance(b, Fig)]
     for i, f in enumerate(figs):
         f.number = i + 1

@@ -21,7 +21,7 @@ def write_index(path: Path, reports: list[tuple[str, Path, dict]], joint_fits: l
     temporary name, fsynced and renamed."""
     import jinja2
 
-    from ..studies.fit_run import load_fit_doc, summary_sentences
+    from ..studies.fit_run import joint_studies_of, load_fit_doc, summary_sentences
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     studies, claims, fits = [], [], []
@@ -37,7 +37,7 @@ def write_index(path: Path, reports: list[tuple[str, Path, dict]], joint_fits: l
     for jp in joint_fits:
         doc = load_fit_doc(jp)
         if doc:
-            studies_in = doc["study"].removeprefix("joint-").split("+")
+            studies_in = joint_studies_of(doc)
             lead = (f"One track for the claims of {' and '.join(studies_in)} together (railbench fit "
                     f"{' '.join(studies_in)}{' --quick' if doc.get('size') == 'quick' else ''}): every member "
                     "applies the same pad, ballast and web to every study's models.")

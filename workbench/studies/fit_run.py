@@ -162,6 +162,30 @@ def current_joint_doc(studies: list, out: str | Path) -> Path | None:
     return path if doc.get("hash") == F.spec_hash(spec, models) else None
 
 
+def joint_studies_of(doc: dict) -> list[str]:
+    """The study names of a joint fit document (its ``study`` is ``joint-<study>+<study>``)."""
+    return doc["study"].removeprefix("joint-").split("+")
+
+
+def joint_docs_beside(h5_path: str | Path) -> list[Path]:
+    """Joint fit documents in the folder of the study result ``h5_path`` that hold a fit, are of
+    the same size (``.quick`` or full, from the file names) and include the study (the result's
+    name less its size suffix). Runs nothing and checks no hash: what ``railbench report`` shows
+    from the files alone (``railbench paper`` passes only current ones)."""
+    h5_path = Path(h5_path)
+    stem = h5_path.stem
+    quick = stem.endswith(".quick")
+    study = stem.removesuffix(".quick")
+    out = []
+    for p in sorted(h5_path.parent.glob("joint-*.fit.json")):
+        if p.name.endswith(".quick.fit.json") != quick:
+            continue
+        doc = load_fit_doc(p)
+        if doc and doc.get("fit") and doc.get("study", "").startswith("joint-") and study in joint_studies_of(doc):
+            out.append(p)
+    return out
+
+
 def _run(name: str, size: str, spec, models: dict, path: Path, overwrite: bool, sensitivity_only: bool,
          progress: Callable[[str], None] | None) -> tuple[Path, dict]:
     from . import fit as F
