@@ -307,8 +307,9 @@ class FESolverStats:
 def fe_solver(fe, F: np.ndarray, ordered: bool = True, residual_tol: float = FE_RESIDUAL_TOL):
     """solve(w) -> A(w)^-1 F for an FE track, A = K + i w C - w^2 M (complex symmetric, sparse).
 
-    ``ordered``: the DOFs are put in order along the track (FETrack.free_dof_x_m; the matrix is
-    then banded, about one bay of DOFs wide) and factorised by SuperLU in that order without
+    ``ordered``: the DOFs are put in order along the track (FETrack.free_dof_x_m, the sleeper and
+    ballast before the rail at a sleeper: 7 % less fill; the matrix is then banded, about one bay
+    of DOFs wide: the ballast shear spans a bay) and factorised by SuperLU in that order without
     pivoting (symmetric mode), on a CSC pattern built once (per frequency only the values). No
     pivoting is not guaranteed stable for an indefinite A, so every solve is checked: if the
     relative residual max|A u - F| / max|F| exceeds ``residual_tol`` (or the factorisation
@@ -326,7 +327,8 @@ def fe_solver(fe, F: np.ndarray, ordered: bool = True, residual_tol: float = FE_
     if not ordered:
         pivoted.stats = stats
         return pivoted
-    order = np.lexsort((np.arange(n), fe.free_dof_x_m()))          # new position -> old DOF
+    rail = np.nonzero(fe.free)[0] < 2 * len(fe.node_x_m) * fe.n_layers
+    order = np.lexsort((np.arange(n), rail, fe.free_dof_x_m()))    # new position -> old DOF; supports first at a sleeper
     pattern = (abs(K) + abs(C) + abs(M) + sp.eye(n, format="csc"))[order][:, order].tocsc()
     pattern.sort_indices()
     rows = pattern.indices
@@ -426,7 +428,9 @@ def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: 
     else:
         raise ValueError(model)
     if solve is not None:
+        Oh = sp.csr_matrix(Oh) if model in FE_MODELS else np.asarray(Oh, dtype=complex)   # once, not per point
         if Of is not None:
+            Of = sp.csr_matrix(Of) if model in FE_MODELS else np.asarray(Of, dtype=complex)
             foot = np.zeros_like(point)
         for i, f in enumerate(freqs_Hz):
             u = solve(2 * math.pi * f)
