@@ -612,8 +612,13 @@ def paper(
                 lambda m: typer.echo(f"fit: {m}", err=True)))[0])
         elif (p := current_joint_doc(joint, out)) is not None:
             joints.append(p)
-        for name, path in done:                   # the reports show the joint fits their study is in
-            reports.append((name, path, write_report(path, out / "report", overwrite=overwrite, joint_fits=joints)))
+        # the reports (they show the joint fits their study is in), one spawned process per core:
+        # matplotlib's drawing is single-threaded and took 47 s of the quick job one after another
+        from .engine.executor import Task, run_tasks
+        written: dict = {}
+        run_tasks([Task(f"report of {name}", write_report, (path, out / "report", overwrite, joints),
+                        lambda r, name=name: written.__setitem__(name, r)) for name, path in done], workers=workers)
+        reports.extend((name, path, written[name]) for name, path in done)
     except RailbenchInputError as exc:
         _fail(str(exc))
     write_index(index, reports, joints)
