@@ -613,3 +613,79 @@ def test_the_index_page_shows_a_current_joint_fit_and_ignores_a_stale_one(tmp_pa
     assert "The fit reproduces every targeted claim" in page
     path.write_text(json.dumps({**doc, "hash": "0" * 64}))
     assert current_joint_doc(studies, tmp_path) is None
+
+
+PP_STUDY = '''[study]
+name = "tiny-pp"
+config = "data/configs/seed_harmonic_double.toml"
+batch_size = 4
+[set]
+"run.duration_s" = 0.03
+"run.time_step_s" = 5e-6
+"run.output_rate_Hz" = 10000.0
+"rail.end_margin_m" = 3.0
+"rail.cutoff_frequency_Hz" = 2000.0
+"excitation.start_m" = 0.3
+[axes.rail]
+single = { "rail.file" = "data/rail/seed_table2_single.toml", "rail.model" = "modal-timoshenko" }
+double = { "rail.file" = "data/rail/seed_table2_double.toml", "rail.model" = "modal-double-timoshenko", "rail.web.stiffness_N_per_m2" = 5.4e8 }
+[compare]
+baseline = "single"
+window = "boxcar"
+[receptance]
+fmin_Hz = 100.0
+fmax_Hz = 2000.0
+points_per_decade = 120
+bays = 30
+[[paper.claims]]
+claim = "Force around pinned-pinned"
+metric = "rms pinned-pinned"
+kind = "change"
+model = "double"
+baseline = "single"
+expect = "increase"
+[fit]
+sensitivity_points = 2
+[[fit.parameters]]
+path = "track.pad_stiffness_N_per_m"
+lower = 3.0e7
+upper = 1.5e9
+scale = "log"
+unit = "N/m"
+[[fit.targets]]
+claim = "Force around pinned-pinned"
+'''
+
+
+def test_a_pinned_pinned_claim_is_the_reports_value_at_the_studys_own_parameters(taichi_cpu, tmp_path):
+    """Oracle: the study's own report (workbench.studies.paper.evaluate_claims on the study file),
+    which places each rail's pinned-pinned band (+-10 %) at the peak of that rail's receptance on
+    the study's grid. A fit member with the study's own pad stiffness (same configuration, same
+    fixed time step) must give the same claim value to 1e-9: each member's band comes from its
+    own receptance peak (fit.pinned_pinned_of, solved only inside the +-25 % window the peak
+    search reads), equal to the detection on the whole grid. The double rail's peak (web cut-on
+    1.8 kHz) lies ~5 % below the closed-form estimate of its head, so the estimate's band would
+    give another value: checked, so the test fails if the receptance is bypassed."""
+    from typer.testing import CliRunner
+
+    from workbench.cli import app
+    from workbench.schema.results import load
+    from workbench.studies.paper import evaluate_claims
+    from workbench.studies.study import load_study, receptance_frequencies
+    from workbench.studies.study_run import execute_receptance
+    study = tmp_path / "tiny-pp.toml"
+    study.write_text(PP_STUDY)
+    r = CliRunner().invoke(app, ["study", "run", str(study), "--out", str(tmp_path), "--quiet", "--workers", "1"])
+    assert r.exit_code == 0, r.output
+    report = next(c for c in evaluate_claims(load(tmp_path / "tiny-pp.h5")) if c["metric"] == "rms pinned-pinned")
+    st = load_study(study)
+    spec, models = st.fit, F.study_models(st)
+    for k in ("single", "double"):
+        cfg = models[k]
+        whole = execute_receptance(cfg, cfg.rail.model, receptance_frequencies(st), 30)[1]["pinned_pinned_peak_Hz"]
+        assert F.pinned_pinned_of(cfg, spec.receptance) == whole
+    x = np.array([[models["single"].track.pad_stiffness_N_per_m]])
+    ev = F.evaluate(spec, models, x)
+    assert ev.ours[0, 0] == pytest.approx(report["value"], rel=1e-9, abs=1e-9)
+    est = F.evaluate(dataclasses.replace(spec, receptance={}), models, x)
+    assert abs(est.ours[0, 0] - report["value"]) > 1e-3

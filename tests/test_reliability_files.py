@@ -439,7 +439,7 @@ def test_item17_report_is_durable(sim, tmp_path, sync_log, monkeypatch):
 
     from workbench.report import blocks, report
     fig = plt.figure(figsize=(2, 1))
-    monkeypatch.setattr(report, "build_sections", lambda rf, fit_doc=None: [blocks.Section(
+    monkeypatch.setattr(report, "build_sections", lambda rf, *rest: [blocks.Section(
         "summary", [blocks.Para("x"), blocks.Fig("one", fig, "a figure")])])
     paths = report.write_report(sim, tmp_path / "rep")
     plt.close(fig)

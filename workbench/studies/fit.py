@@ -219,7 +219,10 @@ class FitSpec:
     ``tol`` (relative spread of the misfits at convergence), ``mutation``, ``recombination``,
     ``init``. ``sensitivity_points``: values per parameter in :func:`sensitivity`. ``compare``:
     the study's ``[compare]`` settings (window, wheel, bands), so that metrics are those of the
-    report."""
+    report. ``receptance``: the study's receptance grid and track length (fmin_Hz, fmax_Hz, df_Hz,
+    points_per_decade, bays; set by workbench.studies.study.load_study), from which each member's
+    pinned-pinned band is found as the report finds it: the peak of the member's own receptance
+    (:func:`pinned_pinned_of`); empty: the closed-form estimate."""
 
     parameters: tuple[FitParameter, ...]
     targets: tuple[FitTarget, ...]
@@ -234,10 +237,20 @@ class FitSpec:
     time_step_share: float | None = None     # share of the box's smallest stability limit (None: the runner's 0.8)
     compare: dict = field(default_factory=dict, hash=False)
     model_compare: dict = field(default_factory=dict, hash=False)   # {model key: [compare]} of a joint fit
+    receptance: dict = field(default_factory=dict, hash=False)
+    model_receptance: dict = field(default_factory=dict, hash=False)   # {model key: receptance} of a joint fit
 
     def compare_of(self, model: str) -> dict:
         """The [compare] settings the metrics of ``model`` use (its study's, in a joint fit)."""
         return self.model_compare.get(model, self.compare)
+
+    def receptance_of(self, model: str) -> dict:
+        """The receptance settings that place the pinned-pinned band of ``model`` (its study's)."""
+        return self.model_receptance.get(model, self.receptance)
+
+    def uses_pinned_pinned(self) -> bool:
+        """Whether a target's metric is a level in the pinned-pinned band."""
+        return any("pinned-pinned" in t.metric for t in self.targets)
 
     @property
     def n_parameters(self) -> int:
@@ -649,10 +662,43 @@ def member_config(spec: FitSpec, models: Mapping[str, RunConfig], key: str, x: S
     return dataclasses.replace(cfg, label=label or cfg.label)
 
 
-def _variant_data(batch, arrays: dict, i: int, key: str, member: int):
+_PP_CACHE: dict[str, float] = {}
+
+
+def pinned_pinned_of(cfg: RunConfig, receptance: Mapping) -> float:
+    """Pinned-pinned frequency [Hz] of the rail of ``cfg`` as a study's report places its band:
+    the peak of the rail's own point receptance (workbench.studies.study_run.execute_receptance:
+    the same rail model, track and residual flexibility) searched, as detect_resonances does,
+    within +-25 % of the closed-form estimate, on the study's receptance grid (``receptance``:
+    fmin_Hz, fmax_Hz, df_Hz, points_per_decade, bays) - only the grid points inside that window
+    are solved, which is all the peak search reads. Where no peak is found (or ``receptance`` is
+    empty) the closed-form estimate, as the report falls back to. Cached by input."""
+    from ..analysis.receptance import frequency_grid, single_rail_of
+    from ..model.rail_modal import pinned_pinned_estimate_Hz
+    from .study_run import execute_receptance
+    double = cfg.rail.model in ("modal-double-timoshenko", "fe-double-timoshenko")
+    rail = cfg.rail if double else single_rail_of(cfg.rail)
+    est = pinned_pinned_estimate_Hz(rail.layers[0], cfg.track.sleeper_spacing_m)
+    if not receptance:
+        return est
+    key = repr((cfg.rail, cfg.track, cfg.vehicle, cfg.contact.residual_flexibility, sorted(receptance.items())))
+    if key not in _PP_CACHE:
+        f = frequency_grid(receptance["fmin_Hz"], receptance["fmax_Hz"], receptance["df_Hz"],
+                           receptance.get("points_per_decade", 0))
+        f = f[(f >= 0.75 * est) & (f <= 1.25 * est)]
+        pp = float("nan")
+        if f.size >= 3:
+            pp = execute_receptance(cfg, cfg.rail.model, f, int(receptance["bays"]))[1]["pinned_pinned_peak_Hz"]
+        _PP_CACHE[key] = pp if math.isfinite(pp) else est
+    return _PP_CACHE[key]
+
+
+def _variant_data(batch, arrays: dict, i: int, key: str, member: int, receptance: Mapping | None = None):
     """One variant of a finished batch as workbench.schema.results.VariantData (in memory), with the same
     results, units and model data that a result file carries (workbench.schema.store), so that
-    workbench.analysis.compare.compare_file computes the metrics exactly as for the report."""
+    workbench.analysis.compare.compare_file computes the metrics exactly as for the report.
+    ``receptance`` not None: the pinned-pinned band from the rail's receptance peak
+    (:func:`pinned_pinned_of`), else from the closed-form estimate."""
     from ..model.rail_modal import pinned_pinned_estimate_Hz
     from ..schema.results import VariantData
     from ..schema.layout import RESULTS
@@ -668,7 +714,8 @@ def _variant_data(batch, arrays: dict, i: int, key: str, member: int):
     v = VariantData(label=cfg.label, batch="fit", row=i, rail_model=cfg.rail.model,
                     levels={"model": key, "member": str(member)}, time_s=np.arange(T) * batch.decim * batch.dt_s,
                     results=res, units=units, model=model, batch_attrs={}, layers=[], config={})
-    v.pinned_pinned_Hz = pinned_pinned_estimate_Hz(cfg.rail.layers[0], batch.geom.sleeper_spacing_m)
+    v.pinned_pinned_Hz = (pinned_pinned_estimate_Hz(cfg.rail.layers[0], batch.geom.sleeper_spacing_m)
+                          if receptance is None else pinned_pinned_of(cfg, receptance))
     return v
 
 
@@ -699,14 +746,14 @@ def _run_group(cfgs: list[RunConfig], stats: dict) -> list[tuple[Any, dict, int]
 
 
 def _metric_values(items: list[tuple[Any, dict, int]], keys: list[str], members: list[int], targets,
-                   compare: Mapping) -> list[dict[str, float]]:
+                   compare: Mapping, receptance: Mapping | None = None) -> list[dict[str, float]]:
     """Claim metrics of finished variants, with workbench.analysis.compare.compare_file on an in-memory
-    result file (same window, wheel and bands as the report) and
-    workbench.studies.paper.force_amplitude_N."""
+    result file (same window, wheel and bands as the report; the pinned-pinned band from
+    ``receptance`` as :func:`_variant_data` says) and workbench.studies.paper.force_amplitude_N."""
     from ..analysis.compare import compare_file
     from .paper import force_amplitude_N
     from ..schema.results import ResultFile
-    vs = [_variant_data(b, a, i, k, m) for (b, a, i), k, m in zip(items, keys, members)]
+    vs = [_variant_data(b, a, i, k, m, receptance) for (b, a, i), k, m in zip(items, keys, members)]
     rf = ResultFile(path=Path("<fit>"), kind="study", attrs={}, variants=vs, model_axis="model",
                     compare_settings=dict(compare))
     from ..analysis.compare import claim_value
@@ -761,7 +808,9 @@ def evaluate(spec: FitSpec, models: Mapping[str, RunConfig], X: np.ndarray,
             except RailbenchInputError:
                 failed[s] = True
     memo = {} if memo is None else memo
-    cmps = {k: json.dumps(spec.compare_of(k), sort_keys=True, default=str) for k in keys}
+    pp = spec.uses_pinned_pinned()                 # only then each member's receptance peak is needed
+    cmps = {k: json.dumps([spec.compare_of(k), spec.receptance_of(k) if pp else None], sort_keys=True, default=str)
+            for k in keys}
     ckeys = [config_key(c) + "|" + cmps[k] for _, k, c in jobs]      # same run and same metric settings
     todo: dict[str, int] = {}                       # config key -> the job that runs it
     for j, ck in enumerate(ckeys):
@@ -782,9 +831,10 @@ def evaluate(spec: FitSpec, models: Mapping[str, RunConfig], X: np.ndarray,
         for j, d in ok:
             by_batch.setdefault(id(d[0]), []).append((j, d))
         for members in by_batch.values():
+            k0 = jobs[members[0][0]][1]
             vals = _metric_values([d for _, d in members], [jobs[j][1] for j, _ in members],
-                                  [jobs[j][0] for j, _ in members], spec.targets,
-                                  spec.compare_of(jobs[members[0][0]][1]))
+                                  [jobs[j][0] for j, _ in members], spec.targets, spec.compare_of(k0),
+                                  spec.receptance_of(k0) if pp else None)
             for (j, _), v in zip(members, vals):
                 memo[ckeys[j]] = v
     metrics: dict[tuple[int, str], dict[str, float]] = {}
@@ -1177,12 +1227,14 @@ def joint_spec(parts: Sequence[tuple[str, FitSpec, Mapping[str, RunConfig]]]) ->
         raise RailbenchInputError("STUDY", [p[0] for p in parts], "a joint fit needs two or more studies")
     models: dict[str, RunConfig] = {}
     model_compare: dict[str, dict] = {}
+    model_receptance: dict[str, dict] = {}
     targets: list[FitTarget] = []
     by_path: dict[str, tuple[str, FitParameter]] = {}
     for name, spec, ms in parts:
         for k, cfg in ms.items():
             models[f"{name}:{k}"] = cfg
             model_compare[f"{name}:{k}"] = dict(spec.compare)
+            model_receptance[f"{name}:{k}"] = dict(spec.receptance)
         for t in spec.targets:
             targets.append(dataclasses.replace(t, model=f"{name}:{t.model}",
                                                baseline=f"{name}:{t.baseline}" if t.baseline else None,
@@ -1205,7 +1257,8 @@ def joint_spec(parts: Sequence[tuple[str, FitSpec, Mapping[str, RunConfig]]]) ->
                    mutation=specs[0].mutation, recombination=specs[0].recombination, init=specs[0].init,
                    sensitivity_points=min(sp.sensitivity_points for sp in specs),
                    time_step_share=min(shares) if shares else None, compare=dict(specs[0].compare),
-                   model_compare=model_compare)
+                   model_compare=model_compare, receptance=dict(specs[0].receptance),
+                   model_receptance=model_receptance)
     check_spec(spec, models)
     return spec, models
 

@@ -69,7 +69,8 @@ def _fmt(x: float, unit: str) -> str:
 
 
 def evaluate_claims(rf) -> list[dict]:
-    """One dict per claim: claim, paper, ours, verdict, sentence (all strings)."""
+    """One dict per claim: claim, paper, ours, verdict, sentence, metric (strings) and value (our
+    number as a float: the mean over the claim's cases; NaN where not comparable)."""
     claims = rf.paper.get("claims", []) if rf.paper else []
     if not claims or not rf.variants:
         return []
@@ -136,5 +137,5 @@ def evaluate_claims(rf) -> list[dict]:
         if verdict in ("disagrees", "inconclusive"):
             sentence += " " + (c.get("reason") or note)
         out.append({"claim": c["claim"], "paper": paper_txt, "ours": ours_txt, "verdict": verdict,
-                    "sentence": sentence.strip()})
+                    "sentence": sentence.strip(), "metric": c["metric"], "value": ours})
     return out

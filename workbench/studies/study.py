@@ -293,8 +293,11 @@ def load_study(name_or_path: str | Path, size: str = "full") -> Study:
                 raise RailbenchInputError(f"size.{size}.fit.{k}", val, "allowed in a size table: the optimiser "
                                           "settings (fit.popsize, fit.maxiter, ...), not parameters or targets")
             fit_doc[k] = val
-        study.fit = parse_fit_spec({"fit": fit_doc, "compare": to_dict(comp), "paper": to_dict(paper)},
-                                   study_models(study))
+        spec = parse_fit_spec({"fit": fit_doc, "compare": to_dict(comp), "paper": to_dict(paper)}, study_models(study))
+        rec = study.receptance or ReceptanceSection()     # the grid that places each rail's pinned-pinned band
+        study.fit = dataclasses.replace(spec, receptance={"fmin_Hz": rec.fmin_Hz, "fmax_Hz": rec.fmax_Hz,
+                                                          "df_Hz": rec.df_Hz, "points_per_decade": rec.points_per_decade,
+                                                          "bays": rec.bays})
     return study
 
 
