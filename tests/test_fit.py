@@ -672,6 +672,7 @@ def test_a_pinned_pinned_claim_is_the_reports_value_at_the_studys_own_parameters
     from workbench.schema.results import load
     from workbench.studies.paper import evaluate_claims
     from workbench.studies.study import load_study, receptance_frequencies
+    from workbench.studies.fit_run import _implied
     from workbench.studies.study_run import execute_receptance
     study = tmp_path / "tiny-pp.toml"
     study.write_text(PP_STUDY)
@@ -684,6 +685,7 @@ def test_a_pinned_pinned_claim_is_the_reports_value_at_the_studys_own_parameters
         cfg = models[k]
         whole = execute_receptance(cfg, cfg.rail.model, receptance_frequencies(st), 30)[1]["pinned_pinned_peak_Hz"]
         assert F.pinned_pinned_of(cfg, spec.receptance) == whole
+        assert _implied(spec, k, cfg)["pinned_pinned_peak_Hz"] == whole     # the fit document's implied table
     x = np.array([[models["single"].track.pad_stiffness_N_per_m]])
     ev = F.evaluate(spec, models, x)
     assert ev.ours[0, 0] == pytest.approx(report["value"], rel=1e-9, abs=1e-9)

@@ -63,6 +63,19 @@ def _scan_doc(spec, models, kind: str, values: np.ndarray, memo: dict | None = N
             "failed": ev.failed.tolist()}
 
 
+def _implied(spec, key: str, cfg) -> dict:
+    """The closed-form quantities of workbench.studies.fit.implied_quantities and, where the study
+    has a receptance grid, ``pinned_pinned_peak_Hz``: the rail's receptance peak that places the
+    report's pinned-pinned band (fit.pinned_pinned_of; for a double rail ~4 % below the head's
+    closed form on the default track)."""
+    from . import fit as F
+    q = F.implied_quantities(cfg)
+    rec = spec.receptance_of(key)
+    if rec:
+        q["pinned_pinned_peak_Hz"] = F.pinned_pinned_of(cfg, rec)
+    return q
+
+
 def _needs(row: dict, spec, ref: dict) -> str:
     """What the parameter of sensitivity ``row`` would need to reach the paper's value, by
     extrapolating its log-linear slope from the reference point."""
@@ -226,7 +239,7 @@ def _run(name: str, size: str, spec, models: dict, path: Path, overwrite: bool, 
         fit_doc = {"best": res.best, "misfit": res.misfit, "targets": res.targets, "generations": res.generations,
                    "n_evaluations": res.n_evaluations, "n_variants": res.n_variants, "wall_s": res.wall_s,
                    "message": res.message, "history": res.history,
-                   "implied": {k: F.implied_quantities(c) for k, c in res.best_configs.items()},
+                   "implied": {k: _implied(spec, k, c) for k, c in res.best_configs.items()},
                    "plausibility": F.plausibility(res.best_configs, spec)}
     implied_ref = {k: F.implied_quantities(F.member_config(spec, models, k, ref_x)) for k in spec.model_keys()}
     doc: dict[str, Any] = {
