@@ -413,3 +413,102 @@ def test_study_report_shows_the_joint_fits_its_study_is_in(tmp_path):
     assert "+0.77" not in text and "+0.93" not in text            # not rec's, not this size's
     text = write_report(h5p, tmp_path / "report2", joint_fits=[])["html"].read_text(encoding="utf-8")
     assert "implications" not in _section_ids(text)
+
+
+PAPER_TINY = '''[study]
+name = "{name}"
+config = "data/configs/seed_harmonic_double.toml"
+batch_size = 4
+[set]
+"run.duration_s" = 0.02
+"run.output_rate_Hz" = 5000.0
+"rail.end_margin_m" = 3.0
+"rail.cutoff_frequency_Hz" = 300.0
+"excitation.start_m" = 0.3
+[axes.rail]
+single = {{ "rail.file" = "data/rail/seed_table2_single.toml", "rail.model" = "modal-timoshenko" }}
+double = {{ "rail.file" = "data/rail/seed_table2_double.toml", "rail.model" = "modal-double-timoshenko" }}
+[size.quick]
+"run.duration_s" = 0.015
+[compare]
+baseline = "single"
+window = "boxcar"
+[receptance]
+fmin_Hz = 100.0
+fmax_Hz = 1500.0
+df_Hz = 50.0
+bays = 20
+[[paper.claims]]
+claim = "Peak force"
+metric = "peak_wheel_rail_force_N"
+kind = "change"
+model = "double"
+baseline = "single"
+paper = 9.0
+[fit]
+sensitivity_points = 2
+[[fit.parameters]]
+path = "track.pad_stiffness_N_per_m"
+lower = 5.0e7
+upper = 5.0e8
+scale = "log"
+unit = "N/m"
+[[fit.targets]]
+claim = "Peak force"
+'''
+
+
+def test_railbench_paper_writes_every_report_in_parallel_with_its_joint_fit_and_the_index(taichi_cpu, tmp_path,
+                                                                                         monkeypatch):
+    """The main job's own path, on two tiny studies in place of the paper's (PAPER_STUDIES and
+    JOINT_PAPER_STUDIES patched): each study runs, its fit's sensitivity table is written, the
+    reports are drawn in spawned processes, and a joint fit document of the two studies made with
+    today's specification (oracle: fit.spec_hash of fit.joint_spec, as the index's rule) appears in
+    both reports and on the index page; one with another hash in neither. A second run without
+    --overwrite refuses (the index exists)."""
+    import json
+
+    from typer.testing import CliRunner
+
+    import workbench.cli as cli_mod
+    import workbench.studies.fit_run as fit_run
+    from workbench.studies import fit as F
+    from workbench.studies.study import load_study
+    paths = []
+    for name in ("tiny-a", "tiny-b"):
+        p = tmp_path / f"{name}.toml"
+        p.write_text(PAPER_TINY.format(name=name))
+        paths.append(str(p))
+    monkeypatch.setattr(cli_mod, "PAPER_STUDIES", tuple(paths))
+    monkeypatch.setattr(fit_run, "JOINT_PAPER_STUDIES", tuple(paths))
+    out = tmp_path / "out"
+    out.mkdir()
+    studies = [load_study(p, "quick") for p in paths]
+    spec, models = F.joint_spec([(st.name, st.fit, F.study_models(st)) for st in studies])
+    fit = {"targets": [{"claim": t.name, "unit": t.unit, "goal": t.goal, "goal_text": t.goal_text, "ours": 8.5,
+                        "residual": -0.17} for t in spec.targets], "generations": 2, "n_evaluations": 12,
+           "misfit": 0.0578, "best": {"track.pad_stiffness_N_per_m": 1.29e8},
+           "plausibility": [{"quantity": "track.pad_stiffness_N_per_m", "model": "all", "value": 1.29e8,
+                             "unit": "N/m", "lower": 5e7, "upper": 5e8, "verdict": "inside"}]}
+    doc = {"format": fit_run.FORMAT, "study": "joint-tiny-a+tiny-b", "size": "quick", "hash": F.spec_hash(spec, models),
+           "targets": [t.summary() for t in spec.targets], "scans": [], "sensitivity": [], "fit": fit, "conflicts": []}
+    jp = fit_run.joint_fit_path(studies, out)
+    jp.write_text(json.dumps(doc))
+    r = CliRunner().invoke(cli_mod.app, ["paper", "--out", str(out), "--quiet", "--workers", "2"])
+    assert r.exit_code == 0, r.output
+    index = (out / "report" / "index-quick.html").read_text(encoding="utf-8")
+    assert "joint fit: tiny-a + tiny-b" in index
+    for name, other in (("tiny-a", "tiny-b"), ("tiny-b", "tiny-a")):
+        assert (out / f"{name}.quick.fit.json").is_file()                     # the quick size: its sensitivity
+        html = (out / "report" / f"{name}.quick.html").read_text(encoding="utf-8")
+        assert f'href="{name}.quick.html"' in index
+        assert "implications" in _section_ids(html)
+        assert f"this study and of {other} together" in html and "-0.17" in html
+        assert (out / "report" / f"{name}.quick.pdf").stat().st_size > 0
+    r = CliRunner().invoke(cli_mod.app, ["paper", "--out", str(out), "--quiet"])
+    assert r.exit_code != 0 and "pass --overwrite" in r.output
+    jp.write_text(json.dumps({**doc, "hash": "0" * 64}))                       # stale: shown nowhere
+    r = CliRunner().invoke(cli_mod.app, ["paper", "--out", str(out), "--quiet", "--overwrite"])
+    assert r.exit_code == 0, r.output
+    assert "joint fit: tiny-a + tiny-b" not in (out / "report" / "index-quick.html").read_text(encoding="utf-8")
+    assert "together" not in (out / "report" / "tiny-a.quick.html").read_text(encoding="utf-8")
