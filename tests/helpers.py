@@ -102,3 +102,25 @@ def assert_netcdf_readable(path) -> None:
                 assert "units" in var.attrs, (node.path, name)
     finally:
         tree.close()
+
+
+def tiny_study_head(name: str, duration_s: float = 0.02, rate_Hz: float = 5000.0, cutoff_Hz: float = 300.0,
+                    extra_set: str = "", double_extra: str = "") -> str:
+    """[study], [set] and [axes.rail] (single and double Timoshenko rail of seed Table 2) of a tiny
+    study file on the bundled seed configuration: ``duration_s`` of 300 km/h over one harmonic at
+    0.3 m, output at ``rate_Hz``, modes to ``cutoff_Hz``, 3 m end margins. ``extra_set``: more
+    [set] lines; ``double_extra``: more keys of the double level (', "path" = value')."""
+    return f"""[study]
+name = "{name}"
+config = "data/configs/seed_harmonic_double.toml"
+batch_size = 4
+[set]
+"run.duration_s" = {duration_s}
+"run.output_rate_Hz" = {rate_Hz}
+"rail.end_margin_m" = 3.0
+"rail.cutoff_frequency_Hz" = {cutoff_Hz}
+"excitation.start_m" = 0.3
+{extra_set}[axes.rail]
+single = {{ "rail.file" = "data/rail/seed_table2_single.toml", "rail.model" = "modal-timoshenko" }}
+double = {{ "rail.file" = "data/rail/seed_table2_double.toml", "rail.model" = "modal-double-timoshenko"{double_extra} }}
+"""

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from helpers import config_text, configs
+from helpers import config_text, configs, tiny_study_head
 from workbench.studies import fit as F
 from workbench.inputs.config import load_config_text
 from workbench.errors import RailbenchInputError
@@ -381,20 +381,7 @@ def test_targets_resolve_the_cases_of_a_real_study():
     assert spec.targets[0].model in models and "[" in spec.targets[0].model
 
 
-TINY_STUDY = '''[study]
-name = "tiny-fit"
-config = "data/configs/seed_harmonic_double.toml"
-batch_size = 4
-[set]
-"run.duration_s" = 0.02
-"run.output_rate_Hz" = 5000.0
-"rail.end_margin_m" = 3.0
-"rail.cutoff_frequency_Hz" = 300.0
-"excitation.start_m" = 0.3
-[axes.rail]
-single = { "rail.file" = "data/rail/seed_table2_single.toml", "rail.model" = "modal-timoshenko" }
-double = { "rail.file" = "data/rail/seed_table2_double.toml", "rail.model" = "modal-double-timoshenko" }
-[compare]
+TINY_STUDY = tiny_study_head("tiny-fit") + '''[compare]
 baseline = "single"
 window = "boxcar"
 [[paper.claims]]
@@ -615,21 +602,9 @@ def test_the_index_page_shows_a_current_joint_fit_and_ignores_a_stale_one(tmp_pa
     assert current_joint_doc(studies, tmp_path) is None
 
 
-PP_STUDY = '''[study]
-name = "tiny-pp"
-config = "data/configs/seed_harmonic_double.toml"
-batch_size = 4
-[set]
-"run.duration_s" = 0.03
-"run.time_step_s" = 5e-6
-"run.output_rate_Hz" = 10000.0
-"rail.end_margin_m" = 3.0
-"rail.cutoff_frequency_Hz" = 2000.0
-"excitation.start_m" = 0.3
-[axes.rail]
-single = { "rail.file" = "data/rail/seed_table2_single.toml", "rail.model" = "modal-timoshenko" }
-double = { "rail.file" = "data/rail/seed_table2_double.toml", "rail.model" = "modal-double-timoshenko", "rail.web.stiffness_N_per_m2" = 5.4e8 }
-[compare]
+PP_STUDY = tiny_study_head("tiny-pp", duration_s=0.03, rate_Hz=10000.0, cutoff_Hz=2000.0,
+                           extra_set='"run.time_step_s" = 5e-6\n',
+                           double_extra=', "rail.web.stiffness_N_per_m2" = 5.4e8') + '''[compare]
 baseline = "single"
 window = "boxcar"
 [receptance]

@@ -415,20 +415,7 @@ def test_study_report_shows_the_joint_fits_its_study_is_in(tmp_path):
     assert "implications" not in _section_ids(text)
 
 
-PAPER_TINY = '''[study]
-name = "{name}"
-config = "data/configs/seed_harmonic_double.toml"
-batch_size = 4
-[set]
-"run.duration_s" = 0.02
-"run.output_rate_Hz" = 5000.0
-"rail.end_margin_m" = 3.0
-"rail.cutoff_frequency_Hz" = 300.0
-"excitation.start_m" = 0.3
-[axes.rail]
-single = {{ "rail.file" = "data/rail/seed_table2_single.toml", "rail.model" = "modal-timoshenko" }}
-double = {{ "rail.file" = "data/rail/seed_table2_double.toml", "rail.model" = "modal-double-timoshenko" }}
-[size.quick]
+PAPER_TINY = '''[size.quick]
 "run.duration_s" = 0.015
 [compare]
 baseline = "single"
@@ -472,12 +459,13 @@ def test_railbench_paper_writes_every_report_in_parallel_with_its_joint_fit_and_
 
     import workbench.cli as cli_mod
     import workbench.studies.fit_run as fit_run
+    from helpers import tiny_study_head
     from workbench.studies import fit as F
     from workbench.studies.study import load_study
     paths = []
     for name in ("tiny-a", "tiny-b"):
         p = tmp_path / f"{name}.toml"
-        p.write_text(PAPER_TINY.format(name=name))
+        p.write_text(tiny_study_head(name) + PAPER_TINY)
         paths.append(str(p))
     monkeypatch.setattr(cli_mod, "PAPER_STUDIES", tuple(paths))
     monkeypatch.setattr(fit_run, "JOINT_PAPER_STUDIES", tuple(paths))
