@@ -313,7 +313,7 @@ def fe_solver(fe, F: np.ndarray, ordered: bool = True, residual_tol: float = FE_
     pivoting (symmetric mode), on a CSC pattern built once (per frequency only the values). No
     pivoting is not guaranteed stable for an indefinite A, so every solve is checked: if the
     relative residual max|A u - F| / max|F| exceeds ``residual_tol`` (or the factorisation
-    breaks down), the point is solved again by SuperLU's default pivoted factorisation. 2.6x
+    breaks down), the point is solved again by SuperLU's default pivoted factorisation. 2.0-2.2x
     faster than that default on the 120-bay double rail (benchmarks/bench_end_to_end.py).
     ``ordered`` False: the default pivoted SuperLU (COLAMD order) at every point, the previous
     path and the oracle of tests/test_receptance.py. ``solve.stats`` counts both kinds."""
@@ -327,8 +327,7 @@ def fe_solver(fe, F: np.ndarray, ordered: bool = True, residual_tol: float = FE_
     if not ordered:
         pivoted.stats = stats
         return pivoted
-    rail = np.nonzero(fe.free)[0] < 2 * len(fe.node_x_m) * fe.n_layers
-    order = np.lexsort((np.arange(n), rail, fe.free_dof_x_m()))    # new position -> old DOF; supports first at a sleeper
+    order = np.lexsort((np.arange(n), fe.free_dof_on_rail(), fe.free_dof_x_m()))    # new position -> old DOF; supports first at a sleeper
     pattern = (abs(K) + abs(C) + abs(M) + sp.eye(n, format="csc"))[order][:, order].tocsc()
     pattern.sort_indices()
     rows = pattern.indices

@@ -198,6 +198,10 @@ class FETrack:
         x[rail + ns:] = self.node_x_m[self.sleeper_nodes]
         return x[self.free]
 
+    def free_dof_on_rail(self) -> np.ndarray:
+        """[n_free] True for a rail-layer DOF, False for a sleeper or ballast block."""
+        return np.nonzero(self.free)[0] < 2 * len(self.node_x_m) * self.n_layers
+
     def displacement_at(self, u_free: np.ndarray, layer: int, x_m: float) -> complex:
         full = np.zeros(self.n_all, dtype=u_free.dtype)
         full[self.free] = u_free

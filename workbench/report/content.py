@@ -163,19 +163,26 @@ def _sensitivity_figure(doc: dict, names: list[str]) -> Fig:
                "out of reach one parameter at a time.")
 
 
+def _plausibility_table(rows: list[dict], caption: str) -> Table:
+    """Best-fit parameters (and implied quantities) against their cited ranges, with the verdicts."""
+    return Table(["quantity", "model", "value", "cited range", "verdict"],
+                 [[x["quantity"], x["model"], f"{x['value']:.3g} {x['unit']}",
+                   f"{x['lower']:.3g} .. {x['upper']:.3g}" if x["lower"] is not None else "–", x["verdict"]]
+                  for x in rows], caption)
+
+
 def _joint_blocks(doc: dict, study: str) -> list:
     """The part of the implications section for one joint fit document that includes ``study``:
     what was fitted together, every claim's residual at the one best-fit track (this study's and
     the others'), and the plausibility of that track."""
-    from ..studies.fit_run import goal_of, joint_studies_of
+    from ..studies.fit_run import goal_of, joint_command, joint_studies_of
     others = [n for n in joint_studies_of(doc) if n != study]
     fit = doc["fit"]
     agree = all(abs(x["residual"]) <= 1.0 for x in fit["targets"])
     mine = [x for x in fit["targets"] if x["claim"].startswith(f"{study}: ")]
     blocks = [Para(
-        f"One track for the claims of this study and of {' and '.join(others)} together (railbench fit "
-        f"{' '.join(joint_studies_of(doc))}{' --quick' if doc.get('size') == 'quick' else ''}): every member applies "
-        "the same parameters to every study's models, each study's claims measured with its own [compare] settings. "
+        f"One track for the claims of this study and of {' and '.join(others)} together ({joint_command(doc)}): "
+        "every member applies the same parameters to every study's models, each study's claims measured with its own [compare] settings. "
         + (f"The best track meets all {len(fit['targets'])} claims" if agree else
            f"The best track does not meet all {len(fit['targets'])} claims")
         + f" (misfit {fit['misfit']:.3g}); this study's {len(mine)}: "
@@ -187,11 +194,7 @@ def _joint_blocks(doc: dict, study: str) -> list:
                         f"Joint fit of {' + '.join(joint_studies_of(doc))} ({doc.get('size', 'full')} size) after "
                         f"{fit['generations']} generation(s), {fit['n_evaluations']} members: "
                         + ", ".join(f"{k} = {v:.3g}" for k, v in fit["best"].items()) + "."))
-    blocks.append(Table(["quantity", "model", "value", "cited range", "verdict"],
-                        [[x["quantity"], x["model"], f"{x['value']:.3g} {x['unit']}",
-                          f"{x['lower']:.3g} .. {x['upper']:.3g}" if x["lower"] is not None else "–", x["verdict"]]
-                         for x in fit["plausibility"]],
-                        "The joint best-fit track against the cited ranges."))
+    blocks.append(_plausibility_table(fit["plausibility"], "The joint best-fit track against the cited ranges."))
     return blocks
 
 
@@ -263,12 +266,9 @@ def _implications(doc: dict | None, joints: Sequence[dict] = (), study: str = ""
                               f"Best fit after {fit['generations']} generation(s), {fit['n_evaluations']} members "
                               f"(misfit {fit['misfit']:.3g}): " + ", ".join(f"{k} = {v:.3g}" for k, v in fit["best"].items())
                               + "."))
-        s.blocks.append(Table(["quantity", "model", "value", "cited range", "verdict"],
-                              [[x["quantity"], x["model"], f"{x['value']:.3g} {x['unit']}",
-                                f"{x['lower']:.3g} .. {x['upper']:.3g}" if x["lower"] is not None else "–", x["verdict"]]
-                               for x in fit["plausibility"]],
-                              "Best-fit parameters against their cited ranges (range blocked: the web's range "
-                              "needs the cross-section reference, not available here)."))
+        s.blocks.append(_plausibility_table(fit["plausibility"], "Best-fit parameters against their cited ranges "
+                                            "(range blocked: the web's range needs the cross-section reference, "
+                                            "not available here)."))
         imp = fit["implied"]
         keys = list(next(iter(imp.values())))
         s.blocks.append(Table(["model"] + keys, [[m] + [num(v, ".4g") for v in q.values()] for m, q in imp.items()],

@@ -21,7 +21,7 @@ def write_index(path: Path, reports: list[tuple[str, Path, dict]], joint_fits: l
     temporary name, fsynced and renamed."""
     import jinja2
 
-    from ..studies.fit_run import joint_studies_of, load_fit_doc, summary_sentences
+    from ..studies.fit_run import joint_command, joint_studies_of, load_fit_doc, summary_sentences
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     studies, claims, fits = [], [], []
@@ -38,9 +38,9 @@ def write_index(path: Path, reports: list[tuple[str, Path, dict]], joint_fits: l
         doc = load_fit_doc(jp)
         if doc:
             studies_in = joint_studies_of(doc)
-            lead = (f"One track for the claims of {' and '.join(studies_in)} together (railbench fit "
-                    f"{' '.join(studies_in)}{' --quick' if doc.get('size') == 'quick' else ''}): every member "
-                    "applies the same pad, ballast and web to every study's models.")
+            fitted = ", ".join(p["path"] for p in doc.get("parameters", []))
+            lead = (f"One track for the claims of {' and '.join(studies_in)} together ({joint_command(doc)}): every "
+                    f"member applies the same parameters{f' ({fitted})' if fitted else ''} to every study's models.")
             fits.append({"name": "joint fit: " + " + ".join(studies_in), "sentences": [lead] + summary_sentences(doc)})
     env = jinja2.Environment(loader=jinja2.PackageLoader("workbench.report", "templates"), autoescape=True,
                              undefined=jinja2.StrictUndefined)

@@ -673,12 +673,10 @@ def pinned_pinned_of(cfg: RunConfig, receptance: Mapping) -> float:
     fmin_Hz, fmax_Hz, df_Hz, points_per_decade, bays) - only the grid points inside that window
     are solved, which is all the peak search reads. Where no peak is found (or ``receptance`` is
     empty) the closed-form estimate, as the report falls back to. Cached by input."""
-    from ..analysis.receptance import frequency_grid, single_rail_of
+    from ..analysis.receptance import frequency_grid
     from ..model.rail_modal import pinned_pinned_estimate_Hz
-    from .study_run import execute_receptance
-    double = cfg.rail.model in ("modal-double-timoshenko", "fe-double-timoshenko")
-    rail = cfg.rail if double else single_rail_of(cfg.rail)
-    est = pinned_pinned_estimate_Hz(rail.layers[0], cfg.track.sleeper_spacing_m)
+    from .study_run import execute_receptance, receptance_rail
+    est = pinned_pinned_estimate_Hz(receptance_rail(cfg, cfg.rail.model).layers[0], cfg.track.sleeper_spacing_m)
     if not receptance:
         return est
     key = repr((cfg.rail, cfg.track, cfg.vehicle, cfg.contact.residual_flexibility, sorted(receptance.items())))
@@ -1023,7 +1021,8 @@ def fit(spec: FitSpec, models: Mapping[str, RunConfig], cache_path: str | Path |
     targets = []
     for t, ours in zip(spec.targets, row[1]):
         targets.append({"claim": t.name, "metric": t.metric, "kind": t.kind, "unit": t.unit, "paper": t.paper,
-                        "goal": t.goal, "goal_text": t.goal_text, "ours": ours, "residual": t.residual(ours), "weight": t.weight, "tolerance": t.tolerance})
+                        "goal": t.goal, "goal_text": t.goal_text, "ours": ours, "residual": t.residual(ours),
+                        "weight": t.weight, "tolerance": t.tolerance})
     best = {p.path: float(v) for p, v in zip(spec.parameters, x)}
     return FitResult(spec=spec, best=best, misfit=row[0], targets=targets, generations=max(0, counts["calls"] - 1),
                      n_evaluations=counts["evaluations"], n_variants=counts["n_variants"],

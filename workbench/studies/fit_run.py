@@ -180,6 +180,11 @@ def joint_studies_of(doc: dict) -> list[str]:
     return doc["study"].removeprefix("joint-").split("+")
 
 
+def joint_command(doc: dict) -> str:
+    """The command that makes the joint fit document ``doc``: ``railbench fit A B [--quick]``."""
+    return f"railbench fit {' '.join(joint_studies_of(doc))}{' --quick' if doc.get('size') == 'quick' else ''}"
+
+
 def joint_docs_beside(h5_path: str | Path) -> list[Path]:
     """Joint fit documents in the folder of the study result ``h5_path`` that hold a fit, are of
     the same size (``.quick`` or full, from the file names) and include the study (the result's

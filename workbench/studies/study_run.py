@@ -233,11 +233,17 @@ def _receptance_settings(study: Study) -> tuple[np.ndarray, int]:
     return receptance_frequencies(study), bays
 
 
+def receptance_rail(cfg, model: str):
+    """The rail whose receptance a study computes for rail model ``model``: the configuration's
+    double rail for a double model, else its single-beam form (analysis.receptance.single_rail_of)."""
+    from ..analysis.receptance import single_rail_of
+    return cfg.rail if model in ("modal-double-timoshenko", "fe-double-timoshenko") else single_rail_of(cfg.rail)
+
+
 def execute_receptance(cfg, model: str, freqs_Hz: np.ndarray, bays: int):
     """Receptance and resonances of one rail model on one track (worker side, no Taichi)."""
-    from ..analysis.receptance import detect_resonances, single_rail_of, track_receptance
-    double = model in ("modal-double-timoshenko", "fe-double-timoshenko")
-    rail = cfg.rail if double else single_rail_of(cfg.rail)
+    from ..analysis.receptance import detect_resonances, track_receptance
+    rail = receptance_rail(cfg, model)
     r = track_receptance(model, rail, cfg.track, cfg.vehicle, freqs_Hz, n_bays=bays,
                          residual=cfg.contact.residual_flexibility)
     return r, detect_resonances(r, rail.layers[0], cfg.track, euler=model == "fe-euler")
