@@ -129,10 +129,10 @@ def main() -> None:
         per, spread, setup = per_point(model, cfg)
         row(f"receptance {name}, 120 bays, per point ({n_hi} - {n_lo} points)", 1e3 * per, spread, "ms/point",
             f"target <= 5 ms; set-up {setup:.2f} s")
-        if model.startswith("modal-"):                 # side by side: A0 by one sparse LU (the previous path)
-            old, _, _ = per_point(model, cfg, split_blocks=False)
-            row("  ... A0's blocks batched dense vs one sparse LU of A0", old / per, 0.0, "x",
-                f"one LU: {1e3 * old:.2f} ms/point")
+        if model.startswith("modal-"):                 # side by side: the physical sleeper basis (the previous path)
+            old, _, _ = per_point(model, cfg, modal_method="blocks")
+            row("  ... sleeper rows in the sine basis vs the physical basis", old / per, 0.0, "x",
+                f"physical basis: {1e3 * old:.2f} ms/point")
         else:                                          # side by side: pivoted SuperLU, COLAMD (the previous path)
             old, _, _ = per_point(model, cfg, dense=True)
             row("  ... track-ordered unpivoted LU vs pivoted COLAMD LU", old / per, 0.0, "x",

@@ -246,28 +246,55 @@ def test_log_spaced_grid_peak_refinement_and_band_means():
 
 
 @pytest.mark.parametrize("rail,extra,layers", [("single", "", 3), ("single", "", 1), ("double", "", 3),
-                                               ("double", DISCRETE, 3)])
-def test_modal_woodbury_solve_equals_the_dense_solve(rail, extra, layers):
+                                               ("double", DISCRETE, 3), ("double", DISCRETE, 1)])
+def test_modal_woodbury_solve_equals_the_dense_solve(rail, extra, layers, monkeypatch):
     """Oracle: the whole assembled modal system solved densely (LAPACK zgesv, ``dense=True``) - the
     default path splits it into a sparse block-diagonal part and the sleeper-point terms of rank
-    N_s (pads) or 2 N_s (pads and a discrete web) and applies the Woodbury identity, with A0's
-    small independent blocks solved as batched dense systems (or, ``split_blocks=False``, all of
-    A0 by one sparse LU). They are the same linear algebra, so they agree to round-off: within
-    1e-9 of each receptance's largest value, at frequencies through the support resonances and around pinned-pinned, with
-    the supports' three layers or the sleepers held fixed."""
+    N_s (pads) or 2 N_s (pads and a discrete web) and applies the Woodbury identity with the
+    sleeper rows in the DST-II basis (``sine``; it must be the path that ran); ``blocks`` does the
+    same in the physical sleeper basis and ``lu`` solves all of A0 by one sparse LU. They are the
+    same linear algebra, so they agree to round-off: within 1e-9 of each receptance's largest
+    value, at frequencies through the support resonances and around pinned-pinned, with the
+    supports' three layers or the sleepers held fixed. The sine path's fall-back is exercised by
+    allowing no sine column per block (it must then report ``blocks`` and give the same answer)."""
+    from workbench.analysis import receptance
     from workbench.inputs.params import with_override
     c = configs(rail=rail, cutoff=3000.0, extra=extra)[0]
     c = with_override(c, "track.support_layers", layers)
     f = np.array([30.0, 95.0, 240.0, 480.0, 900.0, 1020.0, 1060.0, 1100.0, 1500.0, 2500.0])
     model = "modal-timoshenko" if rail == "single" else "modal-double-timoshenko"
-    a = track_receptance(model, c.rail, c.track, c.vehicle, f, n_bays=60)
     b = track_receptance(model, c.rail, c.track, c.vehicle, f, n_bays=60, dense=True)
-    one_lu = track_receptance(model, c.rail, c.track, c.vehicle, f, n_bays=60, split_blocks=False)
-    for r in (a, one_lu):
+    runs = {m: track_receptance(model, c.rail, c.track, c.vehicle, f, n_bays=60, modal_method=m)
+            for m in receptance.MODAL_METHODS}
+    monkeypatch.setattr(receptance, "SINE_MAX_COLUMNS", 0)
+    runs["fall-back"] = track_receptance(model, c.rail, c.track, c.vehicle, f, n_bays=60)
+    assert {k: r.solver for k, r in runs.items()} == {"sine": "sine", "blocks": "blocks", "lu": "lu",
+                                                      "fall-back": "blocks"}
+    for r in runs.values():
         for x, y in ((r.point_m_per_N, b.point_m_per_N), (r.transfer_m_per_N, b.transfer_m_per_N),
                      (r.foot_point_m_per_N, b.foot_point_m_per_N)):
             if y is not None:
                 assert np.max(np.abs(x - y)) <= 1e-9 * np.max(np.abs(y))
+
+
+def test_sleeper_sine_basis_is_orthonormal_and_carries_every_mode_as_one_column():
+    """Oracle: the DST-II orthogonality sum_i sin((c+1) pi (i+1/2)/N) sin((c'+1) pi (i+1/2)/N) =
+    N/2 delta (N for c = N-1), and the aliasing identity of sleepers at bay centres (x_i = (i+1/2)
+    l_s, L = N l_s): sin(k pi x_i / L) = +-sin(c' pi x_i / L) with c' = k mod 2N folded into 1..N
+    (workbench.model.rail_residual) - so a mode's sleeper values have exactly one non-zero
+    coefficient in the basis, which is what the sine path of modal_solver relies on."""
+    from workbench.analysis.receptance import sleeper_sine_basis
+    for ns in (7, 60):
+        Q = sleeper_sine_basis(ns)
+        np.testing.assert_allclose(Q.T @ Q, np.eye(ns), atol=1e-13)
+        x = (np.arange(ns) + 0.5) / ns                     # x / L at the sleepers
+        for k in (1, ns - 1, ns, ns + 1, 2 * ns - 1, 3 * ns + 2, 5 * ns):
+            coef = np.sin(k * math.pi * x) @ Q
+            big = np.abs(coef) > 1e-12 * max(np.abs(coef).max(), 1e-300)
+            assert big.sum() <= 1                          # k = 2N n: zero at every sleeper
+            if k % (2 * ns):
+                c = min(k % (2 * ns), 2 * ns - k % (2 * ns)) - 1
+                assert big[c]
 
 
 @pytest.mark.parametrize("model,extra", [("fe-timoshenko", ""), ("fe-double-timoshenko", ""),

@@ -202,6 +202,7 @@ class ReceptanceResult:
     transfer_x_m: np.ndarray             # [n_pos] offsets from the mid-span drive point
     transfer_m_per_N: np.ndarray         # [n_pos, n_f] head transfer receptance from the mid-span drive
     end_ratio: float                     # max |transfer to the last sleeper| / |point receptance|
+    solver: str = ""                     # the linear-algebra path that ran (modal_solver's or fe_solver's method)
 
 
 def _modal_track(rail: RailParams, track: TrackParams, vehicle: VehicleParams, n_bays: int, residual: bool = True):
@@ -221,75 +222,232 @@ def _modal_track(rail: RailParams, track: TrackParams, vehicle: VehicleParams, n
 
 
 SMALL_BLOCK = 8        # connected blocks of A0 up to this size are solved as batched dense systems
+SINE_TOL = 1e-12       # |entry| / U's largest entry below which an entry of U in the sine basis is a zero
+SINE_MAX_COLUMNS = 4   # a small block touching more sine-basis columns disables the sine path
+MODAL_METHODS = ("sine", "blocks", "lu")
 
 
-def modal_solver(m, f_idx: np.ndarray, F: np.ndarray, split_blocks: bool = True):
+def sleeper_sine_basis(n_sleepers: int) -> np.ndarray:
+    """[Ns, Ns] orthonormal DST-II basis Q[i, c] ~ sin((c + 1) pi (i + 1/2) / Ns) of the values at
+    Ns sleepers at the bay centres of a rail of Ns bays (columns scaled to unit norm: Ns/2, and Ns
+    for the last column)."""
+    i = np.arange(n_sleepers) + 0.5
+    T = np.sin(np.outer(i, np.arange(1, n_sleepers + 1)) * math.pi / n_sleepers)
+    return T / np.sqrt(np.sum(T * T, axis=0))
+
+
+def _components(K0, C0):
+    """Connected components of A0's sparsity graph: (labels, sizes, members sorted by label, starts)."""
+    from scipy.sparse.csgraph import connected_components
+    coupled = (K0 != 0) | (C0 != 0)
+    _, label = connected_components(sp.csr_matrix(coupled), directed=False)
+    sizes = np.bincount(label)
+    members = np.argsort(label, kind="stable")
+    return coupled, sizes, members, np.r_[0, np.cumsum(sizes)]
+
+
+def modal_solver(m, f_idx: np.ndarray, F: np.ndarray, method: str = "sine"):
     """solve(w) -> A(w)^-1 F for the modal track's free DOFs f_idx, A = K + i w C - w^2 M, by the
     Woodbury identity on A = A0 + U Z U^T: A0 holds every element that couples the modal
     coordinates mode by mode or the supports along the track (sparse, block-diagonal), U [n, r]
     the sleeper-point rows of the pads and of a discrete web
     (workbench.model.system.sleeper_point_terms; r = Ns or 2 Ns) and Z = diag(k + i w c). Then
-    A^-1 F = X_F - X_U (I + Z U^T X_U)^-1 Z U^T X_F with [X_U, X_F] = A0^-1 [U, F]: one r x r
+    A^-1 F = X_F - A0^-1 U (I + Z U^T A0^-1 U)^-1 Z U^T X_F with X_F = A0^-1 F: one r x r
     dense solve instead of the n x n one (n ~ 7 Ns for a single rail).
 
     A0 falls apart into independent blocks (the connected components of its sparsity graph: a
     mode with its partner in the other layer and the correction shapes it couples to, 1-3 DOFs;
     the sleeper-ballast chain along the track). Blocks of up to SMALL_BLOCK DOFs are solved as
-    batched dense systems, the rest by one sparse LU in natural order; U^T X uses only the rows
-    where U is non-zero (the pad-side layer and the sleepers). Equal to the dense solve of the
-    whole system within 1e-9 (tests/test_receptance.py). ``split_blocks`` False: one sparse LU
-    for the whole of A0 (the previous path, kept for the benchmark's side-by-side row)."""
-    from scipy.sparse.csgraph import connected_components
+    batched dense systems, the rest by one sparse LU in natural order. Methods:
 
+    * ``sine`` (default): U's sleeper rows written in the DST-II basis Q of the sleeper values
+      (:func:`sleeper_sine_basis`). With the sleepers at the bay centres every mode sin(k pi x/L)
+      and every static-correction shape is one column of that table at the sleepers
+      (workbench.model.rail_residual), so U Q has one entry per term on every rail DOF and
+      U^T A0^-1 U is assembled block by block from 1-4 entries each, O(n); Z is the same scalar
+      at every sleeper of a term, so Q^T Z Q = Z and the identity is unchanged. Only the
+      sleeper-ballast chain gives a dense Ns x Ns part. Where U Q is not that sparse (checked:
+      U Q Q^T = U within 1e-11 of U's largest entry, at most SINE_MAX_COLUMNS columns per small
+      block) the solver falls back to ``blocks``; ``solve.method`` says which ran. Where the
+      capacitance's columns not touched by the chain couple only to themselves (a discrete web),
+      they are eliminated first (a diagonal Schur complement) and the dense solve is Ns x Ns.
+    * ``blocks``: the same split with U in the physical sleeper basis: X_U = A0^-1 U and
+      U^T X_U as dense products over the rows U touches (the previous default);
+    * ``lu``: one sparse LU for the whole of A0 (the benchmark's side-by-side row).
+
+    All equal the dense solve of the whole system within 1e-9 (tests/test_receptance.py)."""
     from ..model.system import assemble_linear, sleeper_point_terms
+    if method not in MODAL_METHODS:
+        raise ValueError(f"modal_solver method = {method!r}: allowed {MODAL_METHODS}")
     M, K0, C0 = assemble_linear(m, sleeper_points=False)
     n = len(f_idx)
     ix = np.ix_(f_idx, f_idx)
     K0, C0 = K0[ix], C0[ix]
     Mf = np.asarray(M[f_idx], dtype=float)                 # lumped: the diagonal mass [kg or kg m^2]
-    coupled = (K0 != 0) | (C0 != 0)
-    _, label = connected_components(sp.csr_matrix(coupled), directed=False)
-    sizes = np.bincount(label)
-    members = np.argsort(label, kind="stable")
-    starts = np.r_[0, np.cumsum(sizes)]
-    blocks = []                                            # (idx [nb, s], K [nb, s, s], C, M) per block size
-    small = SMALL_BLOCK if split_blocks else 0
+    coupled, sizes, members, starts = _components(K0, C0)
+    small = 0 if method == "lu" else SMALL_BLOCK
+    groups = []                                            # (idx [nb, s], K [nb, s, s], C, M) per block size
     for size in sorted(set(sizes[sizes <= small].tolist())):
         comps = np.nonzero(sizes == size)[0]
         idx = np.stack([members[starts[c]:starts[c] + size] for c in comps])
-        blocks.append((idx, K0[idx[:, :, None], idx[:, None, :]], C0[idx[:, :, None], idx[:, None, :]],
+        groups.append((idx, K0[idx[:, :, None], idx[:, None, :]], C0[idx[:, :, None], idx[:, None, :]],
                        Mf[idx][:, :, None] * np.eye(size)))
     big = np.sort(np.concatenate([members[starts[c]:starts[c + 1]] for c in np.nonzero(sizes > small)[0]]
                                  or [np.zeros(0, dtype=int)]))
     if big.size:                                           # one CSC pattern; per frequency only the values
         bix = np.ix_(big, big)
         pattern = sp.csc_matrix((coupled[bix] | np.eye(big.size, dtype=bool)).astype(float))
-        rows = pattern.indices
-        cols = np.repeat(np.arange(big.size), np.diff(pattern.indptr))
-        kb, cb = K0[bix][rows, cols], C0[bix][rows, cols]
-        mb = np.where(rows == cols, Mf[big][cols], 0.0)
+        prow = pattern.indices
+        pcol = np.repeat(np.arange(big.size), np.diff(pattern.indptr))
+        kb, cb = K0[bix][prow, pcol], C0[bix][prow, pcol]
+        mb = np.where(prow == pcol, Mf[big][pcol], 0.0)
+
+    def factor_big(w):
+        # natural order: the sleeper-ballast chain factors without fill (COLAMD, MMD: slower here)
+        A0 = sp.csc_matrix((kb + 1j * w * cb - w * w * mb, pattern.indices, pattern.indptr), shape=pattern.shape)
+        return spla.splu(A0, permc_spec="NATURAL")
+
     terms = sleeper_point_terms(m)
     U = np.hstack([B[:, f_idx].T for B, _, _ in terms])
     kz = np.concatenate([np.full(B.shape[0], k) for B, k, _ in terms])
     cz = np.concatenate([np.full(B.shape[0], c) for B, _, c in terms])
     r = U.shape[1]
+    if method == "sine":
+        sine = _sine_plan(U, [B.shape[0] for B, _, _ in terms], groups, big)
+        if sine is not None:
+            solve = _sine_solve(sine, groups, big, factor_big, F, kz, cz, n)
+            solve.method = "sine"
+            return solve
     on = np.nonzero(np.any(U != 0, axis=1))[0]             # rows U touches
     Ut = np.ascontiguousarray(U[on].T)                     # real: U^T X as two real products (half the work)
     rhs = np.hstack([U, F]).astype(complex)
 
     def solve(w):
         X = np.empty((n, rhs.shape[1]), dtype=complex)
-        for idx, Kb, Cb, Mb in blocks:
+        for idx, Kb, Cb, Mb in groups:
             X[idx] = np.linalg.inv(Kb + 1j * w * Cb - w * w * Mb) @ rhs[idx]    # 5x a batched solve here
         if big.size:
-            # natural order: the sleeper-ballast chain factors without fill (COLAMD, MMD: slower here)
-            A0 = sp.csc_matrix((kb + 1j * w * cb - w * w * mb, pattern.indices, pattern.indptr), shape=pattern.shape)
-            X[big] = spla.splu(A0, permc_spec="NATURAL").solve(rhs[big])
+            X[big] = factor_big(w).solve(rhs[big])
         Xo = X[on]
         S = Ut @ Xo.real + 1j * (Ut @ Xo.imag)            # [r, r + n_rhs]: U^T A0^-1 [U, F]
         z = (kz + 1j * w * cz)[:, None]
         Y = np.linalg.solve(np.eye(r) + z * S[:, :r], z * S[:, r:])
         return X[:, r:] - X[:, :r] @ Y
+    solve.method = "lu" if method == "lu" else "blocks"
+    return solve
+
+
+def _sine_plan(U, term_rows, groups, big):
+    """U in the sleepers' sine basis, as the sine path of :func:`modal_solver` uses it, or None
+    where it is not sparse enough (then the caller falls back to the physical basis)."""
+    ns = term_rows[0]
+    if any(t != ns for t in term_rows):
+        return None
+    Q = sleeper_sine_basis(ns)
+    Us = np.hstack([U[:, j * ns:(j + 1) * ns] @ Q for j in range(len(term_rows))])   # [n, r]
+    Us[np.abs(Us) <= SINE_TOL * np.max(np.abs(Us), initial=0.0)] = 0.0
+    back = np.hstack([Us[:, j * ns:(j + 1) * ns] @ Q.T for j in range(len(term_rows))])
+    if np.max(np.abs(back - U), initial=0.0) > 1e-11 * max(np.max(np.abs(U), initial=0.0), 1e-300):
+        return None
+    plan = []                                              # per group: (J [nb, j], Ub [nb, s, j])
+    for idx, *_ in groups:
+        touched = Us[idx] != 0                             # [nb, s, r]
+        cols = np.any(touched, axis=1)                     # [nb, r]
+        nj = int(cols.sum(axis=1).max(initial=0))
+        if nj > SINE_MAX_COLUMNS:
+            return None
+        J = np.zeros((len(idx), max(nj, 1)), dtype=int)
+        Ub = np.zeros((len(idx), idx.shape[1], max(nj, 1)))
+        for b in range(len(idx)):                          # set-up only: a few hundred blocks
+            jb = np.nonzero(cols[b])[0]
+            J[b, :len(jb)] = jb
+            Ub[b, :, :len(jb)] = Us[idx[b]][:, jb]         # padding columns keep U = 0 (add nothing)
+        plan.append((J, Ub))
+    Jbig = np.nonzero(np.any(Us[big] != 0, axis=0))[0] if big.size else np.zeros(0, dtype=int)
+    dense = np.zeros(Us.shape[1], dtype=bool)
+    dense[Jbig] = True
+    # the columns the chain does not touch: do they couple only to themselves? (pattern of the small blocks)
+    pat = np.zeros((Us.shape[1], Us.shape[1]), dtype=bool)
+    for J, Ub in plan:
+        live = np.any(Ub != 0, axis=1)                     # [nb, j]
+        for b in range(len(J)):
+            jb = J[b][live[b]]
+            pat[np.ix_(jb, jb)] = True
+    E, D = np.nonzero(~dense)[0], np.nonzero(dense)[0]
+    schur = None
+    if E.size and not np.any(pat[np.ix_(E, E)] & ~np.eye(E.size, dtype=bool)):
+        schur = dict(E=E, D=D, DE=np.nonzero(pat[np.ix_(D, E)]), ED=np.nonzero(pat[np.ix_(E, D)]))
+    return dict(Us=sp.csr_matrix(Us), UsT=sp.csr_matrix(Us.T), plan=plan, Jbig=Jbig,
+                Ubig=np.ascontiguousarray(Us[big][:, Jbig]).astype(complex), schur=schur)
+
+
+def _sine_solve(sine, groups, big, factor_big, F, kz, cz, n):
+    """The per-frequency solve of :func:`modal_solver`'s sine path (see there)."""
+    Us, UsT, plan, Jbig, Ubig, schur = (sine[k] for k in ("Us", "UsT", "plan", "Jbig", "Ubig", "schur"))
+    r = Us.shape[1]
+    nF = F.shape[1]
+    nJ = len(Jbig)
+    Fg = [F[idx] for idx, *_ in groups]
+    Fbig = F[big]
+    flat = []                                              # where each block adds into S (flat index, few distinct)
+    for J, _ in plan:
+        target, slot = np.unique((J[:, :, None] * r + J[:, None, :]).ravel(), return_inverse=True)
+        flat.append((target, slot.ravel()))
+    on = np.nonzero(np.any(Ubig != 0, axis=1))[0]          # the chain's rows the pads touch (the sleepers)
+    UbigT_on = np.ascontiguousarray(Ubig[on].real.T)
+    contiguous = len(Jbig) > 0 and np.array_equal(Jbig, np.arange(Jbig[0], Jbig[0] + len(Jbig)))
+    chain_at = (slice(Jbig[0], Jbig[0] + len(Jbig)),) * 2 if contiguous else np.ix_(Jbig, Jbig)
+    if schur is not None:                                  # CSR patterns of M_DE and M_ED, filled per frequency
+        E, D, (i, j), (k, l) = schur["E"], schur["D"], schur["DE"], schur["ED"]
+        csr_DE = sp.csr_matrix((np.arange(1.0, len(i) + 1), (i, j)), shape=(len(D), len(E)))
+        csr_ED = sp.csr_matrix((np.arange(1.0, len(k) + 1), (k, l)), shape=(len(E), len(D)))
+        at_DE = (D[i][csr_DE.data.astype(int) - 1], E[j][csr_DE.data.astype(int) - 1])
+        at_ED = (E[k][csr_ED.data.astype(int) - 1], D[l][csr_ED.data.astype(int) - 1])
+        e_of_DE = j[csr_DE.data.astype(int) - 1]
+        csr_DE.data, csr_ED.data = csr_DE.data.astype(complex), csr_ED.data.astype(complex)
+        at_DD = np.ix_(D, D)
+    UbTs = [np.ascontiguousarray(np.swapaxes(Ub, 1, 2)) for _, Ub in plan]
+
+    def solve(w):
+        S = np.zeros(r * r, dtype=complex)
+        XF = np.empty((n, nF), dtype=complex)
+        inverses = []
+        for (idx, Kb, Cb, Mb), (J, Ub), UbT, Fb, at in zip(groups, plan, UbTs, Fg, flat):
+            Ai = np.linalg.inv(Kb + 1j * w * Cb - w * w * Mb)            # [nb, s, s]
+            inverses.append(Ai)
+            XF[idx] = Ai @ Fb
+            part = (UbT @ (Ai @ Ub)).ravel()                             # U_b^T A_b^-1 U_b [nb, j, j]
+            target, slot = at
+            S[target] += np.bincount(slot, part.real, len(target)) + 1j * np.bincount(slot, part.imag, len(target))
+        S = S.reshape(r, r)
+        lu = None
+        if big.size:
+            lu = factor_big(w)
+            X = lu.solve(np.hstack([Ubig, Fbig]))
+            Xo = X[on, :nJ]
+            S[chain_at] += (UbigT_on @ Xo.view(float)).view(complex)       # a real matrix times complex: one real GEMM
+            XF[big] = X[:, nJ:]
+        SF = UsT @ XF                                                    # [r, nF]: U^T A0^-1 F
+        z = (kz + 1j * w * cz)[:, None]
+        Mc = z * S
+        Mc[np.diag_indices(r)] += 1.0                                    # I + Z U^T A0^-1 U
+        b = z * SF
+        if schur is None:
+            Y = np.linalg.solve(Mc, b)
+        else:                                                            # E couples only to itself: eliminate it
+            d = Mc[E, E]
+            csr_DE.data[:] = Mc[at_DE] / d[e_of_DE]                     # M_DE diag(d)^-1
+            csr_ED.data[:] = Mc[at_ED]
+            Y = np.empty_like(b)
+            Y[D] = np.linalg.solve(Mc[at_DD] - (csr_DE @ csr_ED).toarray(), b[D] - csr_DE @ b[E])
+            Y[E] = (b[E] - csr_ED @ Y[D]) / d[:, None]
+        V = Us @ Y                                                       # [n, nF]
+        out = XF
+        for (idx, *_), Ai in zip(groups, inverses):
+            out[idx] -= Ai @ V[idx]
+        if lu is not None:
+            out[big] -= lu.solve(V[big])
+        return out
     return solve
 
 
@@ -324,8 +482,8 @@ def fe_solver(fe, F: np.ndarray, ordered: bool = True, residual_tol: float = FE_
     def pivoted(w):
         stats.pivoted += 1
         return spla.splu((K + 1j * w * C - w * w * M).tocsc()).solve(F)
+    pivoted.stats, pivoted.method = stats, "pivoted"
     if not ordered:
-        pivoted.stats = stats
         return pivoted
     order = np.lexsort((np.arange(n), fe.free_dof_on_rail(), fe.free_dof_x_m()))    # new position -> old DOF; supports first at a sleeper
     pattern = (abs(K) + abs(C) + abs(M) + sp.eye(n, format="csc"))[order][:, order].tocsc()
@@ -350,14 +508,14 @@ def fe_solver(fe, F: np.ndarray, ordered: bool = True, residual_tol: float = FE_
         u = np.empty_like(y)
         u[order] = y
         return u
-    solve.stats = stats
+    solve.stats, solve.method = stats, "ordered"
     return solve
 
 
 def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: VehicleParams,
                      freqs_Hz: np.ndarray, n_bays: int = 120, elements_per_bay: int | None = None,
                      transfer_bays: np.ndarray = EN15461_BAYS, residual: bool = True,
-                     dense: bool = False, split_blocks: bool = True) -> ReceptanceResult:
+                     dense: bool = False, modal_method: str = "sine") -> ReceptanceResult:
     """Point receptance at mid-span and above a sleeper of the middle bay of a finite track, and
     the transfer receptance from the mid-span drive point to ``transfer_bays`` sleeper bays away
     (default: the 29 EN 15461 positions). Modal rails with ``residual`` carry the static-correction
@@ -367,7 +525,17 @@ def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: 
     are solved by :func:`modal_solver`, FE rails by :func:`fe_solver`; ``dense`` True solves a
     modal track's whole assembled system densely instead, and an FE track by SuperLU's default
     pivoted factorisation at every point (the oracles of tests/test_receptance.py);
-    ``split_blocks`` is :func:`modal_solver`'s."""
+    ``modal_method`` is :func:`modal_solver`'s ``method``. Runs with BLAS on one thread
+    (threadpoolctl), as the engine's set-up does: the per-point dense products and solves are
+    small (measured: a 120 x 120 complex solve 0.27 ms on one thread, 0.46 ms on two)."""
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _track_receptance(model, rail, track, vehicle, freqs_Hz, n_bays, elements_per_bay, transfer_bays,
+                                 residual, dense, modal_method)
+
+
+def _track_receptance(model, rail, track, vehicle, freqs_Hz, n_bays, elements_per_bay, transfer_bays, residual,
+                      dense, modal_method) -> ReceptanceResult:
     ls = track.sleeper_spacing_m
     x_mid = (n_bays // 2) * ls                     # a bay boundary = mid-span between two sleepers
     drives = np.array([x_mid, x_mid + 0.5 * ls])
@@ -412,7 +580,7 @@ def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: 
                 return np.linalg.solve(D, F)     # LAPACK zgesv of the whole modal system
             solve = solve_dense
         else:
-            solve = modal_solver(m, f_idx, F, split_blocks)
+            solve = modal_solver(m, f_idx, F, modal_method)
     elif model == "reference":
         if rail.n_layers != 1:
             raise ValueError("the semi-analytical reference is a single Timoshenko rail")
@@ -444,7 +612,8 @@ def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: 
                 foot[0, i], foot[1, i] = fo[0, 0], fo[1, 1]
     return ReceptanceResult(model=model, freqs_Hz=np.asarray(freqs_Hz), drive_names=("mid_span", "above_sleeper"),
                             drive_x_m=drives, point_m_per_N=point, foot_point_m_per_N=foot,
-                            transfer_x_m=np.r_[0.0, t_off], transfer_m_per_N=transfer, end_ratio=float(ends.max()))
+                            transfer_x_m=np.r_[0.0, t_off], transfer_m_per_N=transfer, end_ratio=float(ends.max()),
+                            solver=getattr(solve, "method", "dense" if dense else "reference" if solve is None else ""))
 
 
 def local_extremum(freqs: np.ndarray, mag: np.ndarray, f_lo: float, f_hi: float, kind: str = "max") -> float:
