@@ -133,10 +133,11 @@ def main() -> None:
             old, _, _ = per_point(model, cfg, modal_method="blocks")
             row("  ... sleeper rows in the sine basis vs the physical basis", old / per, 0.0, "x",
                 f"physical basis: {1e3 * old:.2f} ms/point")
-        else:                                          # side by side: pivoted SuperLU, COLAMD (the previous path)
-            old, _, _ = per_point(model, cfg, dense=True)
-            row("  ... track-ordered unpivoted LU vs pivoted COLAMD LU", old / per, 0.0, "x",
-                f"pivoted: {1e3 * old:.2f} ms/point")
+        else:                                          # side by side: the whole system in track order, and pivoted
+            for label, kw in (("track-ordered unpivoted LU (the previous path)", dict(fe_method="ordered")),
+                              ("pivoted COLAMD LU", dict(dense=True))):
+                old, _, _ = per_point(model, cfg, **kw)
+                row(f"  ... condensed vs {label}", old / per, 0.0, "x", f"{1e3 * old:.2f} ms/point")
     cu = cuda_row(args.quick)
     if cu == "SKIP":
         print(f"{'CUDA: modal kernel, reference problem, V = 4096':<58} skipped: no CUDA device on this machine")

@@ -299,13 +299,17 @@ def test_sleeper_sine_basis_is_orthonormal_and_carries_every_mode_as_one_column(
 
 @pytest.mark.parametrize("model,extra", [("fe-timoshenko", ""), ("fe-double-timoshenko", ""),
                                          ("fe-double-timoshenko", DISCRETE), ("fe-euler", "")])
-def test_fe_ordered_unpivoted_solve_equals_the_pivoted_solve(model, extra):
+def test_fe_condensed_and_ordered_solves_equal_the_pivoted_solve(model, extra):
     """Oracle: SuperLU's default factorisation (COLAMD order, partial pivoting; ``dense=True``).
-    The default path orders the DOFs along the track and factorises without pivoting, checking
-    every solve's residual: the same linear system, so the receptances agree to round-off (1e-9 of
-    the largest value) through the support resonances and pinned-pinned. With the residual check
-    made impossible to pass (``residual_tol = -1``) every point falls back to the pivoted
-    factorisation and still gives the same answer - the fall-back path is exercised, not assumed."""
+    The default path eliminates the spectral elements' interior nodes element by element (exact
+    dynamic condensation) and solves the element ends and supports by a banded LU; ``ordered``
+    factorises the whole system in track order without pivoting. Both check every solve's
+    residual. The same linear system, so the receptances agree to round-off (1e-9 of the largest
+    value) through the support resonances and pinned-pinned. With the residual check made
+    impossible to pass (``residual_tol = -1``) every point falls back to the pivoted
+    factorisation and still gives the same answer - the fall-back path is exercised, not
+    assumed. Elements without interior nodes (Hermite, ``fe-euler``) cannot be condensed: the
+    default must then say it ran ``ordered``."""
     from workbench.analysis.receptance import fe_solver
     from workbench.model.fe_rail import assemble_fe_track
     rail = "double" if "double" in model else "single"
@@ -313,6 +317,8 @@ def test_fe_ordered_unpivoted_solve_equals_the_pivoted_solve(model, extra):
     f = np.array([30.0, 95.0, 240.0, 480.0, 900.0, 1020.0, 1060.0, 1100.0, 1500.0, 2500.0])
     a = track_receptance(model, c.rail, c.track, c.vehicle, f, n_bays=40, elements_per_bay=8)
     b = track_receptance(model, c.rail, c.track, c.vehicle, f, n_bays=40, elements_per_bay=8, dense=True)
+    default = "ordered" if model == "fe-euler" else "condensed"
+    assert (a.solver, b.solver) == (default, "pivoted")
     for x, y in ((a.point_m_per_N, b.point_m_per_N), (a.transfer_m_per_N, b.transfer_m_per_N),
                  (a.foot_point_m_per_N, b.foot_point_m_per_N)):
         if y is not None:
@@ -320,11 +326,16 @@ def test_fe_ordered_unpivoted_solve_equals_the_pivoted_solve(model, extra):
     fe = assemble_fe_track(model, c.rail, c.track, 40, 8)
     ls = c.track.sleeper_spacing_m
     F = np.column_stack([fe.load_vector(0, 20 * ls), fe.load_vector(0, 20.5 * ls)]).astype(complex)
-    ref = fe_solver(fe, F, ordered=False)
-    fast, forced = fe_solver(fe, F), fe_solver(fe, F, residual_tol=-1.0)
+    ref = fe_solver(fe, F, "pivoted")
+    runs = {m: (fe_solver(fe, F, m), fe_solver(fe, F, m, residual_tol=-1.0)) for m in ("condensed", "ordered")}
     for w in 2 * np.pi * f:
         u0 = ref(w)
-        for s in (fast, forced):
-            assert np.max(np.abs(s(w) - u0)) <= 1e-9 * np.max(np.abs(u0))
-    assert (fast.stats.unpivoted, fast.stats.pivoted) == (len(f), 0)
-    assert (forced.stats.unpivoted, forced.stats.pivoted) == (0, len(f))
+        for pair in runs.values():
+            for s in pair:
+                assert np.max(np.abs(s(w) - u0)) <= 1e-9 * np.max(np.abs(u0))
+    nf = len(f)
+    counts = {m: [vars(s.stats) for s in pair] for m, pair in runs.items()}
+    accepted = "unpivoted" if default == "ordered" else "condensed"
+    none = {"condensed": 0, "unpivoted": 0, "pivoted": 0}
+    assert counts["condensed"] == [none | {accepted: nf}, none | {"pivoted": nf}]
+    assert counts["ordered"] == [none | {"unpivoted": nf}, none | {"pivoted": nf}]

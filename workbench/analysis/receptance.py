@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+from scipy.linalg.lapack import zgbsv
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -452,38 +453,139 @@ def _sine_solve(sine, groups, big, factor_big, F, kz, cz, n):
 
 
 FE_RESIDUAL_TOL = 1e-9     # relative residual above which an unpivoted FE factorisation is redone with pivoting
+FE_METHODS = ("condensed", "ordered", "pivoted")
 
 
 class FESolverStats:
-    """Counts of an FE solver's factorisations: ``unpivoted`` accepted, ``pivoted`` fall-backs."""
+    """Counts of an FE solver's solves: ``condensed`` and ``unpivoted`` accepted, ``pivoted``
+    (the default factorisation, or the fall-back of a rejected solve)."""
 
     def __init__(self):
+        self.condensed = 0
         self.unpivoted = 0
         self.pivoted = 0
 
 
-def fe_solver(fe, F: np.ndarray, ordered: bool = True, residual_tol: float = FE_RESIDUAL_TOL):
+def _dense_blocks(A: sp.csr_matrix, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """[nc, s, t] dense A[rows[c]][:, cols[c]] of each cell c (rows [nc, s], cols [nc, t]; a
+    column index -1 is padding and gives zeros)."""
+    nc, s = rows.shape
+    t = cols.shape[1]
+    R = A[rows.ravel()].tocsr()
+    R.sum_duplicates()
+    R = R.tocoo()
+    cell = R.row // s
+    order = np.argsort(cols, axis=1, kind="stable")
+    n = A.shape[1] + 1
+    keys = (np.arange(nc)[:, None] * n + np.take_along_axis(cols, order, axis=1) + 1).ravel()   # sorted
+    want = cell * n + R.col + 1
+    pos = np.minimum(np.searchsorted(keys, want), keys.size - 1)
+    hit = keys[pos] == want
+    out = np.zeros((nc, s, t))
+    out[cell[hit], R.row[hit] % s, order[cell[hit], pos[hit] - cell[hit] * t]] = R.data[hit]
+    return out
+
+
+def _cell_plan(fe, K, C, M):
+    """The FE track cut at its element ends: the DOFs at an element's end nodes and at the
+    sleepers (rail nodes, sleeper, ballast) are the boundary, the interior nodes of one element
+    (both layers) one cell; None where there are none (elements without interior nodes)."""
+    from scipy.sparse.csgraph import connected_components
+    x = fe.free_dof_x_m()
+    bnd = np.isin(x, np.union1d(fe.node_x_m[::fe.order], fe.node_x_m[fe.sleeper_nodes]))
+    Bi, Ii = np.nonzero(bnd)[0], np.nonzero(~bnd)[0]
+    if Bi.size == 0 or Ii.size == 0:
+        return None
+    pat = (abs(K) + abs(C) + abs(M)).tocsr()
+    _, lab = connected_components(pat[Ii][:, Ii], directed=False)
+    local = np.full(K.shape[0], -1)
+    local[Bi] = np.arange(Bi.size)                         # boundary DOF -> reduced index
+    PIB = pat[Ii][:, Bi].tocsr()
+    cells = {}
+    for c in range(lab.max() + 1):
+        mem = np.nonzero(lab == c)[0]
+        nb = np.unique(PIB[mem].indices)
+        cells.setdefault((mem.size, nb.size), []).append((Ii[mem], Bi[nb]))
+    groups = []
+    Kr, Cr, Mr = (A.tocsr() for A in (K, C, M))
+    for (size, nbs), cs in sorted(cells.items()):
+        ii = np.stack([a for a, _ in cs])                  # [nc, s] interior DOFs (free numbering)
+        bb = np.stack([b for _, b in cs])                  # [nc, nb] boundary neighbours (free numbering)
+        blocks = {name: (_dense_blocks(A, ii, ii), _dense_blocks(A, ii, bb), _dense_blocks(A, bb, ii))
+                  for name, A in (("K", Kr), ("C", Cr), ("M", Mr))}
+        groups.append(dict(ii=ii, bb=bb, lb=local[bb], blocks=blocks))
+    # reduced matrix on the boundary, in track order (sleeper and ballast before the rail at a station)
+    nB = Bi.size
+    order = np.lexsort((np.arange(nB), fe.free_dof_on_rail()[Bi], x[Bi]))   # reduced position -> boundary index
+    rank = np.empty(nB, dtype=int)
+    rank[order] = np.arange(nB)
+    PBB = pat[Bi][:, Bi].tocoo()
+    r_all = [rank[PBB.row]] + [np.repeat(rank[g["lb"]], g["lb"].shape[1], axis=1).ravel() for g in groups]
+    c_all = [rank[PBB.col]] + [np.tile(rank[g["lb"]], (1, g["lb"].shape[1])).ravel() for g in groups]
+    r_all.append(np.arange(nB))
+    c_all.append(np.arange(nB))
+    pattern = sp.csc_matrix((np.ones(sum(len(a) for a in r_all)), (np.concatenate(r_all), np.concatenate(c_all))),
+                            shape=(nB, nB))
+    pattern.sum_duplicates()
+    pattern.sort_indices()
+    key = pattern.indices + nB * np.repeat(np.arange(nB), np.diff(pattern.indptr))   # sorted: column-major
+
+    def slot(r, c):
+        return np.searchsorted(key, r + nB * c)
+    base = {name: np.zeros(pattern.nnz) for name in "KCM"}
+    for name, A in (("K", Kr), ("C", Cr), ("M", Mr)):
+        Ab = A[Bi][:, Bi].tocoo()
+        np.add.at(base[name], slot(rank[Ab.row], rank[Ab.col]), Ab.data)
+    for g in groups:
+        lb = rank[g["lb"]]
+        g["slots"] = slot(lb[:, :, None], lb[:, None, :]).ravel()           # where each cell's Schur term goes
+        g["rows"] = lb                                                      # reduced rows of its boundary neighbours
+    prow = pattern.indices                                                  # LAPACK band storage of the reduced matrix
+    pcol = np.repeat(np.arange(nB), np.diff(pattern.indptr))
+    kl, ku = int(max(np.max(prow - pcol), 0)), int(max(np.max(pcol - prow), 0))
+    band = ((kl + ku + prow - pcol) * nB + pcol, (2 * kl + ku + 1, nB), kl, ku)
+    return dict(Bi=Bi, order=order, rank=rank, base=base, groups=groups, band=band)
+
+
+def fe_solver(fe, F: np.ndarray, method: str = "condensed", residual_tol: float = FE_RESIDUAL_TOL):
     """solve(w) -> A(w)^-1 F for an FE track, A = K + i w C - w^2 M (complex symmetric, sparse).
 
-    ``ordered``: the DOFs are put in order along the track (FETrack.free_dof_x_m, the sleeper and
-    ballast before the rail at a sleeper: 7 % less fill; the matrix is then banded, about one bay
-    of DOFs wide: the ballast shear spans a bay) and factorised by SuperLU in that order without
-    pivoting (symmetric mode), on a CSC pattern built once (per frequency only the values). No
-    pivoting is not guaranteed stable for an indefinite A, so every solve is checked: if the
-    relative residual max|A u - F| / max|F| exceeds ``residual_tol`` (or the factorisation
-    breaks down), the point is solved again by SuperLU's default pivoted factorisation. 2.0-2.2x
-    faster than that default on the 120-bay double rail (benchmarks/bench_end_to_end.py).
-    ``ordered`` False: the default pivoted SuperLU (COLAMD order) at every point, the previous
-    path and the oracle of tests/test_receptance.py. ``solve.stats`` counts both kinds."""
+    ``condensed`` (default): the interior nodes of every spectral element (one cell: 12 DOFs for
+    a double rail of order-4 elements) couple only to each other and to the element's two end
+    nodes, so they are eliminated exactly, element by element, by batched dense solves (dynamic
+    condensation: S = A_BB - sum_c A_Bc A_cc^-1 A_cB). The reduced system on the element ends and
+    the supports is banded in track order (about 10 DOFs either side of the diagonal) and solved
+    by LAPACK's banded LU with partial pivoting (zgbsv; 1.6x SuperLU on it), and each cell's
+    DOFs follow from its ends' solution. A cell's A_cc is singular only at a natural frequency of one
+    element with both ends held (far above the grid: the element is a quarter bay long); the
+    residual check below catches that and any other breakdown. Elements without interior nodes
+    (IIE, Hermite) are solved as ``ordered``.
+
+    ``ordered``: the whole system with the DOFs in order along the track (FETrack.free_dof_x_m,
+    the sleeper and ballast before the rail at a sleeper: 7 % less fill; the matrix is then
+    banded, about one bay of DOFs wide: the ballast shear spans a bay), factorised by SuperLU in
+    that order without pivoting (symmetric mode), on a CSC pattern built once.
+
+    No pivoting is not guaranteed stable for an indefinite A, nor condensation accurate where a
+    cell is near its own resonance, so every solve of both is checked:
+    if the relative residual max|A u - F| / max|F| exceeds ``residual_tol`` (or the factorisation
+    breaks down), the point is solved again by SuperLU's default pivoted factorisation.
+    ``pivoted``: that default (COLAMD order, partial pivoting) at every point, the oracle of
+    tests/test_receptance.py. ``solve.stats`` counts the kinds, ``solve.method`` names the one
+    asked for (``ordered`` where the track cannot be condensed)."""
+    if method not in FE_METHODS:
+        raise ValueError(f"fe_solver method = {method!r}: allowed {FE_METHODS}")
     K, C, M = fe.K.tocsc(), fe.C.tocsc(), fe.M.tocsc()
     n = K.shape[0]
     stats = FESolverStats()
+    F = np.asarray(F, dtype=complex)
+    scale = max(float(np.max(np.abs(F))), 1e-300)
 
     def pivoted(w):
         stats.pivoted += 1
         return spla.splu((K + 1j * w * C - w * w * M).tocsc()).solve(F)
     pivoted.stats, pivoted.method = stats, "pivoted"
-    if not ordered:
+    if method == "pivoted":
         return pivoted
     order = np.lexsort((np.arange(n), fe.free_dof_on_rail(), fe.free_dof_x_m()))    # new position -> old DOF; supports first at a sleeper
     pattern = (abs(K) + abs(C) + abs(M) + sp.eye(n, format="csc"))[order][:, order].tocsc()
@@ -491,14 +593,18 @@ def fe_solver(fe, F: np.ndarray, ordered: bool = True, residual_tol: float = FE_
     rows = pattern.indices
     cols = np.repeat(np.arange(n), np.diff(pattern.indptr))
     kv, cv, mv = (np.asarray(A[order][:, order].tocsc()[rows, cols]).ravel() for A in (K, C, M))
-    Fo = np.asarray(F, dtype=complex)[order]
-    scale = max(float(np.max(np.abs(F))), 1e-300)
+    Fo = F[order]
 
-    def solve(w):
-        A = sp.csc_matrix((kv + 1j * w * cv - w * w * mv, pattern.indices, pattern.indptr), shape=(n, n))
+    def assembled(w):
+        return sp.csc_matrix((kv + 1j * w * cv - w * w * mv, pattern.indices, pattern.indptr), shape=(n, n))
+
+    def unpivoted_lu(A):
+        return spla.splu(A, permc_spec="NATURAL", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
+
+    def ordered(w):
+        A = assembled(w)
         try:
-            lu = spla.splu(A, permc_spec="NATURAL", diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
-            y = lu.solve(Fo)
+            y = unpivoted_lu(A).solve(Fo)
             ok = np.max(np.abs(A @ y - Fo)) <= residual_tol * scale     # NaN compares False
         except RuntimeError:                                             # exactly singular pivot
             ok = False
@@ -508,14 +614,59 @@ def fe_solver(fe, F: np.ndarray, ordered: bool = True, residual_tol: float = FE_
         u = np.empty_like(y)
         u[order] = y
         return u
-    solve.stats, solve.method = stats, "ordered"
+    ordered.stats, ordered.method = stats, "ordered"
+    plan = _cell_plan(fe, K, C, M) if method == "condensed" else None
+    if plan is None:
+        return ordered
+    Bi, border, groups = plan["Bi"], plan["order"], plan["groups"]
+    at_band, band_shape, kl, ku = plan["band"]
+    base = plan["base"]
+    nB = Bi.size
+    KCM = sp.vstack([K, C, M]).tocsr()
+    FB = F[Bi][border]                                     # boundary loads in reduced order
+    Fc = [F[g["ii"]] for g in groups]                      # [nc, s, nF] cell loads
+
+    def solve(w):
+        vals = base["K"] + 1j * w * base["C"] - w * w * base["M"]
+        rhs = FB.copy()
+        kept = []
+        for g, Fg in zip(groups, Fc):
+            (Kii, Kib, Kbi), (Cii, Cib, Cbi), (Mii, Mib, Mbi) = (g["blocks"][k] for k in "KCM")
+            Abi = Kbi + 1j * w * Cbi - w * w * Mbi                           # [nc, nb, s]
+            Aib = Kib + 1j * w * Cib - w * w * Mib
+            T = np.linalg.solve(Kii + 1j * w * Cii - w * w * Mii, np.concatenate([Aib, Fg], axis=2))  # A_cc^-1 [A_cB, F_c]
+            nb = Aib.shape[2]
+            schur = (Abi @ T[:, :, :nb]).ravel()
+            vals -= np.bincount(g["slots"], schur.real, vals.size) + 1j * np.bincount(g["slots"], schur.imag, vals.size)
+            fr = Abi @ T[:, :, nb:]                                          # [nc, nb, nF]
+            for j in range(rhs.shape[1]):
+                rhs[:, j] -= (np.bincount(g["rows"].ravel(), fr[:, :, j].real.ravel(), nB)
+                              + 1j * np.bincount(g["rows"].ravel(), fr[:, :, j].imag.ravel(), nB))
+            kept.append(T)
+        ab = np.zeros(band_shape, dtype=complex, order="F")                 # banded LU, partial pivoting
+        ab.flat[at_band] = vals
+        _, _, y, info = zgbsv(kl, ku, ab, rhs, overwrite_ab=1, overwrite_b=1)
+        if info != 0:                                                       # exactly singular
+            return pivoted(w)
+        uB = y[plan["rank"]]                                                # back to boundary order
+        u = np.empty((n, F.shape[1]), dtype=complex)
+        u[Bi] = uB
+        for g, T in zip(groups, kept):
+            nb = g["lb"].shape[1]
+            u[g["ii"]] = T[:, :, nb:] - T[:, :, :nb] @ uB[g["lb"]]
+        P = (KCM @ u.view(float)).view(complex)                             # [3 n, nF]: K u, C u, M u (real GEMV)
+        if not np.max(np.abs(P[:n] + 1j * w * P[n:2 * n] - w * w * P[2 * n:] - F)) <= residual_tol * scale:
+            return pivoted(w)                                               # NaN compares False
+        stats.condensed += 1
+        return u
+    solve.stats, solve.method = stats, "condensed"
     return solve
 
 
 def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: VehicleParams,
                      freqs_Hz: np.ndarray, n_bays: int = 120, elements_per_bay: int | None = None,
                      transfer_bays: np.ndarray = EN15461_BAYS, residual: bool = True,
-                     dense: bool = False, modal_method: str = "sine") -> ReceptanceResult:
+                     dense: bool = False, modal_method: str = "sine", fe_method: str = "condensed") -> ReceptanceResult:
     """Point receptance at mid-span and above a sleeper of the middle bay of a finite track, and
     the transfer receptance from the mid-span drive point to ``transfer_bays`` sleeper bays away
     (default: the 29 EN 15461 positions). Modal rails with ``residual`` carry the static-correction
@@ -525,17 +676,17 @@ def track_receptance(model: str, rail: RailParams, track: TrackParams, vehicle: 
     are solved by :func:`modal_solver`, FE rails by :func:`fe_solver`; ``dense`` True solves a
     modal track's whole assembled system densely instead, and an FE track by SuperLU's default
     pivoted factorisation at every point (the oracles of tests/test_receptance.py);
-    ``modal_method`` is :func:`modal_solver`'s ``method``. Runs with BLAS on one thread
+    ``modal_method`` is :func:`modal_solver`'s ``method``, ``fe_method`` :func:`fe_solver`'s. Runs with BLAS on one thread
     (threadpoolctl), as the engine's set-up does: the per-point dense products and solves are
     small (measured: a 120 x 120 complex solve 0.27 ms on one thread, 0.46 ms on two)."""
     from threadpoolctl import threadpool_limits
     with threadpool_limits(limits=1, user_api="blas"):
         return _track_receptance(model, rail, track, vehicle, freqs_Hz, n_bays, elements_per_bay, transfer_bays,
-                                 residual, dense, modal_method)
+                                 residual, dense, modal_method, fe_method)
 
 
 def _track_receptance(model, rail, track, vehicle, freqs_Hz, n_bays, elements_per_bay, transfer_bays, residual,
-                      dense, modal_method) -> ReceptanceResult:
+                      dense, modal_method, fe_method) -> ReceptanceResult:
     ls = track.sleeper_spacing_m
     x_mid = (n_bays // 2) * ls                     # a bay boundary = mid-span between two sleepers
     drives = np.array([x_mid, x_mid + 0.5 * ls])
@@ -557,7 +708,7 @@ def _track_receptance(model, rail, track, vehicle, freqs_Hz, n_bays, elements_pe
         Oh = np.array([fe.load_vector(0, x) for x in np.r_[drives, x_mid + t_off, x_end]])
         Of = np.array([fe.load_vector(1, x) for x in drives]) if fe.n_layers == 2 else None
         c_res = np.zeros(2)
-        solve = fe_solver(fe, F, ordered=not dense)
+        solve = fe_solver(fe, F, "pivoted" if dense else fe_method)
     elif model.startswith("modal-"):
         m, free = _modal_track(rail, track, vehicle, n_bays, residual)
         f_idx = np.nonzero(free)[0]
