@@ -513,7 +513,11 @@ def _cell_plan(fe, K, C, M):
         bb = np.stack([b for _, b in cs])                  # [nc, nb] boundary neighbours (free numbering)
         blocks = {name: (_dense_blocks(A, ii, ii), _dense_blocks(A, ii, bb), _dense_blocks(A, bb, ii))
                   for name, A in (("K", Kr), ("C", Cr), ("M", Mr))}
-        groups.append(dict(ii=ii, bb=bb, lb=local[bb], blocks=blocks))
+        # cells with the same matrices (every element of a uniform rail): solved once per frequency
+        flat = np.concatenate([b.reshape(len(ii), -1) for name in "KCM" for b in blocks[name]], axis=1)
+        _, first, uid = np.unique(flat, axis=0, return_index=True, return_inverse=True)
+        blocks = {name: tuple(b[first] for b in blocks[name]) for name in "KCM"}
+        groups.append(dict(ii=ii, bb=bb, lb=local[bb], blocks=blocks, uid=uid.ravel()))
     # reduced matrix on the boundary, in track order (sleeper and ballast before the rail at a station)
     nB = Bi.size
     order = np.lexsort((np.arange(nB), fe.free_dof_on_rail()[Bi], x[Bi]))   # reduced position -> boundary index
@@ -552,8 +556,9 @@ def fe_solver(fe, F: np.ndarray, method: str = "condensed", residual_tol: float 
 
     ``condensed`` (default): the interior nodes of every spectral element (one cell: 12 DOFs for
     a double rail of order-4 elements) couple only to each other and to the element's two end
-    nodes, so they are eliminated exactly, element by element, by batched dense solves (dynamic
-    condensation: S = A_BB - sum_c A_Bc A_cc^-1 A_cB). The reduced system on the element ends and
+    nodes, so they are eliminated exactly, element by element (dynamic condensation:
+    S = A_BB - sum_c A_Bc A_cc^-1 A_cB; A_cc^-1 once per distinct element matrix, i.e. once for a
+    uniform rail, and batched over the cells' loads). The reduced system on the element ends and
     the supports is banded in track order (about 10 DOFs either side of the diagonal) and solved
     by LAPACK's banded LU with partial pivoting (zgbsv; 1.6x SuperLU on it), and each cell's
     DOFs follow from its ends' solution. A cell's A_cc is singular only at a natural frequency of one
@@ -632,17 +637,19 @@ def fe_solver(fe, F: np.ndarray, method: str = "condensed", residual_tol: float 
         kept = []
         for g, Fg in zip(groups, Fc):
             (Kii, Kib, Kbi), (Cii, Cib, Cbi), (Mii, Mib, Mbi) = (g["blocks"][k] for k in "KCM")
-            Abi = Kbi + 1j * w * Cbi - w * w * Mbi                           # [nc, nb, s]
+            uid = g["uid"]                                                   # [nc] -> distinct cell matrices [nu]
+            Abi = Kbi + 1j * w * Cbi - w * w * Mbi                           # [nu, nb, s]
             Aib = Kib + 1j * w * Cib - w * w * Mib
-            T = np.linalg.solve(Kii + 1j * w * Cii - w * w * Mii, np.concatenate([Aib, Fg], axis=2))  # A_cc^-1 [A_cB, F_c]
-            nb = Aib.shape[2]
-            schur = (Abi @ T[:, :, :nb]).ravel()
+            Ai = np.linalg.inv(Kii + 1j * w * Cii - w * w * Mii)             # [nu, s, s]
+            TB = Ai @ Aib                                                    # A_cc^-1 A_cB
+            schur = (Abi @ TB)[uid].ravel()
             vals -= np.bincount(g["slots"], schur.real, vals.size) + 1j * np.bincount(g["slots"], schur.imag, vals.size)
-            fr = Abi @ T[:, :, nb:]                                          # [nc, nb, nF]
+            TF = Ai[uid] @ Fg                                                # A_cc^-1 F_c [nc, s, nF]
+            fr = Abi[uid] @ TF                                               # [nc, nb, nF]
             for j in range(rhs.shape[1]):
                 rhs[:, j] -= (np.bincount(g["rows"].ravel(), fr[:, :, j].real.ravel(), nB)
                               + 1j * np.bincount(g["rows"].ravel(), fr[:, :, j].imag.ravel(), nB))
-            kept.append(T)
+            kept.append((TB[uid], TF))
         ab = np.zeros(band_shape, dtype=complex, order="F")                 # banded LU, partial pivoting
         ab.flat[at_band] = vals
         _, _, y, info = zgbsv(kl, ku, ab, rhs, overwrite_ab=1, overwrite_b=1)
@@ -651,9 +658,8 @@ def fe_solver(fe, F: np.ndarray, method: str = "condensed", residual_tol: float 
         uB = y[plan["rank"]]                                                # back to boundary order
         u = np.empty((n, F.shape[1]), dtype=complex)
         u[Bi] = uB
-        for g, T in zip(groups, kept):
-            nb = g["lb"].shape[1]
-            u[g["ii"]] = T[:, :, nb:] - T[:, :, :nb] @ uB[g["lb"]]
+        for g, (TB, TF) in zip(groups, kept):
+            u[g["ii"]] = TF - TB @ uB[g["lb"]]
         P = (KCM @ u.view(float)).view(complex)                             # [3 n, nF]: K u, C u, M u (real GEMV)
         if not np.max(np.abs(P[:n] + 1j * w * P[n:2 * n] - w * w * P[2 * n:] - F)) <= residual_tol * scale:
             return pivoted(w)                                               # NaN compares False
