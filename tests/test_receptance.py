@@ -339,3 +339,33 @@ def test_fe_condensed_and_ordered_solves_equal_the_pivoted_solve(model, extra):
     none = {"condensed": 0, "unpivoted": 0, "pivoted": 0}
     assert counts["condensed"] == [none | {accepted: nf}, none | {"pivoted": nf}]
     assert counts["ordered"] == [none | {"unpivoted": nf}, none | {"pivoted": nf}]
+
+
+@pytest.mark.parametrize("layers", [1, 2, 3])
+def test_reduced_support_solve_equals_the_whole_support_system(layers):
+    """Oracle: the 3N x 3N linear system of the rail, sleeper and ballast displacements at N
+    supports (``support_point_forces_full``, the reference's solve before the reduction). The
+    default eliminates sleepers and ballast first (P = K_s w, K_s diagonal in the DCT-II basis of
+    the free-end ballast-shear chain, T = Q diag(lam) Q^T - checked here too) and solves N x N:
+    the same linear algebra, so the pad forces agree to round-off (1e-11 of the largest), for
+    both time conventions (e^{+iwt} of the beams, e^{-iwt} of the SAFE rail), one to three
+    support layers, below, at and above the support resonances."""
+    from workbench.analysis.receptance import (_chain_basis, support_point_forces, support_point_forces_full,
+                                               support_positions_m)
+    from workbench.inputs.params import with_override
+    c = configs(rail="single", cutoff=3000.0)[0]
+    tr = with_override(c, "track.support_layers", layers).track
+    n = 41
+    Q, lam = _chain_basis(n)
+    T = 2 * np.eye(n) - np.eye(n, k=1) - np.eye(n, k=-1)
+    T[0, 0] = T[-1, -1] = 1.0
+    np.testing.assert_allclose(Q @ np.diag(lam) @ Q.T, T, atol=1e-12)
+    xs = support_positions_m(tr, n)
+    for sign in (1.0, -1.0):
+        for f in (30.0, 95.0, 250.0, 480.0, 1060.0, 2800.0):
+            w = 2 * math.pi * f
+            G = timoshenko_green(c.rail.section, w, xs[:, None] - xs[None, :])
+            g = timoshenko_green(c.rail.section, w, xs - 0.1)
+            a = support_point_forces(G, g, tr, w, sign)
+            b = support_point_forces_full(G, g, tr, w, sign)
+            assert np.max(np.abs(a - b)) <= 1e-11 * np.max(np.abs(b))

@@ -18,6 +18,7 @@ receptance| over the frequency grid (``end_ratio``; damping in pads and ballast 
 from __future__ import annotations
 
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -73,13 +74,62 @@ def _support_rows(track: TrackParams, w: float, sign: float = 1.0):
     return kp, kb, kf, ksh
 
 
+def support_stiffness(track: TrackParams, w: float, n_supports: int, sign: float = 1.0) -> np.ndarray:
+    """[N, N] dynamic stiffness of N discrete supports seen by the rail: pad forces P = K_s w (w the
+    rail at the supports, compression positive), each support the pad - sleeper - ballast block -
+    subgrade chain with ballast shear (Zhai's model, as in the time-domain engine). With the
+    sleeper (-w^2 Ms zs - kp (w - zs) + kb (zs - zb) = 0) and ballast (-w^2 Mb zb - kb (zs - zb)
+    + kf zb + ksh (2 zb - neighbours) = 0) in equilibrium: zb = kb B^-1 zs with B = (-w^2 Mb + kb +
+    kf) I + ksh T (T the chain's second difference, free ends), zs = kp S^-1 w with
+    S = (-w^2 Ms + kp + kb) I - kb^2 B^-1, so K_s = kp I - kp^2 S^-1: all three diagonal in the
+    DCT-II basis that diagonalises T (:func:`_chain_basis`). Two support layers (no ballast
+    mass): S = (-w^2 Ms + kp + kb) I; one (sleepers held): K_s = kp I."""
+    kp, kb, kf, ksh = _support_rows(track, w, sign)
+    N = n_supports
+    I = np.eye(N)
+    if track.support_layers == 1:
+        return kp * I
+    a_s = -w * w * track.sleeper_mass_kg + kp + kb
+    if track.support_layers == 2:
+        return (kp - kp * kp / a_s) * I
+    # T = Q diag(lam) Q^T with Q the orthonormal DCT-II basis (the free-end second difference), so
+    # B, S and K_s are diagonal in that basis: K_s = Q diag(kappa) Q^T, no inverse
+    Q, lam = _chain_basis(N)
+    b = -w * w * track.ballast_mass_kg + kb + kf + ksh * lam
+    kappa = kp - kp * kp / (a_s - kb * kb / b)
+    Qk = Q * kappa
+    return Qk.real @ Q.T + 1j * (Qk.imag @ Q.T)
+
+
+@functools.lru_cache(maxsize=8)
+def _chain_basis(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(Q [n, n], lam [n]): the orthonormal DCT-II basis Q[i, k] ~ cos(pi k (i + 1/2) / n) and the
+    eigenvalues lam_k = 2 - 2 cos(pi k / n) of the free-end second difference T (T[0, 0] =
+    T[n-1, n-1] = 1, 2 elsewhere on the diagonal, -1 beside it): T = Q diag(lam) Q^T."""
+    k = np.arange(n)
+    Q = np.cos(np.pi * np.outer(np.arange(n) + 0.5, k) / n)
+    Q /= np.sqrt(np.sum(Q * Q, axis=0))
+    return Q, 2.0 - 2.0 * np.cos(np.pi * k / n)
+
+
 def support_point_forces(Gss: np.ndarray, g_force: np.ndarray, track: TrackParams, w: float,
                          sign: float = 1.0) -> np.ndarray:
     """Pad forces P_j [N] (compression positive) of N discrete supports under a rail whose free
     receptances are Gss [N, N] (rail at support i per unit pad force at j, same direction) and
-    g_force [N] (rail at support i per unit drive force), each support the pad - sleeper - ballast
-    block - subgrade chain with ballast shear (workbench.analysis.receptance, Zhai's model):
-    w_i + sum_j Gss_ij P_j = g_i, P_j = kp (w_j - zs_j), sleeper and ballast in equilibrium."""
+    g_force [N] (rail at support i per unit drive force): w = g - Gss P and P = K_s w
+    (:func:`support_stiffness`), i.e. (I + Gss K_s) w = g, an N x N solve. Equal to the 3N x 3N
+    system of rail, sleeper and ballast displacements (:func:`support_point_forces_full`, the
+    test's oracle) to round-off."""
+    Ks = support_stiffness(track, w, len(g_force), sign)
+    wr = np.linalg.solve(np.eye(len(g_force)) + Gss @ Ks, g_force)
+    return Ks @ wr
+
+
+def support_point_forces_full(Gss: np.ndarray, g_force: np.ndarray, track: TrackParams, w: float,
+                              sign: float = 1.0) -> np.ndarray:
+    """:func:`support_point_forces` by the whole 3N x 3N system of rail, sleeper and ballast
+    displacements at the supports (w_i + sum_j Gss_ij P_j = g_i, P_j = kp (w_j - zs_j), sleeper
+    and ballast in equilibrium; the reference before the reduction, kept as its test's oracle)."""
     N = len(g_force)
     kp, kb, kf, ksh = _support_rows(track, w, sign)
     layers = track.support_layers
@@ -118,12 +168,15 @@ def reference_receptance(sec: BeamSection, track: TrackParams, freqs_Hz: np.ndar
     """Infinite Timoshenko rail on n_supports discrete supports at (j + 1/2) l_s (j centred on 0),
     the rest of the rail free: w_i = G(x_i - x_F) - sum_j G(x_i - x_j) P_j, P_j the pad forces,
     with each sleeper/ballast block (and the ballast shear chain) as in the time-domain model.
-    Returns receptance [len(x_out), n_f] [m/N]. Converges with n_supports (damped supports)."""
+    Returns receptance [len(x_out), n_f] [m/N]. Converges with n_supports (damped supports).
+    G(x_i - x_j) depends on |i - j| only (one Green's function per lag) and the supports' sleeper
+    and ballast are eliminated first (:func:`support_point_forces`): one N x N solve per point."""
     xs = support_positions_m(track, n_supports)
     out = np.zeros((len(x_out_m), len(freqs_Hz)), dtype=complex)
+    lag = np.abs(np.subtract.outer(np.arange(n_supports), np.arange(n_supports)))   # evenly spaced: Toeplitz
     for fi, f in enumerate(freqs_Hz):
         w = 2 * math.pi * f
-        Gss = timoshenko_green(sec, w, xs[:, None] - xs[None, :])
+        Gss = timoshenko_green(sec, w, np.arange(n_supports) * track.sleeper_spacing_m)[lag]
         P = support_point_forces(Gss, timoshenko_green(sec, w, xs - x_force_m), track, w)
         out[:, fi] = timoshenko_green(sec, w, np.asarray(x_out_m) - x_force_m) \
             - timoshenko_green(sec, w, np.asarray(x_out_m)[:, None] - xs[None, :]) @ P
