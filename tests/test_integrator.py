@@ -208,3 +208,38 @@ def test_surrogate_stability_limit_matches_the_full_model():
         full = stability(m, static_equilibrium(m, np.zeros(4), K), M, K, C, 0.5, 0.5)
         sur = surrogate_stability(cfg, b.geom, 0.5, 0.5)
         assert abs(sur.dt_limit_s / full.dt_limit_s - 1) < 0.05, (rail, sur, full)
+
+
+def test_a_system_too_large_for_the_exact_check_is_analysed_once(monkeypatch):
+    """The automatic step asks for the controlling variant's limit verified by the exact spectral
+    radius (3n x 3n amplification matrix), which is skipped above ``verify_max_dof`` free DOFs:
+    an FE rail's 40-bay surrogate. Its verified limit is then the estimate itself, so the set-up
+    must not build and eigen-analyse the surrogate a second time (it did: half of an FE batch's
+    set-up). Checked by counting the surrogate's analyses, with the limit equal to a fresh
+    unverified analysis, and a small modal system still verified (exact_check True, two
+    analyses: the estimate, then the exact check)."""
+    from workbench.engine import fe_rails, modal_rails, runner
+    from workbench.model import system
+    calls = []
+    real = system.stability
+
+    def counted(*a, **kw):
+        calls.append(kw.get("verify_dt", a[7] if len(a) > 7 else None))
+        return real(*a, **kw)
+    monkeypatch.setattr(fe_rails, "stability", counted)
+    monkeypatch.setattr(modal_rails, "stability", counted)
+    monkeypatch.setattr(runner, "stability", counted)
+    c = configs(rail="double", kind="smooth", duration=0.002)[0]
+    fe = with_override(with_override(c, "rail.model", "fe-double-timoshenko"), "rail.elements_per_bay", 8)
+    runner.clear_caches()
+    b = runner.prepare([fe])
+    assert len(calls) == 1 and not b.stab[0].exact_check
+    runner.clear_caches()
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(limits=1, user_api="blas"):                 # as prepare: the same rounding
+        fresh = fe_rails.surrogate_stability(fe, b.geom, fe.run.alpha, fe.run.beta)
+    assert fresh.dt_limit_s == b.stab[0].dt_limit_s
+    calls.clear()
+    runner.clear_caches()
+    small = runner.prepare([c])
+    assert small.stab[0].exact_check and len(calls) == 2 and calls[1] is not None

@@ -107,7 +107,13 @@ def clear_caches() -> None:
 
 def _stability_of(c: RunConfig, m, st: StaticState, mats: tuple, geom: TrackGeometry, psi: float, phi: float,
                   verify_dt: float | None) -> StabilityInfo:
-    """Stability info of one variant (cached on everything that enters the linearised system)."""
+    """Stability info of one variant (cached on everything that enters the linearised system). A
+    system too large for the exact check is not analysed again to be verified: its estimate is
+    the answer (the second eigen-analysis of an FE surrogate cost as much as the first)."""
+    if verify_dt is not None:
+        estimate = _stability_of(c, m, st, mats, geom, psi, phi, None)
+        if not estimate.exact_check:
+            return estimate
     key = (repr((c.vehicle, c.track, c.rail, c.contact)), geom.length_m, geom.n_modes, psi, phi, verify_dt)
     if key not in _STAB_CACHE:
         M, K, C = mats

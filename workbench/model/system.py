@@ -26,7 +26,7 @@ equilibrium; track displacements are measured from the unloaded track.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg as sla
@@ -319,6 +319,7 @@ class StabilityInfo:
     dt_limit_s: float
     controlling_frequency_Hz: float
     controlling_damping_ratio: float
+    exact_check: bool = True        # False: the system is too large for the exact check (3), never verified
 
 
 def stability(model: VariantModel, static: StaticState, M: np.ndarray, K: np.ndarray, C: np.ndarray,
@@ -366,7 +367,7 @@ def stability(model: VariantModel, static: StaticState, M: np.ndarray, K: np.nda
     # (3) the two criteria are estimates for non-proportional damping: on request, verify a step
     # with the exact spectral radius of the scheme's amplification matrix, bisecting below it
     if verify_dt is None or free.sum() > verify_max_dof:
-        return info
+        return replace(info, exact_check=bool(free.sum() <= verify_max_dof))
     inv_m = 1.0 / M[free]
     Ax = -inv_m[:, None] * Kt
     Av = -inv_m[:, None] * C[np.ix_(free, free)]
