@@ -8,7 +8,8 @@ Rows (each the best of REPEATS runs, with the spread max/min - 1 of the repeats)
   modal double rail and FE double rail;
 * receptance: milliseconds per frequency point per rail model on a 120-bay track (issue 13
   target: <= 5 ms), for the modal and FE single and double rails: the marginal cost from two grid
-  sizes (the model's set-up, paid once per model, in the note);
+  sizes (the model's set-up, paid once per model, in the note), each beside the previous path;
+  and the semi-analytical reference (161 supports) beside its 3N x 3N support solve;
 * CUDA: the modal kernel on the reference problem of bench_modal.py at V = 4096 against the CPU
   at V = 64, where a CUDA device is present (skipped otherwise, and said so).
 
@@ -138,6 +139,19 @@ def main() -> None:
                               ("pivoted COLAMD LU", dict(dense=True))):
                 old, _, _ = per_point(model, cfg, **kw)
                 row(f"  ... condensed vs {label}", old / per, 0.0, "x", f"{1e3 * old:.2f} ms/point")
+    from threadpoolctl import threadpool_limits
+    from workbench.analysis.receptance import reference_receptance
+    sec = single.rail.layers[0]
+    n_ref = 8 if args.quick else 30
+    f_ref = np.geomspace(20.0, 3000.0, n_ref)
+    with threadpool_limits(limits=1, user_api="blas"):        # as track_receptance runs it
+        t_new, spread = timed(lambda: reference_receptance(sec, single.track, f_ref, 0.0, np.array([0.0])), reps)
+        t_old, _ = timed(lambda: reference_receptance(sec, single.track, f_ref, 0.0, np.array([0.0]), reduced=False),
+                         reps)
+    row(f"receptance reference (Green's functions, 161 supports), per point ({n_ref} points)", 1e3 * t_new / n_ref,
+        spread, "ms/point", "one drive point; the study's receptance solves two")
+    row("  ... supports eliminated (N x N) vs the 3N x 3N system", t_old / t_new, 0.0, "x",
+        f"3N system: {1e3 * t_old / n_ref:.2f} ms/point")
     cu = cuda_row(args.quick)
     if cu == "SKIP":
         print(f"{'CUDA: modal kernel, reference problem, V = 4096':<58} skipped: no CUDA device on this machine")

@@ -164,20 +164,22 @@ def support_positions_m(track: TrackParams, n_supports: int) -> np.ndarray:
 
 
 def reference_receptance(sec: BeamSection, track: TrackParams, freqs_Hz: np.ndarray, x_force_m: float,
-                         x_out_m: np.ndarray, n_supports: int = 161) -> np.ndarray:
+                         x_out_m: np.ndarray, n_supports: int = 161, reduced: bool = True) -> np.ndarray:
     """Infinite Timoshenko rail on n_supports discrete supports at (j + 1/2) l_s (j centred on 0),
     the rest of the rail free: w_i = G(x_i - x_F) - sum_j G(x_i - x_j) P_j, P_j the pad forces,
     with each sleeper/ballast block (and the ballast shear chain) as in the time-domain model.
     Returns receptance [len(x_out), n_f] [m/N]. Converges with n_supports (damped supports).
     G(x_i - x_j) depends on |i - j| only (one Green's function per lag) and the supports' sleeper
-    and ballast are eliminated first (:func:`support_point_forces`): one N x N solve per point."""
+    and ballast are eliminated first (:func:`support_point_forces`): one N x N solve per point
+    (``reduced`` False: the 3N x 3N system, :func:`support_point_forces_full`, for the benchmark)."""
+    forces = support_point_forces if reduced else support_point_forces_full
     xs = support_positions_m(track, n_supports)
     out = np.zeros((len(x_out_m), len(freqs_Hz)), dtype=complex)
     lag = np.abs(np.subtract.outer(np.arange(n_supports), np.arange(n_supports)))   # evenly spaced: Toeplitz
     for fi, f in enumerate(freqs_Hz):
         w = 2 * math.pi * f
         Gss = timoshenko_green(sec, w, np.arange(n_supports) * track.sleeper_spacing_m)[lag]
-        P = support_point_forces(Gss, timoshenko_green(sec, w, xs - x_force_m), track, w)
+        P = forces(Gss, timoshenko_green(sec, w, xs - x_force_m), track, w)
         out[:, fi] = timoshenko_green(sec, w, np.asarray(x_out_m) - x_force_m) \
             - timoshenko_green(sec, w, np.asarray(x_out_m)[:, None] - xs[None, :]) @ P
     return out
