@@ -299,7 +299,7 @@ def test_sleeper_sine_basis_is_orthonormal_and_carries_every_mode_as_one_column(
 
 @pytest.mark.parametrize("model,extra", [("fe-timoshenko", ""), ("fe-double-timoshenko", ""),
                                          ("fe-double-timoshenko", DISCRETE), ("fe-euler", "")])
-def test_fe_condensed_and_ordered_solves_equal_the_pivoted_solve(model, extra):
+def test_fe_condensed_and_ordered_solves_equal_the_pivoted_solve(model, extra, monkeypatch):
     """Oracle: SuperLU's default factorisation (COLAMD order, partial pivoting; ``dense=True``).
     The default path eliminates the spectral elements' interior nodes element by element (exact
     dynamic condensation) and solves the element ends and supports by a banded LU; ``ordered``
@@ -309,7 +309,8 @@ def test_fe_condensed_and_ordered_solves_equal_the_pivoted_solve(model, extra):
     impossible to pass (``residual_tol = -1``) every point falls back to the pivoted
     factorisation and still gives the same answer - the fall-back path is exercised, not
     assumed. Elements without interior nodes (Hermite, ``fe-euler``) cannot be condensed: the
-    default must then say it ran ``ordered``."""
+    default must then say it ran ``ordered``, as must a track whose reduced system is wider than
+    the banded solve takes (MAX_BAND)."""
     from workbench.analysis.receptance import fe_solver
     from workbench.model.fe_rail import assemble_fe_track
     rail = "double" if "double" in model else "single"
@@ -339,6 +340,9 @@ def test_fe_condensed_and_ordered_solves_equal_the_pivoted_solve(model, extra):
     none = {"condensed": 0, "unpivoted": 0, "pivoted": 0}
     assert counts["condensed"] == [none | {accepted: nf}, none | {"pivoted": nf}]
     assert counts["ordered"] == [none | {"unpivoted": nf}, none | {"pivoted": nf}]
+    from workbench.analysis import receptance
+    monkeypatch.setattr(receptance, "MAX_BAND", 0)
+    assert fe_solver(fe, F).method == "ordered"
 
 
 @pytest.mark.parametrize("layers", [1, 2, 3])

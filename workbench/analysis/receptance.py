@@ -541,10 +541,14 @@ def _dense_blocks(A: sp.csr_matrix, rows: np.ndarray, cols: np.ndarray) -> np.nd
     return out
 
 
+MAX_BAND = 200     # condensed FE tracks: widest band (kl + ku) of the reduced system solved banded
+
+
 def _cell_plan(fe, K, C, M):
     """The FE track cut at its element ends: the DOFs at an element's end nodes and at the
     sleepers (rail nodes, sleeper, ballast) are the boundary, the interior nodes of one element
-    (both layers) one cell; None where there are none (elements without interior nodes)."""
+    (both layers) one cell; None where there are none (elements without interior nodes) or the
+    reduced system is not banded along the track (kl + ku > MAX_BAND)."""
     from scipy.sparse.csgraph import connected_components
     x = fe.free_dof_x_m()
     bnd = np.isin(x, np.union1d(fe.node_x_m[::fe.order], fe.node_x_m[fe.sleeper_nodes]))
@@ -563,7 +567,7 @@ def _cell_plan(fe, K, C, M):
         cells.setdefault((mem.size, nb.size), []).append((Ii[mem], Bi[nb]))
     groups = []
     Kr, Cr, Mr = (A.tocsr() for A in (K, C, M))
-    for (size, nbs), cs in sorted(cells.items()):
+    for _, cs in sorted(cells.items()):
         ii = np.stack([a for a, _ in cs])                  # [nc, s] interior DOFs (free numbering)
         bb = np.stack([b for _, b in cs])                  # [nc, nb] boundary neighbours (free numbering)
         blocks = {name: (_dense_blocks(A, ii, ii), _dense_blocks(A, ii, bb), _dense_blocks(A, bb, ii))
@@ -602,6 +606,8 @@ def _cell_plan(fe, K, C, M):
     prow = pattern.indices                                                  # LAPACK band storage of the reduced matrix
     pcol = np.repeat(np.arange(nB), np.diff(pattern.indptr))
     kl, ku = int(max(np.max(prow - pcol), 0)), int(max(np.max(pcol - prow), 0))
+    if kl + ku > MAX_BAND:                                                  # not banded along the track
+        return None
     band = ((kl + ku + prow - pcol) * nB + pcol, (2 * kl + ku + 1, nB), kl, ku)
     return dict(Bi=Bi, order=order, rank=rank, base=base, groups=groups, band=band)
 
