@@ -273,6 +273,37 @@ def test_identical_runs_are_run_once_and_equal_to_running_them_again(taichi_cpu,
     assert ev.ours[1, 0] == ev.ours[2, 0] and len(set(ev.ours[:, 0])) == 3
 
 
+def test_a_fit_evaluation_in_shared_workers_equals_the_in_process_one(taichi_cpu, two_models, monkeypatch):
+    """Oracle: the same members evaluated in this process, one batch after another. With the fit's
+    pool of spawned workers (engine.executor.shared_workers) each batch is split over two workers
+    and started without waiting, the next batch prepared meanwhile: the metrics must be equal bit
+    for bit, and the pool must be spawned once for every batch of two evaluations (it was spawned
+    again per batch: 1.7-1.9 s each)."""
+    from workbench.engine import executor, runner
+    doc = {"compare": {"window": "boxcar"},
+           "fit": {"parameters": [{"path": "rail.web.stiffness_N_per_m2", "lower": 1e9, "upper": 2e10}],
+                   "targets": [{"metric": "peak_wheel_rail_force_N", "model": "double", "baseline": "single",
+                                "kind": "change", "paper": 5.0}]}}
+    spec = F.parse_fit_spec(doc, two_models)
+    models = F.fix_time_steps(spec, two_models)
+    X = np.array([[1e9], [4e9], [2e10]])
+    ref = F.evaluate(spec, models, X)
+    pools = []
+    real = executor.spawned_pool
+
+    def counted(*a, **kw):
+        pools.append(a)
+        return real(*a, **kw)
+    monkeypatch.setattr(executor, "spawned_pool", counted)
+    monkeypatch.setattr(runner, "suggested_workers", lambda b, cores=None: min(2, b.V))
+    with executor.shared_workers(2):
+        ev = F.evaluate(spec, models, X)
+        again = F.evaluate(spec, models, X[::-1])
+    assert len(pools) == 1 and ev.n_batches == 2
+    np.testing.assert_array_equal(ev.ours, ref.ours)
+    np.testing.assert_array_equal(again.ours, ref.ours[::-1])
+
+
 def test_implied_quantities_and_plausibility():
     """Oracles: the seed double rail's web was chosen for a 5.0 kHz head-foot antiphase cut-on
     (data/rail/seed_table2_double.toml: k_web = (2 pi 5000)^2 mu); the rail-on-pad frequency is

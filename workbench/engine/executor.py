@@ -99,21 +99,65 @@ def _result(fut, name: str):
 # ------------------------------------------------------------------------------------------
 # One batch split into variant blocks (railbench simulate)
 # ------------------------------------------------------------------------------------------
+_SHARED: dict = {"pool": None, "queue": None, "n": 0}
+
+
+@contextlib.contextmanager
+def shared_workers(n: int):
+    """Keep ``n`` spawned workers for every :func:`run_blocks` of up to ``n`` blocks inside the
+    block (a fit runs dozens of batches one after another): each worker starts, initialises
+    Taichi and compiles a kernel layout once instead of once per batch (measured 1.7-1.9 s per
+    pool). Nested or ``n`` <= 1: nothing changes. Blocks give the same results in a fresh or a
+    reused worker (the kernels keep no state between launches; tests/test_fit.py)."""
+    if n <= 1 or _SHARED["pool"] is not None:
+        yield
+        return
+    with spawned_pool(n, with_queue=True) as (pool, queue):
+        _SHARED.update(pool=pool, queue=queue, n=n)
+        try:
+            yield
+        finally:
+            _SHARED.update(pool=None, queue=None, n=0)
+
+
 def run_blocks(fn: Callable, payloads: list, progress: Callable[[float], None] | None = None) -> list:
-    """``fn(payload)`` for each payload, one spawned process each, results in order. ``fn`` may
-    put step counts on :func:`worker_queue`; ``progress`` receives them divided by the number of
-    blocks (the blocks advance together)."""
+    """``fn(payload)`` for each payload, one spawned process each (the :func:`shared_workers`
+    where they are open and enough), results in order. ``fn`` may put step counts on
+    :func:`worker_queue`; ``progress`` receives them divided by the number of blocks (the blocks
+    advance together)."""
     n = len(payloads)
+    if _SHARED["pool"] is not None and n <= _SHARED["n"]:
+        _drain(_SHARED["queue"])                  # counts a previous batch left behind
+        return _run_on(_SHARED["pool"], _SHARED["queue"], fn, payloads, progress)
     with spawned_pool(n, with_queue=progress is not None) as (pool, queue):
-        futs = [pool.submit(fn, p) for p in payloads]
-        pending = set(futs)
-        while pending:
-            _, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-            for c in _drain(queue):
-                progress(c / n)
+        return _run_on(pool, queue, fn, payloads, progress)
+
+
+def submit_blocks(fn: Callable, payloads: list) -> Callable[[], list]:
+    """:func:`run_blocks` without waiting, where :func:`shared_workers` are open and enough (the
+    caller prepares the next batch meanwhile): returns a function that waits for the results, in
+    order. Elsewhere the blocks run now and the function returns them."""
+    if _SHARED["pool"] is not None and len(payloads) <= _SHARED["n"]:
+        _drain(_SHARED["queue"])
+        futs = [_SHARED["pool"].submit(fn, p) for p in payloads]
+        return lambda: [_result(f, f"variant block {i}") for i, f in enumerate(futs)]
+    done = run_blocks(fn, payloads)
+    return lambda: done
+
+
+def _run_on(pool, queue, fn: Callable, payloads: list, progress: Callable[[float], None] | None) -> list:
+    n = len(payloads)
+    futs = [pool.submit(fn, p) for p in payloads]
+    pending = set(futs)
+    while pending:
+        _, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
         for c in _drain(queue):
+            if progress is not None:
+                progress(c / n)
+    for c in _drain(queue):
+        if progress is not None:
             progress(c / n)
-        return [_result(f, f"variant block {i}") for i, f in enumerate(futs)]
+    return [_result(f, f"variant block {i}") for i, f in enumerate(futs)]
 
 
 # ------------------------------------------------------------------------------------------

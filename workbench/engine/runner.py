@@ -24,7 +24,7 @@ from ..inputs.params import RunConfig
 from ..model.rail_modal import TrackGeometry
 from ..model.system import StabilityInfo, StaticState, VariantModel, check_time_step, stability, static_equilibrium
 from ..model.vehicle import wheel_offsets_m
-from .executor import run_blocks, worker_queue
+from .executor import run_blocks, submit_blocks, worker_queue
 from .families import FAMILIES, family_of
 
 AUTO_DT_SHARE = 0.8   # automatic step: this share of the smallest stability limit, rounded down
@@ -373,7 +373,6 @@ def run_batch(batch: PreparedBatch, arch: str = "cpu", workers: int = 1,
     import time
     fam = family_of(batch.variants[0].rail)
     kw = fam.run_settings(batch)
-    keys = fam.per_variant_keys
     workers = max(1, min(int(workers), batch.V)) if arch == "cpu" else 1
     t0 = time.perf_counter()
     if workers == 1:
@@ -381,17 +380,49 @@ def run_batch(batch: PreparedBatch, arch: str = "cpu", workers: int = 1,
         init_taichi(arch)
         arrays = fam.run(batch.arrays, progress=progress, on_chunk=on_chunk, **kw)
     else:
-        bounds = np.linspace(0, batch.V, workers + 1).round().astype(int)
-        parts = run_blocks(_worker, [(_slice(batch.arrays, slice(a, b_), keys), kw, arch, fam.name)
-                                     for a, b_ in zip(bounds[:-1], bounds[1:])], progress)
-        arrays = dict(batch.arrays)
-        for k in keys:
-            arrays[k] = np.concatenate([p[k] for p in parts], axis=0)
-        batch.arrays = arrays
+        arrays = _joined(batch, run_blocks(_worker, _blocks(batch, workers, arch), progress))
     wall = time.perf_counter() - t0
     if raise_on_divergence:
         check_divergence(batch, arrays)
     return RunResult(batch=batch, arrays=arrays, arch=arch, workers=workers, wall_s=wall)
+
+
+def start_batch(batch: PreparedBatch, workers: int = 1) -> Callable[[], RunResult]:
+    """:func:`run_batch` on the CPU without divergence errors, started without waiting where
+    ``workers`` > 1 and executor.shared_workers are open (the caller prepares its next batch
+    meanwhile; a fit's generations): returns the function that waits for the result. Otherwise
+    the batch runs now. The same results as :func:`run_batch`."""
+    import time
+    workers = max(1, min(int(workers), batch.V))
+    if workers == 1:
+        r = run_batch(batch, workers=1, raise_on_divergence=False)
+        return lambda: r
+    t0 = time.perf_counter()
+    wait_parts = submit_blocks(_worker, _blocks(batch, workers, "cpu"))
+
+    def result() -> RunResult:
+        arrays = _joined(batch, wait_parts())
+        return RunResult(batch=batch, arrays=arrays, arch="cpu", workers=workers, wall_s=time.perf_counter() - t0)
+    return result
+
+
+def _blocks(batch: PreparedBatch, workers: int, arch: str) -> list[tuple]:
+    """Worker payloads: contiguous variant blocks of the batch's arrays with the run settings."""
+    fam = family_of(batch.variants[0].rail)
+    kw = fam.run_settings(batch)
+    bounds = np.linspace(0, batch.V, workers + 1).round().astype(int)
+    return [(_slice(batch.arrays, slice(a, b_), fam.per_variant_keys), kw, arch, fam.name)
+            for a, b_ in zip(bounds[:-1], bounds[1:])]
+
+
+def _joined(batch: PreparedBatch, parts: list[dict]) -> dict:
+    """The batch's arrays with the blocks' per-variant arrays put back together (also kept on
+    the batch)."""
+    arrays = dict(batch.arrays)
+    for k in family_of(batch.variants[0].rail).per_variant_keys:
+        arrays[k] = np.concatenate([p[k] for p in parts], axis=0)
+    batch.arrays = arrays
+    return arrays
 
 
 def check_divergence(batch: PreparedBatch, arrays: dict) -> None:

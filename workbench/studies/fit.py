@@ -717,30 +717,55 @@ def _variant_data(batch, arrays: dict, i: int, key: str, member: int, receptance
     return v
 
 
-def _run_group(cfgs: list[RunConfig], stats: dict) -> list[tuple[Any, dict, int] | None]:
-    """Prepare and run one group of variants as one batch; per variant (batch, arrays, row) or
-    None where it failed. A batch that cannot be prepared as a whole (a member's step not
-    stable, a different mode count) is split in halves, down to single variants."""
+def _prepare_group(cfgs: list[RunConfig], jobs: list[int]) -> list[tuple[Any, list[int]]]:
+    """Prepare one group of variants as one batch: [(batch, its jobs)], or (None, [job]) for a
+    variant that cannot be prepared. A batch that cannot be prepared as a whole (a member's step
+    not stable, a different mode count) is split in halves, down to single variants."""
     import warnings
 
-    from ..engine.runner import prepare, run_batch, suggested_workers
+    from ..engine.runner import prepare
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            b = prepare(cfgs)
+            return [(prepare(cfgs), jobs)]
     except (RailbenchInputError, np.linalg.LinAlgError):
         if len(cfgs) == 1:
-            return [None]
+            return [(None, jobs)]
         h = len(cfgs) // 2
-        return _run_group(cfgs[:h], stats) + _run_group(cfgs[h:], stats)
-    # one worker per core when the stepping pays for starting them (runner.suggested_workers);
-    # workers give bit-identical results (tests/test_kernel_twin.py)
-    r = run_batch(b, workers=suggested_workers(b), raise_on_divergence=False)
-    stats["n_batches"] += 1
-    stats["n_variants"] += len(cfgs)
+        return _prepare_group(cfgs[:h], jobs[:h]) + _prepare_group(cfgs[h:], jobs[h:])
+
+
+def _run_groups(cfg_groups: list[tuple[list[RunConfig], list[int]]], stats: dict,
+                finished: Callable[[list[int], list], None]) -> None:
+    """Prepare and run every group (one batch each, :func:`_prepare_group`), calling
+    ``finished(jobs, done)`` per batch with ``done`` per job (batch, arrays, row) or None where
+    it failed. While one batch steps in the workers (engine.executor.shared_workers), the parent
+    prepares the next and computes the metrics of the last: the same batches and results as one
+    after the other."""
+    from ..engine.runner import start_batch, suggested_workers
     from kernels import layout as LY
-    status = r.arrays["diag"][:, LY.DG_STATUS]
-    return [None if status[i] >= 0 else (b, r.arrays, i) for i in range(len(cfgs))]
+    pending = None
+
+    def collect(p):
+        b, jobs, wait = p
+        arrays = wait().arrays
+        status = arrays["diag"][:, LY.DG_STATUS]
+        finished(jobs, [None if status[i] >= 0 else (b, arrays, i) for i in range(len(jobs))])
+    for cfgs, jobs in cfg_groups:
+        for b, part in _prepare_group(cfgs, jobs):
+            if b is None:
+                finished(part, [None])
+                continue
+            # one worker per core when the stepping pays for starting them (runner.suggested_workers);
+            # workers give bit-identical results (tests/test_kernel_twin.py)
+            started = (b, part, start_batch(b, suggested_workers(b)))
+            stats["n_batches"] += 1
+            stats["n_variants"] += len(part)
+            if pending is not None:
+                collect(pending)
+            pending = started
+    if pending is not None:
+        collect(pending)
 
 
 def _metric_values(items: list[tuple[Any, dict, int]], keys: list[str], members: list[int], targets,
@@ -818,23 +843,20 @@ def evaluate(spec: FitSpec, models: Mapping[str, RunConfig], X: np.ndarray,
     for j in todo.values():                         # one launch per batch key and per study's [compare]
         groups.setdefault((batch_key(jobs[j][2]), cmps[jobs[j][1]]), []).append(j)
     stats = {"n_batches": 0, "n_variants": 0}
-    for idx in groups.values():
-        done = _run_group([jobs[j][2] for j in idx], stats)     # runner.prepare pins BLAS to one thread
+
+    def finished(idx: list[int], done: list) -> None:
         ok = [(j, d) for j, d in zip(idx, done) if d is not None]
         for j, d in zip(idx, done):
             if d is None:
                 memo[ckeys[j]] = None
-        # compare_file per kernel launch (one batch: one time axis)
-        by_batch: dict[int, list[tuple[int, Any]]] = {}
-        for j, d in ok:
-            by_batch.setdefault(id(d[0]), []).append((j, d))
-        for members in by_batch.values():
-            k0 = jobs[members[0][0]][1]
-            vals = _metric_values([d for _, d in members], [jobs[j][1] for j, _ in members],
-                                  [jobs[j][0] for j, _ in members], spec.targets, spec.compare_of(k0),
-                                  spec.receptance_of(k0) if pp else None)
-            for (j, _), v in zip(members, vals):
+        if ok:                                      # compare_file per kernel launch (one batch: one time axis)
+            k0 = jobs[ok[0][0]][1]
+            vals = _metric_values([d for _, d in ok], [jobs[j][1] for j, _ in ok], [jobs[j][0] for j, _ in ok],
+                                  spec.targets, spec.compare_of(k0), spec.receptance_of(k0) if pp else None)
+            for (j, _), v in zip(ok, vals):
                 memo[ckeys[j]] = v
+    # runner.prepare pins BLAS to one thread
+    _run_groups([([jobs[j][2] for j in idx], idx) for idx in groups.values()], stats, finished)
     metrics: dict[tuple[int, str], dict[str, float]] = {}
     for (s, k, _), ck in zip(jobs, ckeys):
         if memo[ck] is None:

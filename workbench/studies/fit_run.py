@@ -22,6 +22,7 @@ import dataclasses
 import datetime as _dt
 import json
 import math
+import os
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -219,33 +220,35 @@ def _run(name: str, size: str, spec, models: dict, path: Path, overwrite: bool, 
             raise RailbenchInputError("--out", str(path), "a fit document of other settings exists; pass "
                                       "--overwrite to replace it")
     t0 = time.perf_counter()
-    ref_x = F.reference_point(spec)
-    ref = {p.path: float(x) for p, x in zip(spec.parameters, ref_x)}
-    say(f"sensitivity: {spec.n_parameters} parameter(s) x {spec.sensitivity_points} values, one batch per model")
-    swapped = _other_web(models)                  # before the steps are fixed: its own web, its own step
-    models = F.fix_time_steps(spec, models)       # once: sensitivity, scans and fit reuse the fixed steps
-    memo: dict = {}                               # runs shared by the sensitivity and both scans
-    sens = F.sensitivity(spec, models, memo=memo)
-    scans = []
-    web = next((p for p in spec.parameters if p.path == WEB_PATH), None)
-    if web is not None:
-        values = web.to_physical(np.linspace(0.0, 1.0, SCAN_POINTS))
-        own = next(c.rail.web.kind for c in models.values() if c.rail.n_layers == 2 and c.rail.web is not None)
-        say(f"web scans: {SCAN_POINTS} stiffnesses, {own} and the other web kind")
-        scans.append(_scan_doc(spec, models, own, values, memo))
-        if swapped is not None:
-            scans.append(_scan_doc(spec, swapped[1], swapped[0], values, memo))
-    fit_doc = None
-    if not sensitivity_only:
-        say(f"differential evolution: population {spec.popsize * spec.n_parameters}, up to {spec.maxiter} "
-            "generations, one batch per generation")
-        res = F.fit(spec, models, cache_path=path.with_suffix(".cache.json"),
-                    progress=lambda g, m: say(f"generation {g}: best misfit {m:.4g}"))
-        fit_doc = {"best": res.best, "misfit": res.misfit, "targets": res.targets, "generations": res.generations,
-                   "n_evaluations": res.n_evaluations, "n_variants": res.n_variants, "wall_s": res.wall_s,
-                   "message": res.message, "history": res.history,
-                   "implied": {k: _implied(spec, k, c) for k, c in res.best_configs.items()},
-                   "plausibility": F.plausibility(res.best_configs, spec)}
+    from ..engine.executor import shared_workers
+    with shared_workers(os.cpu_count() or 1):      # one pool of workers for every batch of the fit
+        ref_x = F.reference_point(spec)
+        ref = {p.path: float(x) for p, x in zip(spec.parameters, ref_x)}
+        say(f"sensitivity: {spec.n_parameters} parameter(s) x {spec.sensitivity_points} values, one batch per model")
+        swapped = _other_web(models)                  # before the steps are fixed: its own web, its own step
+        models = F.fix_time_steps(spec, models)       # once: sensitivity, scans and fit reuse the fixed steps
+        memo: dict = {}                               # runs shared by the sensitivity and both scans
+        sens = F.sensitivity(spec, models, memo=memo)
+        scans = []
+        web = next((p for p in spec.parameters if p.path == WEB_PATH), None)
+        if web is not None:
+            values = web.to_physical(np.linspace(0.0, 1.0, SCAN_POINTS))
+            own = next(c.rail.web.kind for c in models.values() if c.rail.n_layers == 2 and c.rail.web is not None)
+            say(f"web scans: {SCAN_POINTS} stiffnesses, {own} and the other web kind")
+            scans.append(_scan_doc(spec, models, own, values, memo))
+            if swapped is not None:
+                scans.append(_scan_doc(spec, swapped[1], swapped[0], values, memo))
+        fit_doc = None
+        if not sensitivity_only:
+            say(f"differential evolution: population {spec.popsize * spec.n_parameters}, up to {spec.maxiter} "
+                "generations, one batch per generation")
+            res = F.fit(spec, models, cache_path=path.with_suffix(".cache.json"),
+                        progress=lambda g, m: say(f"generation {g}: best misfit {m:.4g}"))
+            fit_doc = {"best": res.best, "misfit": res.misfit, "targets": res.targets, "generations": res.generations,
+                       "n_evaluations": res.n_evaluations, "n_variants": res.n_variants, "wall_s": res.wall_s,
+                       "message": res.message, "history": res.history,
+                       "implied": {k: _implied(spec, k, c) for k, c in res.best_configs.items()},
+                       "plausibility": F.plausibility(res.best_configs, spec)}
     implied_ref = {k: F.implied_quantities(F.member_config(spec, models, k, ref_x)) for k in spec.model_keys()}
     doc: dict[str, Any] = {
         "format": FORMAT, "study": name, "size": size, "hash": key,
