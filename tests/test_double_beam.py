@@ -156,3 +156,40 @@ def test_web_carries_the_wheel_load_and_separates_only_near_it(kind):
            for o in (0.0, LS, 2 * LS, 8 * LS, 10 * LS)]
     assert rel[0] > rel[1] > rel[2] > 0
     assert max(abs(rel[3]), abs(rel[4])) < 5e-3 * rel[0], rel
+
+
+@pytest.mark.parametrize("kind", ["continuous", "discrete"])
+def test_assembled_matrices_add_each_point_term_as_its_full_gram_product(kind):
+    """Oracle: the sleeper-point, ballast and ballast-shear terms of assemble_linear added as the
+    full n x n products k B^T B (the assembly before it was restricted to the columns each B
+    touches). The same sums, so K and C agree to round-off (1e-14 of their largest entry), with
+    a continuous and a discrete web (the web springs at the sleepers are a second point term)."""
+    from workbench.model.system import sleeper_point_terms
+    c = configs(rail="double", cutoff=3000.0)[0]
+    if kind == "discrete":
+        c = with_override(with_override(c, "rail.web.kind", "discrete"), "rail.web.stiffness_N_per_m2", 4.2857e9)
+    g = geometry(24 * 0.6, 0.6, 48)
+    m = build_variant_model(c, g, 7.2 + np.array([-1.5, -0.5, 0.5, 1.5]))
+    M, K, C = assemble_linear(m)
+    _, K0, C0 = assemble_linear(m, sleeper_points=False)
+    tr = c.track
+    ns, n = g.n_sleepers, m.n_dof
+    si, bi = m.sleeper_index, m.ballast_index
+    Bb = np.zeros((ns, n))
+    Bb[:, si], Bb[:, bi] = np.eye(ns), -np.eye(ns)
+    Bs = np.zeros((ns - 1, n))
+    Bs[np.arange(ns - 1), bi.start + np.arange(ns - 1)] = 1.0
+    Bs[np.arange(ns - 1), bi.start + np.arange(1, ns)] = -1.0
+    Kf, Cf = np.zeros((n, n)), np.zeros((n, n))
+    for B, k, cc in sleeper_point_terms(m):
+        Kf += k * B.T @ B
+        Cf += cc * B.T @ B
+    np.testing.assert_allclose(K - K0, Kf, rtol=0, atol=1e-14 * np.abs(K).max())
+    np.testing.assert_allclose(C - C0, Cf, rtol=0, atol=1e-14 * np.abs(C).max())
+    for A, ks in ((K0, (tr.ballast_stiffness_N_per_m, tr.ballast_shear_stiffness_N_per_m)),
+                  (C0, (tr.ballast_damping_N_s_per_m, tr.ballast_shear_damping_N_s_per_m))):
+        full = ks[0] * Bb.T @ Bb + ks[1] * Bs.T @ Bs
+        part = A[np.ix_(np.r_[si, bi], np.r_[si, bi])]  # sleepers and ballast only
+        ref = full[np.ix_(np.r_[si, bi], np.r_[si, bi])]
+        ref[ns:, ns:] += np.eye(ns) * (tr.subgrade_stiffness_N_per_m if A is K0 else tr.subgrade_damping_N_s_per_m)
+        np.testing.assert_allclose(part, ref, rtol=0, atol=1e-14 * np.abs(A).max())

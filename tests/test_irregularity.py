@@ -211,3 +211,24 @@ def test_each_wheel_can_have_its_own_polygon_and_phase():
     np.testing.assert_allclose(tab[1], 1e-4 * np.sin(3 * (beta + math.pi / 2)), atol=1e-15)
     assert np.all(tab[2] == 0.0)
     np.testing.assert_allclose(tab[3], 2e-5 * np.sin(10 * beta) + 1e-5 * np.sin(20 * beta), atol=1e-15)
+
+
+def test_variants_with_the_same_random_excitation_share_one_sample_and_equal_their_own():
+    """Oracle: each variant's excitation tables built on its own. build_tables samples an
+    excitation once for all variants that share it on the same grid (a fit's members: one random
+    profile of 2 000 components each), and the copies must be bit-identical to sampling each
+    variant alone; a different seed must still give its own profile."""
+    from helpers import configs
+    from workbench.inputs.excitation import build_tables
+    from workbench.inputs.params import with_override
+    c = with_override(configs(rail="single", kind="random", duration=0.05)[0], "excitation.seed", 7)
+    other = with_override(c, "excitation.seed", 8)
+    stiff = with_override(c, "track.pad_stiffness_N_per_m", 3e8)     # same excitation, another track
+    vs = [c, stiff, other, c]
+    lead = np.array([5.0, 5.0, 5.0, 5.0])
+    t = build_tables(vs, lead, -2.0, 10.0)
+    for v, cfg in enumerate(vs):
+        alone = build_tables([cfg], lead[:1], -2.0, 10.0)
+        np.testing.assert_array_equal(t.rail_m[v], alone.rail_m[0])
+    assert np.ptp(t.rail_m[0]) > 1e-5                               # a real random profile
+    assert np.array_equal(t.rail_m[0], t.rail_m[1]) and not np.array_equal(t.rail_m[0], t.rail_m[2])

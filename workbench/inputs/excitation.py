@@ -219,11 +219,16 @@ def build_tables(variants: list[RunConfig], lead_wheel_x0_m: np.ndarray, path_be
     n_x = max(2, max(int(math.ceil((e1 - e0) / dx)) + 3 for e0, e1 in extents))
     rail = np.zeros((V, n_x))
     x0 = np.zeros(V)
+    done: dict[tuple, int] = {}                # the same excitation on the same grid: sampled once
     for v, (p, (e0, e1)) in enumerate(zip(exc, extents)):
         s0 = e0 - dx  # one zero sample before a local defect
-        s = s0 + dx * np.arange(n_x)
         x0[v] = lead_wheel_x0_m[v] + s0
-        rail[v] = rail_profile(p, s)
+        key = (repr(p), s0)
+        if key in done:                        # a fit's members share their excitation
+            rail[v] = rail[done[key]]
+            continue
+        done[key] = v
+        rail[v] = rail_profile(p, s0 + dx * np.arange(n_x))
     n_w = 2
     for p in exc:
         for j in (1, 2, 3, 4):

@@ -206,6 +206,15 @@ def sleeper_point_terms(model: VariantModel) -> list[tuple[np.ndarray, float, fl
     return out
 
 
+def _add_gram(A: np.ndarray, B: np.ndarray, coef: float) -> None:
+    """A += coef B^T B over the columns B touches only (a sleeper row touches the modes of one
+    layer, the correction shapes and its sleeper, a ballast row two DOFs: the full n x n product
+    was ~40 % of a modal variant's set-up)."""
+    cols = np.nonzero(np.any(B != 0, axis=0))[0]
+    Bc = B[:, cols]
+    A[np.ix_(cols, cols)] += (coef * Bc.T) @ Bc
+
+
 def assemble_linear(model: VariantModel, sleeper_points: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mass vector [n], stiffness [n, n] and damping [n, n] of all linear elements;
     ``sleeper_points`` False leaves out the terms of :func:`sleeper_point_terms`."""
@@ -238,22 +247,22 @@ def assemble_linear(model: VariantModel, sleeper_points: bool = True) -> tuple[n
             mat[qf, qf] += c_ * I
     if sleeper_points:
         for B, k, c in sleeper_point_terms(model):
-            K += k * B.T @ B
-            C += c * B.T @ B
+            _add_gram(K, B, k)
+            _add_gram(C, B, c)
     tr = model.cfg.track
     si, bi = model.sleeper_index, model.ballast_index
     Bb = np.zeros((ns, n))
     Bb[:, si] = np.eye(ns)
     Bb[:, bi] = -np.eye(ns)
-    K += tr.ballast_stiffness_N_per_m * Bb.T @ Bb
-    C += tr.ballast_damping_N_s_per_m * Bb.T @ Bb
+    _add_gram(K, Bb, tr.ballast_stiffness_N_per_m)
+    _add_gram(C, Bb, tr.ballast_damping_N_s_per_m)
     if ns > 1:
         Bs = np.zeros((ns - 1, n))
         idx = np.arange(ns - 1)
         Bs[idx, bi.start + idx] = 1.0
         Bs[idx, bi.start + idx + 1] = -1.0
-        K += tr.ballast_shear_stiffness_N_per_m * Bs.T @ Bs
-        C += tr.ballast_shear_damping_N_s_per_m * Bs.T @ Bs
+        _add_gram(K, Bs, tr.ballast_shear_stiffness_N_per_m)
+        _add_gram(C, Bs, tr.ballast_shear_damping_N_s_per_m)
     K[bi, bi] += tr.subgrade_stiffness_N_per_m * np.eye(ns)
     C[bi, bi] += tr.subgrade_damping_N_s_per_m * np.eye(ns)
     return M, K, C
