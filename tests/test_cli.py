@@ -1,5 +1,6 @@
 """The railbench CLI end to end: simulate, inspect, and bad input that writes nothing."""
 
+import json
 import h5py
 import numpy as np
 import pytest
@@ -139,8 +140,9 @@ def test_random_band_outside_the_spectrum_is_refused(tmp_path):
 
 
 def test_receptance_command_writes_file_and_plot(tmp_path):
-    """`railbench receptance` stores complex receptances with units, resonances as attributes,
-    draws the figure, and passes the schema check; bad frequency ranges are refused."""
+    """`railbench receptance` stores complex receptances with units, resonances as attributes and
+    the solver path of each curve, draws the figure, and passes the schema check; bad frequency
+    ranges are refused."""
     cfg = write_config(tmp_path, config_text(rail="single", kind="smooth"))
     out, fig = tmp_path / "rec.h5", tmp_path / "rec.png"
     res = runner.invoke(app, ["receptance", str(cfg), "--out", str(out), "--fmin", "50", "--fmax", "1500",
@@ -153,6 +155,8 @@ def test_receptance_command_writes_file_and_plot(tmp_path):
         assert ds.dtype.kind == "c" and ds.attrs["units"] == "m/N" and ds.shape == (3, 2, 59)
         pp = ds.attrs["pinned_pinned_peak_Hz"]
         assert 1000 < pp[0] < 1200 and 1300 < pp[1] < 1600     # Timoshenko vs Euler pinned-pinned
+        assert json.loads(h.attrs["solver_json"]) == {"fe-timoshenko": "condensed", "fe-euler": "ordered",
+                                                      "reference": "reference"}
     assert_netcdf_readable(out)
     res = runner.invoke(app, ["inspect", str(out)])
     assert res.exit_code == 0 and "schema check    OK" in res.output

@@ -831,7 +831,18 @@ def _track_receptance(model, rail, track, vehicle, freqs_Hz, n_bays, elements_pe
     return ReceptanceResult(model=model, freqs_Hz=np.asarray(freqs_Hz), drive_names=("mid_span", "above_sleeper"),
                             drive_x_m=drives, point_m_per_N=point, foot_point_m_per_N=foot,
                             transfer_x_m=np.r_[0.0, t_off], transfer_m_per_N=transfer, end_ratio=float(ends.max()),
-                            solver=getattr(solve, "method", "dense" if dense else "reference" if solve is None else ""))
+                            solver=_solver_name(solve, dense, nf))
+
+
+def _solver_name(solve, dense: bool, n_points: int) -> str:
+    """The path that solved a receptance (ReceptanceResult.solver), with the FE fall-backs counted."""
+    if solve is None:
+        return "reference"
+    name = getattr(solve, "method", "dense" if dense else "")
+    stats = getattr(solve, "stats", None)
+    if stats is not None and name != "pivoted" and stats.pivoted:
+        name += f" ({stats.pivoted} of {n_points} points by the pivoted fall-back)"
+    return name
 
 
 def local_extremum(freqs: np.ndarray, mag: np.ndarray, f_lo: float, f_hi: float, kind: str = "max") -> float:

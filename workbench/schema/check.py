@@ -572,6 +572,7 @@ class _Checker:
         elif kind == "receptance":
             self.receptance(self.h)
             self.json_attr(self.h, "end_ratio_json", dict)
+            self.json_attr(self.h, "solver_json", dict)           # optional: files before 2026-12-18 lack it
         if len(self.problems) <= MAX_PROBLEMS and not self.no_read:
             self.scan()
         return list(dict.fromkeys(self.problems))

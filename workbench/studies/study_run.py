@@ -275,6 +275,7 @@ def _save_receptance_job(path: Path, out: tuple) -> None:
     if r.foot_point_m_per_N is not None:
         arrays["r_foot_point_m_per_N"] = np.asarray(r.foot_point_m_per_N)
     arrays.update(model=np.array(r.model), drive_names=np.array(list(r.drive_names)), end_ratio=np.array(r.end_ratio),
+                  solver=np.array(r.solver),
                   res_keys=np.array(list(res)), res_values=np.array([float(v) for v in res.values()]))
     buf = io.BytesIO()
     np.savez(buf, **arrays)
@@ -292,7 +293,7 @@ def _load_receptance_job(path: Path) -> tuple | None:
                                  drive_x_m=z["r_drive_x_m"], point_m_per_N=z["r_point_m_per_N"],
                                  foot_point_m_per_N=z["r_foot_point_m_per_N"] if "r_foot_point_m_per_N" in z else None,
                                  transfer_x_m=z["r_transfer_x_m"], transfer_m_per_N=z["r_transfer_m_per_N"],
-                                 end_ratio=float(z["end_ratio"]))
+                                 end_ratio=float(z["end_ratio"]), solver=str(z["solver"]) if "solver" in z else "")
             res = {str(k): float(v) for k, v in zip(z["res_keys"], z["res_values"])}
         return r, res
     except (OSError, ValueError, KeyError, TypeError):
