@@ -488,10 +488,10 @@ def _sine_solve(sine, groups, big, factor_big, F, kz, cz, n):
         Mc = z * S
         Mc[np.diag_indices(r)] += 1.0                                    # I + Z U^T A0^-1 U
         b = z * SF
-        if schur is None:
+        d = Mc[E, E] if schur is not None else None
+        if schur is None or np.min(np.abs(d)) <= 1e-12 * np.max(np.abs(Mc)):   # (a vanishing pivot: no elimination)
             Y = np.linalg.solve(Mc, b)
         else:                                                            # E couples only to itself: eliminate it
-            d = Mc[E, E]
             csr_DE.data[:] = Mc[at_DE] / d[e_of_DE]                     # M_DE diag(d)^-1
             csr_ED.data[:] = Mc[at_ED]
             Y = np.empty_like(b)
@@ -701,7 +701,10 @@ def fe_solver(fe, F: np.ndarray, method: str = "condensed", residual_tol: float 
             uid = g["uid"]                                                   # [nc] -> distinct cell matrices [nu]
             Abi = Kbi + 1j * w * Cbi - w * w * Mbi                           # [nu, nb, s]
             Aib = Kib + 1j * w * Cib - w * w * Mib
-            Ai = np.linalg.inv(Kii + 1j * w * Cii - w * w * Mii)             # [nu, s, s]
+            try:
+                Ai = np.linalg.inv(Kii + 1j * w * Cii - w * w * Mii)         # [nu, s, s]
+            except np.linalg.LinAlgError:                                # a cell exactly at its own resonance
+                return pivoted(w)
             TB = Ai @ Aib                                                    # A_cc^-1 A_cB
             schur = (Abi @ TB)[uid].ravel()
             vals -= np.bincount(g["slots"], schur.real, vals.size) + 1j * np.bincount(g["slots"], schur.imag, vals.size)
