@@ -329,7 +329,7 @@ def modal_solver(m, f_idx: np.ndarray, F: np.ndarray, method: str = "sine"):
       they are eliminated first (a diagonal Schur complement) and the dense solve is Ns x Ns.
     * ``blocks``: the same split with U in the physical sleeper basis: X_U = A0^-1 U and
       U^T X_U as dense products over the rows U touches (the previous default);
-    * ``lu``: one sparse LU for the whole of A0 (the benchmark's side-by-side row).
+    * ``lu``: one sparse LU for the whole of A0 (the path before the block split; a test runs it).
 
     All equal the dense solve of the whole system within 1e-9 (tests/test_receptance.py)."""
     from ..model.system import assemble_linear, sleeper_point_terms
