@@ -192,6 +192,23 @@ def test_export_csv_matches_hdf5(smoke_h5, tmp_path):
     assert export(smoke_h5, "csv", tmp_path, overwrite=True) == paths
 
 
+def test_receptance_attributes_are_kept_per_curve(smoke_h5):
+    """A study's receptance group names each curve once in end_ratio_json and solver_json, in the
+    order of its model scale (two curves of one rail model no longer share a key), and every
+    curve says which solver path computed it."""
+    import json
+
+    import h5py
+    with h5py.File(smoke_h5) as h:
+        g = h["receptance_study"]
+        names = [n.decode() if isinstance(n, bytes) else str(n) for n in g["model"][()]]
+        ends, solvers = json.loads(g.attrs["end_ratio_json"]), json.loads(g.attrs["solver_json"])
+    assert list(ends) == names and list(solvers) == names and len(names) >= 2
+    assert all(0.0 <= v < 1.0 for v in ends.values())
+    assert all(v.split(" ")[0] in ("sine", "blocks", "lu", "condensed", "ordered", "pivoted", "reference")
+               for v in solvers.values())
+
+
 def test_export_npz_round_trip(smoke_h5, tmp_path):
     """Oracle: the HDF5 arrays read with h5py, bit-for-bit, and their units attributes."""
     from workbench.schema.export import export, safe_names

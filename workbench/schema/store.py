@@ -261,9 +261,10 @@ def write_receptance(results: list, resonances: list[dict], bands: np.ndarray, d
     with atomic_h5(path, overwrite) as h:
         provenance_attrs(h, input_doc, input_toml, {})
         h.attrs["kind"] = "receptance"
-        h.attrs["end_ratio_json"] = json.dumps({r.model: r.end_ratio for r in results})
-        # the linear-algebra path behind each curve (receptance.modal_solver / fe_solver), by curve name
-        h.attrs["solver_json"] = json.dumps({n: r.solver for n, r in zip(labels or [r.model for r in results], results)})
+        names = labels or [r.model for r in results]   # by curve: a study has several curves of one model
+        h.attrs["end_ratio_json"] = json.dumps({n: r.end_ratio for n, r in zip(names, results)})
+        # the linear-algebra path behind each curve (receptance.modal_solver / fe_solver)
+        h.attrs["solver_json"] = json.dumps({n: r.solver for n, r in zip(names, results)})
         scales = {
             "frequency": (r0.freqs_Hz, "Hz", "frequency"),
             "model": (np.array(labels or [r.model for r in results], dtype=h5py.string_dtype()), "1", "rail model"),
