@@ -124,3 +124,14 @@ batch_size = 4
 single = {{ "rail.file" = "data/rail/seed_table2_single.toml", "rail.model" = "modal-timoshenko" }}
 double = {{ "rail.file" = "data/rail/seed_table2_double.toml", "rail.model" = "modal-double-timoshenko"{double_extra} }}
 """
+
+
+# the seed's harmonic claim (peak force double vs single, +9 %) as a tiny study's [[paper.claims]] entry
+PEAK_FORCE_CLAIM = """[[paper.claims]]
+claim = "Peak force"
+metric = "peak_wheel_rail_force_N"
+kind = "change"
+model = "double"
+baseline = "single"
+paper = 9.0
+"""

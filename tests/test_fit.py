@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from helpers import config_text, configs, tiny_study_head
+from helpers import PEAK_FORCE_CLAIM, config_text, configs, tiny_study_head
 from workbench.studies import fit as F
 from workbench.inputs.config import load_config_text
 from workbench.errors import RailbenchInputError
@@ -248,17 +248,23 @@ def test_sensitivity_is_the_change_per_decade_and_independent_of_the_batch(taich
     assert "| parameter |" in F.sensitivity_markdown(rows)
 
 
-def test_identical_runs_are_run_once_and_equal_to_running_them_again(taichi_cpu, two_models):
-    """Oracle: the same members evaluated without sharing (a fresh memo per call). A scan of the
-    web stiffness over 3 values runs the double rail 3 times and the single rail -- which has no
-    web -- once (4 variants, not 6); the centre value given twice runs once more nowhere; a
-    second call with the shared memo runs nothing; all three give equal values to 1e-12."""
+def _web_fit(two_models) -> tuple:
+    """(spec, models with fixed steps) of a one-parameter fit: the web stiffness 1e9-2e10 N/m^2,
+    the peak force double vs single (+5 %) as its target."""
     doc = {"compare": {"window": "boxcar"},
            "fit": {"parameters": [{"path": "rail.web.stiffness_N_per_m2", "lower": 1e9, "upper": 2e10}],
                    "targets": [{"metric": "peak_wheel_rail_force_N", "model": "double", "baseline": "single",
                                 "kind": "change", "paper": 5.0}]}}
     spec = F.parse_fit_spec(doc, two_models)
-    models = F.fix_time_steps(spec, two_models)
+    return spec, F.fix_time_steps(spec, two_models)
+
+
+def test_identical_runs_are_run_once_and_equal_to_running_them_again(taichi_cpu, two_models):
+    """Oracle: the same members evaluated without sharing (a fresh memo per call). A scan of the
+    web stiffness over 3 values runs the double rail 3 times and the single rail -- which has no
+    web -- once (4 variants, not 6); the centre value given twice runs once more nowhere; a
+    second call with the shared memo runs nothing; all three give equal values to 1e-12."""
+    spec, models = _web_fit(two_models)
     X = np.array([[1e9], [4e9], [4e9], [2e10]])
     memo: dict = {}
     ev = F.evaluate(spec, models, X, memo=memo)
@@ -280,12 +286,7 @@ def test_a_fit_evaluation_in_shared_workers_equals_the_in_process_one(taichi_cpu
     for bit, and the pool must be spawned once for every batch of two evaluations (it was spawned
     again per batch: 1.7-1.9 s each)."""
     from workbench.engine import executor, runner
-    doc = {"compare": {"window": "boxcar"},
-           "fit": {"parameters": [{"path": "rail.web.stiffness_N_per_m2", "lower": 1e9, "upper": 2e10}],
-                   "targets": [{"metric": "peak_wheel_rail_force_N", "model": "double", "baseline": "single",
-                                "kind": "change", "paper": 5.0}]}}
-    spec = F.parse_fit_spec(doc, two_models)
-    models = F.fix_time_steps(spec, two_models)
+    spec, models = _web_fit(two_models)
     X = np.array([[1e9], [4e9], [2e10]])
     ref = F.evaluate(spec, models, X)
     pools = []
@@ -415,14 +416,7 @@ def test_targets_resolve_the_cases_of_a_real_study():
 TINY_STUDY = tiny_study_head("tiny-fit") + '''[compare]
 baseline = "single"
 window = "boxcar"
-[[paper.claims]]
-claim = "Peak force"
-metric = "peak_wheel_rail_force_N"
-kind = "change"
-model = "double"
-baseline = "single"
-paper = 9.0
-[[paper.claims]]
+''' + PEAK_FORCE_CLAIM + '''[[paper.claims]]
 claim = "Peak force, no number"
 metric = "peak_wheel_rail_force_N"
 kind = "change"

@@ -14,6 +14,7 @@ import h5py
 import numpy as np
 import pytest
 
+from helpers import PEAK_FORCE_CLAIM
 from workbench.errors import RailbenchInputError
 
 DATA = Path(__file__).parent / "data"
@@ -442,14 +443,7 @@ fmin_Hz = 100.0
 fmax_Hz = 1500.0
 df_Hz = 50.0
 bays = 20
-[[paper.claims]]
-claim = "Peak force"
-metric = "peak_wheel_rail_force_N"
-kind = "change"
-model = "double"
-baseline = "single"
-paper = 9.0
-[fit]
+''' + PEAK_FORCE_CLAIM + '''[fit]
 sensitivity_points = 2
 [[fit.parameters]]
 path = "track.pad_stiffness_N_per_m"
