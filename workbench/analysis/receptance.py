@@ -105,7 +105,9 @@ def support_stiffness(track: TrackParams, w: float, n_supports: int, sign: float
 def _chain_basis(n: int) -> tuple[np.ndarray, np.ndarray]:
     """(Q [n, n], lam [n]): the orthonormal DCT-II basis Q[i, k] ~ cos(pi k (i + 1/2) / n) and the
     eigenvalues lam_k = 2 - 2 cos(pi k / n) of the free-end second difference T (T[0, 0] =
-    T[n-1, n-1] = 1, 2 elsewhere on the diagonal, -1 beside it): T = Q diag(lam) Q^T."""
+    T[n-1, n-1] = 1, 2 elsewhere on the diagonal, -1 beside it): T = Q diag(lam) Q^T (the
+    Neumann-boundary case of G. Strang, "The discrete cosine transform", SIAM Review 41 (1999)
+    135-147; checked in tests/test_receptance.py)."""
     k = np.arange(n)
     Q = np.cos(np.pi * np.outer(np.arange(n) + 0.5, k) / n)
     Q /= np.sqrt(np.sum(Q * Q, axis=0))
@@ -286,7 +288,8 @@ MODAL_METHODS = ("sine", "blocks", "lu")
 def sleeper_sine_basis(n_sleepers: int) -> np.ndarray:
     """[Ns, Ns] orthonormal DST-II basis Q[i, c] ~ sin((c + 1) pi (i + 1/2) / Ns) of the values at
     Ns sleepers at the bay centres of a rail of Ns bays (columns scaled to unit norm: Ns/2, and Ns
-    for the last column)."""
+    for the last column; Strang, SIAM Review 41 (1999) 135-147). Every mode sin(k pi x / L) is +-
+    one column at the sleepers (the aliasing of workbench.model.rail_residual)."""
     i = np.arange(n_sleepers) + 0.5
     T = np.sin(np.outer(i, np.arange(1, n_sleepers + 1)) * math.pi / n_sleepers)
     return T / np.sqrt(np.sum(T * T, axis=0))

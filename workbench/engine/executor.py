@@ -120,15 +120,24 @@ def shared_workers(n: int):
             _SHARED.update(pool=None, queue=None, n=0)
 
 
+def _shared_for(n: int):
+    """(pool, queue) of the open :func:`shared_workers` if they can take ``n`` blocks (the counts a
+    previous batch left on the queue drained), else None."""
+    if _SHARED["pool"] is None or n > _SHARED["n"]:
+        return None
+    _drain(_SHARED["queue"])
+    return _SHARED["pool"], _SHARED["queue"]
+
+
 def run_blocks(fn: Callable, payloads: list, progress: Callable[[float], None] | None = None) -> list:
     """``fn(payload)`` for each payload, one spawned process each (the :func:`shared_workers`
     where they are open and enough), results in order. ``fn`` may put step counts on
     :func:`worker_queue`; ``progress`` receives them divided by the number of blocks (the blocks
     advance together)."""
     n = len(payloads)
-    if _SHARED["pool"] is not None and n <= _SHARED["n"]:
-        _drain(_SHARED["queue"])                  # counts a previous batch left behind
-        return _run_on(_SHARED["pool"], _SHARED["queue"], fn, payloads, progress)
+    shared = _shared_for(n)
+    if shared is not None:
+        return _run_on(*shared, fn, payloads, progress)
     with spawned_pool(n, with_queue=progress is not None) as (pool, queue):
         return _run_on(pool, queue, fn, payloads, progress)
 
@@ -137,9 +146,9 @@ def submit_blocks(fn: Callable, payloads: list) -> Callable[[], list]:
     """:func:`run_blocks` without waiting, where :func:`shared_workers` are open and enough (the
     caller prepares the next batch meanwhile): returns a function that waits for the results, in
     order. Elsewhere the blocks run now and the function returns them."""
-    if _SHARED["pool"] is not None and len(payloads) <= _SHARED["n"]:
-        _drain(_SHARED["queue"])
-        futs = [_SHARED["pool"].submit(fn, p) for p in payloads]
+    shared = _shared_for(len(payloads))
+    if shared is not None:
+        futs = [shared[0].submit(fn, p) for p in payloads]
         return lambda: [_result(f, f"variant block {i}") for i, f in enumerate(futs)]
     done = run_blocks(fn, payloads)
     return lambda: done
