@@ -494,7 +494,20 @@ def test_railbench_fit_writes_the_sensitivity_and_both_web_scans_and_the_report_
     with monkeypatch.context() as mp:
         mp.setattr(runner_mod, "prepare", lambda *a, **k: (_ for _ in ()).throw(AssertionError("ran again")))
         r2 = cli.invoke(app, ["fit", str(study), "--sensitivity-only", "--out", str(tmp_path / "out")])
-    assert r2.exit_code == 0 and "up to date" in r2.output, r2.output
+        assert r2.exit_code == 0 and "up to date" in r2.output, r2.output
+        # the cited ranges change: the document is not rerun, its verdicts and conflicts are re-derived
+        real = F.load_ranges()
+        moved = {**real, "web_cut_on": {**real["web_cut_on"], "lower": 1000.0, "upper": 1500.0}}
+        mp.setattr(F, "load_ranges", lambda path=None: moved)
+        r2b = cli.invoke(app, ["fit", str(study), "--sensitivity-only", "--out", str(tmp_path / "out")])
+        assert r2b.exit_code == 0 and "re-derived" in r2b.output, r2b.output
+        again = json.loads((tmp_path / "out" / "tiny-fit.fit.json").read_text())
+        assert again["ranges_hash"] == F.ranges_hash(moved) != doc["ranges_hash"]
+        assert (again["hash"], again["scans"], again["sensitivity"]) == (doc["hash"], doc["scans"], doc["sensitivity"])
+    # back to the shipped ranges: re-derived once more, to the first document's conflicts
+    r2c = cli.invoke(app, ["fit", str(study), "--sensitivity-only", "--out", str(tmp_path / "out")])
+    assert "re-derived" in r2c.output
+    assert json.loads((tmp_path / "out" / "tiny-fit.fit.json").read_text())["conflicts"] == doc["conflicts"]
     # --plausible: the web scans span the cross-section's cut-on range, in their own document
     r3 = cli.invoke(app, ["fit", str(study), "--sensitivity-only", "--plausible", "--out", str(tmp_path / "out")])
     assert r3.exit_code == 0, r3.output
@@ -817,3 +830,36 @@ def test_conflict_sentences_lead_with_the_fit_where_there_is_one():
     assert "not reaching the paper's value either" in text[0]
     met = {"targets": [{"claim": name, "ours": 8.0, "residual": -0.33}]}
     assert conflicts(spec, sens, [], met, ref) == []
+
+
+def test_a_reused_fit_document_has_its_verdicts_and_conflicts_rederived_when_the_ranges_change(monkeypatch):
+    """Oracle: the ranges file decides the verdicts and the web-range conflicts, nothing else.
+    A document reused by its spec hash (which does not hold the ranges) keeps every evaluated
+    number, but its best fit's verdicts and its conflict sentences are made again from today's
+    ranges: a 5 kHz web is 'inside' a 4.32-5.2 kHz cut-on range and 'above' a 1-2 kHz one, and
+    scans that reach the paper's +9 % only below 2.2 kHz are named as a conflict against the
+    first range and not against the second (web_range_conflicts). The document records the
+    ranges' hash it was derived with."""
+    from workbench.studies.fit_run import rederive_with_ranges
+    models = {"single": _tiny("single"), "double": _tiny("double")}
+    spec = F.parse_fit_spec(_doc(), models)
+    mh, mf = (x.mass_per_length_kg_per_m for x in models["double"].rail.layers)
+    k5 = (2 * math.pi * 5000.0) ** 2 * mh * mf / (mh + mf)
+    name = spec.targets[0].name
+    f = [1000.0, 2154.0, 4642.0, 10000.0]
+    doc = {"sensitivity": [], "reference": {PAD: 9.5e7, "rail.web.stiffness_N_per_m2": k5},
+           "scans": [{"web_kind": "continuous", "web_cut_on_Hz": f, "ours": [[12.0], [4.0], [0.5], [-2.0]]}],
+           "fit": {"best": {PAD: 9.5e7, "rail.web.stiffness_N_per_m2": k5},
+                   "targets": [{"claim": name, "ours": 0.5, "residual": -2.8}], "plausibility": "stale"},
+           "conflicts": ["stale"], "ranges_hash": "stale", "wall_s": 12.5}
+    real = F.load_ranges()
+    for (lo, hi), verdict, named in (((4320.0, 5200.0), "inside", True), ((1000.0, 2000.0), "above", False)):
+        ranges = {**real, "web_cut_on": {**real["web_cut_on"], "lower": lo, "upper": hi}}
+        monkeypatch.setattr(F, "load_ranges", lambda path=None, r=ranges: r)
+        new = rederive_with_ranges(spec, models, doc)
+        web = next(v for v in new["fit"]["plausibility"] if v["quantity"] == "web_cut_on_Hz")
+        assert web["verdict"] == verdict and web["value"] == pytest.approx(5000.0, rel=1e-3)
+        assert any(f"({lo / 1e3:.3g}–{hi / 1e3:.3g} kHz" in c for c in new["conflicts"]) == named
+        assert new["ranges_hash"] == F.ranges_hash(ranges)
+        assert (new["scans"], new["wall_s"], new["fit"]["targets"]) == (doc["scans"], 12.5, doc["fit"]["targets"])
+    assert doc["conflicts"] == ["stale"]                      # the input document is not changed in place

@@ -1198,6 +1198,14 @@ def load_ranges(path: str | Path | None = None) -> dict[str, dict]:
     return doc.get("range", {})
 
 
+def ranges_hash(ranges: Mapping[str, dict] | None = None) -> str:
+    """SHA-256 of the plausible ranges (:func:`load_ranges`): a fit document stores it, so that a
+    document reused by its (unchanged) :func:`spec_hash` has its verdicts and conflicts, which
+    read the ranges, re-derived when the ranges file changed."""
+    ranges = load_ranges() if ranges is None else ranges
+    return hashlib.sha256(json.dumps(ranges, sort_keys=True, default=str).encode()).hexdigest()
+
+
 def within_plausible(spec: FitSpec, ranges: Mapping[str, dict] | None = None) -> FitSpec:
     """``spec`` with every parameter's bounds cut to its cited range (data/fit/plausible_ranges.toml,
     matched by configuration path; ranges whose status is ``blocked`` are left out): the fit of

@@ -15,7 +15,8 @@ One call, :func:`run_fit_study`, does what ``railbench fit STUDY`` and ``railben
    range (:func:`web_range_conflicts`).
 
 Everything lands in one JSON document ``<out>/<study result name>.fit.json`` (written atomically;
-reused when its hash and mode match), which the study's report and the index page of
+reused when its hash and mode match; when only the cited ranges changed, its verdicts and
+conflicts are re-derived from what it holds, :func:`rederive_with_ranges`), which the study's report and the index page of
 ``railbench paper`` read (section "What the paper's numbers imply")."""
 
 from __future__ import annotations
@@ -286,11 +287,17 @@ def _run(name: str, size: str, spec, models: dict, path: Path, overwrite: bool, 
     from . import fit as F
     from ..schema.files import atomic_write_bytes
     say = progress or (lambda _msg: None)
-    key = F.spec_hash(spec, models)
+    key, rkey = F.spec_hash(spec, models), F.ranges_hash()
     if path.exists():
         old = load_fit_doc(path) or {}
         if old.get("hash") == key and (sensitivity_only or old.get("fit") is not None):
-            say(f"{path.name}: up to date, reused")
+            if old.get("ranges_hash") == rkey:
+                say(f"{path.name}: up to date, reused")
+                return path, old
+            old = rederive_with_ranges(spec, models, old)
+            atomic_write_bytes(path, json.dumps(old, indent=1, default=_jsonable).encode(), field="--out")
+            say(f"{path.name}: up to date; the cited plausible ranges changed since it was written, so its "
+                "verdicts and conflicts were re-derived (nothing rerun)")
             return path, old
         if not overwrite:
             raise RailbenchInputError("--out", str(path), "a fit document of other settings exists; pass "
@@ -327,7 +334,7 @@ def _run(name: str, size: str, spec, models: dict, path: Path, overwrite: bool, 
                        "plausibility": F.plausibility(res.best_configs, spec)}
     implied_ref = {k: F.implied_quantities(F.member_config(spec, models, k, ref_x)) for k in spec.model_keys()}
     doc: dict[str, Any] = {
-        "format": FORMAT, "study": name, "size": size, "hash": key,
+        "format": FORMAT, "study": name, "size": size, "hash": key, "ranges_hash": rkey,
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "parameters": [dataclasses.asdict(p) for p in spec.parameters],
         "targets": [t.summary() for t in spec.targets],
@@ -338,6 +345,26 @@ def _run(name: str, size: str, spec, models: dict, path: Path, overwrite: bool, 
     }
     atomic_write_bytes(path, json.dumps(doc, indent=1, default=_jsonable).encode(), field="--out")
     return path, doc
+
+
+def rederive_with_ranges(spec, models: dict, doc: dict) -> dict:
+    """``doc`` (a fit document of ``spec`` and ``models``, same spec_hash) with the parts that read
+    the plausible ranges made again from today's data/fit/plausible_ranges.toml: the best fit's
+    plausibility verdicts and the conflict sentences (web_range_conflicts names claims met only
+    outside the web's cut-on range). Everything evaluated (sensitivity, scans, the fit's members)
+    is kept as it is; nothing runs."""
+    from . import fit as F
+    doc = dict(doc)
+    fit_doc = doc.get("fit")
+    if fit_doc is not None:
+        x = [float(fit_doc["best"][p.path]) for p in spec.parameters]
+        configs = {k: F.member_config(spec, models, k, x) for k in spec.model_keys()}
+        fit_doc = {**fit_doc, "plausibility": F.plausibility(configs, spec)}
+        doc["fit"] = fit_doc
+    doc["conflicts"] = conflicts(spec, doc.get("sensitivity", []), doc.get("scans", []), fit_doc,
+                                 doc.get("reference", {}))
+    doc["ranges_hash"] = F.ranges_hash()
+    return doc
 
 
 def _jsonable(x):
