@@ -863,3 +863,18 @@ def test_a_reused_fit_document_has_its_verdicts_and_conflicts_rederived_when_the
         assert new["ranges_hash"] == F.ranges_hash(ranges)
         assert (new["scans"], new["wall_s"], new["fit"]["targets"]) == (doc["scans"], 12.5, doc["fit"]["targets"])
     assert doc["conflicts"] == ["stale"]                      # the input document is not changed in place
+
+
+def test_the_polygon_level_and_amplitude_ranges_are_one_bracket():
+    """Oracle: the roughness level's definition, L = 10 log10(r_rms^2 / r0^2) with r0 = 1 um and
+    r_rms = A / sqrt(2) for a sinusoid of amplitude A (ISO 3095 / EN 15610 use the rms level;
+    workbench.inputs.irregularity.level_dB_to_amplitude_m). The amplitude range of the ranges file
+    is its level range converted by that definition (3 significant digits, rounded inwards), so a
+    polygon's verdict does not depend on whether it is given as levels_dB or amplitudes_m; the
+    1 um x 10^(L/20) reading (3 dB off) would give 0.316 .. 100 um and fails."""
+    from workbench.inputs.irregularity import level_dB_to_amplitude_m
+    r = F.load_ranges()
+    lv, am = r["polygon_level"], r["polygon_amplitude"]
+    lo, hi = level_dB_to_amplitude_m(np.array([lv["lower"], lv["upper"]]))
+    assert lo <= am["lower"] <= lo * 1.005 and hi / 1.005 <= am["upper"] <= hi
+    assert am["lower"] == pytest.approx(math.sqrt(2) * 10 ** (-0.5) * 1e-6, rel=5e-3)

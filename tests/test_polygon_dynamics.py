@@ -37,7 +37,8 @@ def runs(taichi_cpu):
 
 def test_force_peaks_at_the_polygon_passing_frequency(runs):
     """Oracle: a wheel of radius R with an order-n polygon rolling at v excites at f = n v / (2 pi R):
-    92.6, 308.4 and 586.0 Hz for n = 3, 10, 19 at 300 km/h, R = 0.43 m (reference data section 6).
+    92.5, 308.4 and 586.0 Hz for n = 3, 10, 19 at 300 km/h, R = 0.43 m (reference data section 6;
+    the paper prints 92.7 Hz for order 3).
     The leading wheel's force spectrum (Hann window, last 0.25 s) must peak there within one bin."""
     b, F = runs["equivalent"]
     fs = 1.0 / (b.decim * b.dt_s)
