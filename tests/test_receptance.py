@@ -54,14 +54,15 @@ def test_reference_converges_with_the_number_of_supports(single):
 
 def test_fe_converges_to_the_reference(single):
     """Oracle: the semi-analytical infinite rail. The default FE rail (order-4 spectral elements,
-    8 node intervals per bay, 120 bays, driven in the middle) must match |receptance| within 1 %
-    below 900 Hz at mid-span and above a sleeper and put the pinned-pinned peak within 0.5 %; for
+    8 node intervals per bay, 120 bays, driven in the middle) must match |receptance| within 1e-4
+    below 900 Hz at mid-span and above a sleeper (measured 1.1e-6 and 3.6e-7 on 2026-12-19: both
+    are near-exact solutions of the same Timoshenko rail on discrete supports) and put the pinned-pinned peak within 0.5 %; for
     the IIE element, coarser meshes (l_s/2, l_s/4) must be worse than l_s/8 (convergence)."""
     ref, fe = single["reference"], single["fe-timoshenko"]
     low = FREQS < 900
     for d in range(2):
         err = np.abs(np.abs(fe.point_m_per_N[d, low]) / np.abs(ref.point_m_per_N[d, low]) - 1)
-        assert err.max() < 0.01, (d, err.max())
+        assert err.max() < 1e-4, (d, err.max())
     c = single["cfg"]
     r_ref = detect_resonances(ref, c.rail.section, c.track)
     r_fe = detect_resonances(fe, c.rail.section, c.track)
@@ -81,8 +82,9 @@ def test_modal_rail_against_the_reference(single):
     """The modal rail (240 modes on 72 m at the 3 kHz cutoff, residual compliance at the drive
     point) is a different discretisation of the same track. Below 1 kHz and away from the
     pinned-pinned peak and anti-resonance (+-10 %) its error against the reference is truncation
-    (measured 2.6 % at 800 Hz with the 3 kHz cutoff, 0.2 % with 6 kHz): it must fall when the
-    cutoff doubles and stay below 5 % at the default; the pinned-pinned peak must be within 0.5 %.
+    (measured 2026-12-19, with the static correction of issue 9: 0.20 % at 980 Hz with the 3 kHz
+    cutoff, 0.012 % with 6 kHz; 2.6 % and 0.2 % before it): it must fall at least 5x when the
+    cutoff doubles and stay below 0.5 % at the default; the pinned-pinned peak within 0.5 %.
     (Above the pinned-pinned frequency the modal error is not monotone in the cutoff: 1-2.5 %.)"""
     ref, mo = single["reference"], single["modal-timoshenko"]
     c = single["cfg"]
@@ -94,8 +96,8 @@ def test_modal_rail_against_the_reference(single):
     for d in range(2):
         e3 = np.abs(np.abs(mo.point_m_per_N[d, sub]) / np.abs(ref.point_m_per_N[d, sub]) - 1)
         e6 = np.abs(np.abs(mo6.point_m_per_N[d]) / np.abs(ref.point_m_per_N[d, sub]) - 1)
-        assert e3.max() < 0.05, (d, e3.max())
-        assert e6.max() < e3.max(), (d, e6.max(), e3.max())
+        assert e3.max() < 0.005, (d, e3.max())
+        assert e6.max() < 0.2 * e3.max(), (d, e6.max(), e3.max())
     assert abs(detect_resonances(mo, c.rail.section, c.track)["pinned_pinned_peak_Hz"] / f_pp - 1) < 5e-3
 
 
@@ -142,11 +144,12 @@ def test_fe_decay_rate_matches_the_reference(single):
 
 def test_double_beam_modal_converges_towards_fe_and_head_follows_foot():
     """Modal and FE double rails (continuous web) are two discretisations of one model. The FE
-    double rail is mesh-converged (l_s/8 vs l_s/16 within 0.5 % below 900 Hz). The modal double
-    rail converges to it only slowly - the thin foot's local response to the pad point loads needs
-    short waves: measured 8 % stiffer at the default 3 kHz cutoff, 2.5 % at 8 kHz - so the test
-    requires the modal error to shrink from 3 to 8 kHz and to stay below 10 % at 3 kHz (a known
-    weakness, docs/model.md). Below 1 kHz, far under the 5 kHz web cut-on, the foot moves with the
+    double rail is mesh-converged (l_s/8 vs l_s/16 within 0.5 % below 900 Hz). With the static
+    correction of the truncated modes (issue 9) the modal double rail agrees with it to 0.35 % at
+    the default 3 kHz cutoff and 0.010 % at 8 kHz (measured 2026-12-19; before the correction 8 %
+    and 2.5 %): the test requires < 1 % at 3 kHz and the error to fall at least 5x from 3 to 8
+    kHz (convergence under mode refinement). A modal web of half the stiffness is 8.1 % off and
+    fails. Below 1 kHz, far under the 5 kHz web cut-on, the foot moves with the
     head when driven at mid-span (|foot/head| within 5 %); driven above a sleeper the pad holds
     the foot and the web compresses (foot below head, but by less than 15 %)."""
     c = configs(rail="double", cutoff=3000.0)[0]
@@ -159,7 +162,7 @@ def test_double_beam_modal_converges_towards_fe_and_head_follows_foot():
         c2 = dataclasses.replace(c, rail=dataclasses.replace(c.rail, cutoff_frequency_Hz=cut))
         mo = track_receptance("modal-double-timoshenko", c2.rail, c2.track, c2.vehicle, f, n_bays=80)
         errs.append(np.max(np.abs(np.abs(mo.point_m_per_N) / np.abs(fe16.point_m_per_N) - 1)))
-    assert errs[1] < errs[0] < 0.10, errs
+    assert errs[1] < 0.2 * errs[0] and errs[0] < 0.01, errs
     ratio = np.abs(fe.foot_point_m_per_N) / np.abs(fe.point_m_per_N)
     assert np.max(np.abs(ratio[0] - 1)) < 0.05
     assert np.all(ratio[1] < 1.0) and np.all(ratio[1] > 0.85)
