@@ -36,7 +36,7 @@ from .diagnostics import check_vehicle_state, step_samples
 from .integrator import zhai_predict
 from .layout import (DG_STATUS, FS_ETA_X0, FS_G, FS_HEAD0, FS_KIND, FS_LE, FS_NEB, FS_PHI, FS_SPEED,
                      FS_WHEEL_DS, STATE_A, STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA,
-                     WS_P, WS_X)
+                     WS_LOCAL, WS_P, WS_X)
 from .modal_vtcd import F64_2, F64_3, F64_4, F64_5, I32_1, I32_2, table_1d, table_wheel
 
 
@@ -139,9 +139,11 @@ def build_kernels(n_layers: int):
                     w += N[a] * st[v, STATE_X, d0 + a * stride]
             eta = table_1d(eta_r, v, xw, fsc[v, FS_ETA_X0], dx) + table_wheel(eta_w, v, j, s, fsc[v, FS_WHEEL_DS])
             delta = st[v, STATE_X, 6 + j] - w - eta
-            P = contact_force(delta, fsc[v, FS_G], interior_compliance(v, cint, fsc, xi, e))
+            c_int = interior_compliance(v, cint, fsc, xi, e)
+            P = contact_force(delta, fsc[v, FS_G], c_int)
             wheel_scr[v, WS_DELTA, j] = delta
             wheel_scr[v, WS_P, j] = P
+            wheel_scr[v, WS_LOCAL, j] = c_int * P      # the rail's deflection the element's shapes miss
             st[v, STATE_A, 6 + j] -= P
             for a in ti.static(range(N_SHAPE)):
                 if a < na:
@@ -170,7 +172,7 @@ def build_kernels(n_layers: int):
                     if ti.static(n_layers == 2):
                         wf += N[a] * st[v, STATE_X, d0 + 2 * n_nodes + a * stride]
             o_force[v, idx, j] += w * (wheel_scr[v, WS_P, j])
-            o_wr[v, idx, WR_DISP, j] += w * (wd)
+            o_wr[v, idx, WR_DISP, j] += w * (wd + wheel_scr[v, WS_LOCAL, j])   # the whole deflection
             o_wr[v, idx, WR_ACC, j] += w * (wa)
             o_wr[v, idx, WR_REL, j] += w * (wd - wf)
         for layer in ti.static(range(n_layers)):

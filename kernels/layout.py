@@ -90,7 +90,9 @@ WS_X = 2           # wheel rail coordinate, m
 WS_RAIL_Z = 3      # rail (head) displacement under the wheel at the current state, m (modal kernel)
 WS_RAIL_A = 4      # rail (head) acceleration under the wheel, modes only, m/s^2 (modal kernel)
 WS_FOOT_Z = 5      # foot displacement under the wheel, modes only, m (modal kernel, double beam)
-N_WS = 6
+WS_LOCAL = 6       # c P: the rail's local deflection under the wheel that its DOFs do not carry (residual
+                   # compliance of the modal rail, interior compliance of the FE element, m/N, times the force), m
+N_WS = 7
 
 # diag [V, 10] int32
 DG_STATUS = 0      # -1 running, else the step at which divergence was detected

@@ -46,8 +46,8 @@ from .integrator import zhai_predict
 from .layout import (DG_STATUS, SC_LS, SC_ETA_X0, SC_G, SC_NORM0, SC_NORM1, SC_SPEED, SC_WHEEL_DS,
                      SCR_FOLD_D_H, SCR_FOLD_D_P, SCR_FOLD_V_H, SCR_FOLD_V_P, SCR_LOAD_H, SCR_LOAD_P,
                      SCR_PAD_F, SCR_PROJ_H, SCR_PROJ_P, SCR_W_H, SCR_W_P, SCR_WV_H, SCR_WV_P, STATE_A,
-                     STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA, WS_FOOT_Z, WS_P, WS_RAIL_A, WS_RAIL_Z,
-                     WS_X)
+                     STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA, WS_FOOT_Z, WS_LOCAL, WS_P, WS_RAIL_A,
+                     WS_RAIL_Z, WS_X)
 from .modal_augmentation import (augmentation_accelerations, augmentation_at_wheels,
                                  fold_augmentation, shapes_at_wheels)
 from .modal_rail import fold_modes, modal_accelerations, project_loads, rail_at_wheels, sleeper_values
@@ -177,7 +177,9 @@ def build_kernels(settings: KernelSettings):
                 c_rem = table_1d(cres, v, xw, 0.0, scal[v, SC_LS] / n_tab)
             wheel_scr[v, WS_RAIL_Z, j] = wr[j]          # kept for the outputs (no second mode sum)
             wheel_scr[v, WS_DELTA, j] = delta
-            wheel_scr[v, WS_P, j] = contact_force(delta, scal[v, SC_G], c_rem)
+            P = contact_force(delta, scal[v, SC_G], c_rem)
+            wheel_scr[v, WS_P, j] = P
+            wheel_scr[v, WS_LOCAL, j] = c_rem * P       # the rail's deflection the modes and shapes miss
         modal_accelerations(v, rail, rpar, scal, scratch, fold_idx, fold_sign, wheel_scr, L, n_layers,
                             continuous_web, discrete_web, SCR_PROJ_P, SCR_PROJ_H)
         if ti.static(corr):
@@ -231,7 +233,7 @@ def build_kernels(settings: KernelSettings):
                 rel -= augmentation_at_wheels(v, wpsi, aug, STATE_X, b, 4 * (1 + b))
         for j in ti.static(range(4)):
             o_force[v, idx, j] += w * (wheel_scr[v, WS_P, j])
-            o_wr[v, idx, WR_DISP, j] += w * (wd[j])
+            o_wr[v, idx, WR_DISP, j] += w * (wd[j] + wheel_scr[v, WS_LOCAL, j])   # the whole deflection
             o_wr[v, idx, WR_ACC, j] += w * (wa[j])
             o_wr[v, idx, WR_REL, j] += w * (rel[j])
         for l in ti.static(range(n_layers)):

@@ -135,7 +135,8 @@ def run_twin(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, dt
         a["o_force"][:, idx] = P
         a["o_veh"][:, idx] = veh[:, :3]
         wd = norm[:, 0, None] * np.einsum("vjk,vk->vj", Sw, q[:, X, 0]) + np.einsum("vjc,vc->vj", Pw, aug[:, X, 0])
-        a["o_wr"][:, idx, LY.WR_DISP] = wd
+        c_rem = np.stack([np.interp(xw[v], x_c, cres[v]) for v in range(V)])
+        a["o_wr"][:, idx, LY.WR_DISP] = wd + c_rem * P         # with the local deflection the shapes miss
         a["o_wr"][:, idx, LY.WR_ACC] = norm[:, 0, None] * np.einsum("vjk,vk->vj", Sw, q[:, A, 0]) \
             + np.einsum("vjc,vc->vj", Pw, aug[:, A, 0])
         if n_layers == 2:

@@ -59,3 +59,51 @@ def test_fe_vehicle_at_rest_stays_in_equilibrium(taichi_cpu):
     b = prepare([c])
     F = run_batch(b, workers=1).arrays["o_force"][0]
     np.testing.assert_allclose(F, np.broadcast_to(b.statics[0].wheel_load_N, F.shape), rtol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def smooth_runs(taichi_cpu):
+    """The leading wheel on a smooth track at 300 km/h (0.02 s, instantaneous samples at 50 kHz),
+    modal rails (3 kHz cutoff, residual compliance) and FE rails (l_s/16), single and double."""
+    from kernels import layout as LY
+    out = {}
+    for rail, fe_model in (("single", "fe-timoshenko"), ("double", "fe-double-timoshenko")):
+        base = configs(rail=rail, kind="smooth", duration=0.02, rate=50000.0, cutoff=3000.0, margin=3.0)[0]
+        fe = with_override(with_override(base, "rail.model", fe_model), "rail.elements_per_bay", 16)
+        for name, c in (("modal", base), ("fe", fe)):
+            b = prepare([c])
+            a = run_batch(b, workers=1).arrays
+            G = b.arrays["scal"][0, LY.SC_G] if name == "modal" else b.arrays["fsc"][0, LY.FS_G]
+            out[rail, name] = dict(P=a["o_force"][0, :, 0], z_wheel=a["o_veh"][0, :, 0, 6],
+                                   w_rail=a["o_wr"][0, :, LY.WR_DISP, 0], G=G)
+    return out
+
+
+@pytest.mark.parametrize("rail", ["single", "double"])
+@pytest.mark.parametrize("model", ["modal", "fe"])
+def test_rail_displacement_under_the_wheel_is_the_whole_deflection(smooth_runs, rail, model):
+    """Oracle: the contact condition. With no irregularity the wheel's displacement is the rail's
+    plus the Hertz approach, z_w = w_r + G P^(2/3) (docs/model.md, contact), so the output rail
+    displacement under the wheel must equal z_w - G P^(2/3) at every sample (1e-12 of it). It
+    includes the local deflection c P that the rail's DOFs do not carry (the modal rail's residual
+    compliance, the FE element's interior compliance): without it the output was 0.9 % (modal) and
+    0.2 % (FE) short of the identity."""
+    r = smooth_runs[rail, model]
+    assert np.all(r["P"] > 0)
+    np.testing.assert_allclose(r["w_rail"], r["z_wheel"] - r["G"] * r["P"] ** (2.0 / 3.0), rtol=1e-12,
+                               atol=1e-12 * np.max(np.abs(r["w_rail"])))
+
+
+@pytest.mark.parametrize("rail", ["single", "double"])
+def test_modal_and_fe_rails_deflect_alike_under_the_moving_wheel(smooth_runs, rail):
+    """Two discretisations of one track (modal rail with residual compliance at the 3 kHz cutoff,
+    FE rail at l_s/16): the rail's displacement under the leading wheel on a smooth track at
+    300 km/h, whose sleeper-passing modulation (~27 um on ~670 um) is the part a missing local
+    term distorts, must agree at every sample within 2 % of that modulation (measured 2026-12-19:
+    modulation 26.73 against 26.68 um single, 27.01 against 27.10 um double; before the outputs
+    carried the local deflection the modal single rail's modulation read 31.3 um, 16 % off)."""
+    mo, fe = smooth_runs[rail, "modal"]["w_rail"], smooth_runs[rail, "fe"]["w_rail"]
+    mod = fe.max() - fe.min()
+    assert 20e-6 < mod < 40e-6
+    assert abs((mo.max() - mo.min()) / mod - 1) < 0.02
+    assert np.max(np.abs(mo - fe)) < 0.02 * mod, (np.max(np.abs(mo - fe)), mod)

@@ -44,7 +44,7 @@ RESULTS: dict[str, tuple[tuple[str, ...], str, str]] = {
     "vehicle_displacement": (("variant", "time", "vehicle_dof"), "m|rad", "vehicle DOF displacement (units per DOF in /vehicle_dof)"),
     "vehicle_velocity": (("variant", "time", "vehicle_dof"), "m/s|rad/s", "vehicle DOF velocity"),
     "vehicle_acceleration": (("variant", "time", "vehicle_dof"), "m/s^2|rad/s^2", "vehicle DOF acceleration"),
-    "rail_displacement_under_wheel": (("variant", "time", "wheel"), "m", "rail (head) displacement at the wheel position"),
+    "rail_displacement_under_wheel": (("variant", "time", "wheel"), "m", "rail (head) displacement at the wheel position, the whole deflection: z_w - irregularity - G P^(2/3)"),
     "rail_acceleration_under_wheel": (("variant", "time", "wheel"), "m/s^2", "rail (head) acceleration at the wheel position"),
     "head_foot_relative_displacement_under_wheel": (("variant", "time", "wheel"), "m", "rail head minus rail foot displacement at the wheel (0 for a single beam)"),
     "rail_displacement_at_observation": (("variant", "time", "rail_layer", "observation_point"), "m", "rail displacement at the observation points, per layer"),
