@@ -312,15 +312,31 @@ def test_implied_quantities_and_plausibility():
     2e9 N/m above; the web's 5 kHz inside the cross-section's derived range, a 2.3 kHz web below
     it). The ranges file's web bounds are those derived from the cross-section
     (data/rail/sections/web_cut_on_60kg.toml) and, for the stiffness, (2 pi f)^2 mu of the seed's
-    head and foot at its ends (3 significant digits, rounded inwards)."""
+    head and foot at its ends (3 significant digits, rounded inwards). Two implied quantities
+    against the engine's own solves of the discrete seed single track: the pinned-pinned closed
+    form against the peak of the track's receptance (fit.pinned_pinned_of; within 0.5 %, measured
+    0.017 %), and Hetenyi's point stiffness 8 EI beta^3 of the smeared support against the static
+    deflection under 100 kN by the direct solve (tests/helpers.track_static, 400 modes): within 5 %
+    at mid-span and above a sleeper (measured +2.2 % and +4.3 %: the discrete, shear-coupled
+    supports are stiffer than the smeared Winkler bed)."""
     from workbench.analysis.rail_family import load_range
     (cfg,), _ = load_config_text(config_text(rail="double"))
     q = F.implied_quantities(cfg)
     assert q["web_cut_on_Hz"] == pytest.approx(5000.0, rel=1e-3)
     m = sum(s.mass_per_length_kg_per_m for s in cfg.rail.layers)
     assert q["rail_on_pad_Hz"] == pytest.approx(math.sqrt(60e6 / 0.6 / m) / (2 * math.pi))
-    assert 500.0 < q["pinned_pinned_Hz"] < 2000.0
     assert q["support_stiffness_N_per_m"] < 60e6
+    # independent oracles: the engine's own solves of the discrete track (seed single rail)
+    from helpers import rail_displacement, track_static
+    single = configs(rail="single")[0]
+    qs = F.implied_quantities(single)
+    grid = {"fmin_Hz": 20.0, "fmax_Hz": 2500.0, "df_Hz": 0.0, "points_per_decade": 200, "bays": 60}
+    assert qs["pinned_pinned_Hz"] == pytest.approx(F.pinned_pinned_of(single, grid), rel=5e-3)   # measured 0.017 %
+    L, ls = 60.0, single.track.sleeper_spacing_m
+    for x_load in (L / 2, L / 2 + ls / 2):            # mid-span, above a sleeper
+        m, x, _ = track_static(single, L, ls, 400, x_load)
+        k_engine = 1.0e5 / rail_displacement(m, x, 0, np.array([x_load]))[0]
+        assert k_engine == pytest.approx(qs["track_point_stiffness_N_per_m"], rel=0.05), x_load
     ranges = F.load_ranges()
     for r in ranges.values():
         assert r["sources"] and r["status"] in ("bracket", "assumed", "derived", "blocked")
@@ -878,3 +894,37 @@ def test_the_polygon_level_and_amplitude_ranges_are_one_bracket():
     lo, hi = level_dB_to_amplitude_m(np.array([lv["lower"], lv["upper"]]))
     assert lo <= am["lower"] <= lo * 1.005 and hi / 1.005 <= am["upper"] <= hi
     assert am["lower"] == pytest.approx(math.sqrt(2) * 10 ** (-0.5) * 1e-6, rel=5e-3)
+
+
+def test_rail_on_pad_frequency_against_the_assembled_track():
+    """Oracle: the eigenvalues of the engine's assembled track (seed single rail on its pads,
+    sleepers held: track.support_layers = 1, 60 m, 200 modes with static-correction shapes). Its
+    lowest modes (the rail bouncing on the pads, wavelength of the whole track) lie at the
+    quasi-static value for discrete pads, f = sqrt(s_eff / (l_s m)) / 2 pi with
+    1/s_eff = 1/k_p + c_loc, c_loc = (2/l_s) sum_n [1/(EI k_n^4) + 1/(kappa G A k_n^2)],
+    k_n = 2 pi n / l_s: the rail's own compliance between periodic point supports (Fourier series
+    of the periodic point loads; within 0.05 %, measured 0.006 %). implied_quantities' smeared
+    rail_on_pad_Hz (Thompson, Railway Noise and Vibration, eq. 3.5) leaves c_loc out and is
+    0.65 % high here: within 1 %, and above the assembled value."""
+    import scipy.linalg as sla
+
+    from workbench.inputs.params import with_override
+    from workbench.model.rail_modal import geometry
+    from workbench.model.system import assemble_linear, build_variant_model
+    c = with_override(configs(rail="single")[0], "track.support_layers", 1)
+    L, ls = 60.0, c.track.sleeper_spacing_m
+    m = build_variant_model(c, geometry(L, ls, 200), np.full(4, L / 2))
+    M, K, _ = assemble_linear(m)
+    free = m.free_mask()
+    free[:10] = False                                       # the track alone
+    s = 1.0 / np.sqrt(M[free])
+    lam = sla.eigh(K[np.ix_(free, free)] * np.outer(s, s), eigvals_only=True, subset_by_index=[0, 0])
+    f_track = math.sqrt(lam[0]) / (2 * math.pi)
+    sec = c.rail.layers[0]
+    kn = 2 * math.pi * np.arange(1, 200001) / ls
+    c_loc = 2.0 / ls * np.sum(1.0 / (sec.bending_stiffness_N_m2 * kn ** 4) + 1.0 / (sec.shear_stiffness_N * kn ** 2))
+    s_eff = 1.0 / (1.0 / c.track.pad_stiffness_N_per_m + c_loc)
+    f_discrete = math.sqrt(s_eff / (ls * sec.mass_per_length_kg_per_m)) / (2 * math.pi)
+    assert f_track == pytest.approx(f_discrete, rel=5e-4)
+    smeared = F.implied_quantities(c)["rail_on_pad_Hz"]
+    assert f_track < smeared < 1.01 * f_track
