@@ -525,3 +525,43 @@ def test_railbench_paper_writes_every_report_in_parallel_with_its_joint_fit_and_
     html = (out / "report" / "tiny-a.quick.html").read_text(encoding="utf-8")
     assert "Inside the cited plausible ranges (tiny-a," in html
     assert "Inside the cited plausible ranges (joint fit tiny-a+tiny-b," in html
+
+
+def test_export_keeps_every_variant_and_leaves_no_stale_files(taichi_cpu, tmp_path):
+    """Oracle: the file's variant labels. Labels that differ only in characters MATLAB does not
+    allow ('pads+', 'pads-') become two structs (pads_, pads__2; the `names` map says which), not
+    one; a CSV export of another file of the same name into the same folder is refused without
+    --overwrite and, with it, leaves only the new file's CSVs (the old variant's is removed, a
+    file the export did not write is kept)."""
+    import scipy.io
+    from typer.testing import CliRunner
+
+    from helpers import config_text
+    from workbench.cli import app
+    from workbench.schema.export import export
+    two = ('\n[[variants]]\nlabel = "pads+"\nset = { "track.pad_stiffness_N_per_m" = 8e7 }\n'
+           '\n[[variants]]\nlabel = "pads-"\nset = { "track.pad_stiffness_N_per_m" = 4e7 }\n')
+    cli = CliRunner()
+    cfg = tmp_path / "sim.toml"
+    cfg.write_text(config_text(duration=0.01, start=0.3, extra=two))
+    h5p = tmp_path / "a" / "sim.h5"
+    r = cli.invoke(app, ["simulate", str(cfg), "--out", str(h5p), "--workers", "1", "--quiet"])
+    assert r.exit_code == 0, r.output
+    (m,) = export(h5p, "mat", tmp_path / "mat")
+    z = scipy.io.loadmat(m, simplify_cells=True)
+    assert str(z["pads_"]["label"]) == "pads+" and str(z["pads__2"]["label"]) == "pads-"
+    with h5py.File(h5p, "r") as h:
+        np.testing.assert_array_equal(z["pads__2"]["wheel_rail_force"], h["results/wheel_rail_force"][1])
+    assert json.loads(z["names"])["pads-/wheel_rail_force"] == "pads__2.wheel_rail_force"
+    export(h5p, "csv", tmp_path / "csv")
+    keep = tmp_path / "csv" / "sim" / "notes.txt"
+    keep.write_text("mine")
+    cfg.write_text(config_text(duration=0.01, start=0.3, extra=two.replace("pads+", "stiff")))
+    h5b = tmp_path / "b" / "sim.h5"
+    r = cli.invoke(app, ["simulate", str(cfg), "--out", str(h5b), "--workers", "1", "--quiet"])
+    assert r.exit_code == 0, r.output
+    with pytest.raises(RailbenchInputError, match="pass --overwrite"):
+        export(h5b, "csv", tmp_path / "csv")
+    export(h5b, "csv", tmp_path / "csv", overwrite=True)
+    left = sorted(p.name for p in (tmp_path / "csv" / "sim").iterdir() if not p.name.startswith("."))
+    assert left == ["notes.txt", "pads-.csv", "stiff.csv", "variants.csv"]

@@ -199,6 +199,12 @@ def _export_csv(rf, folder: Path, names: list[str], overwrite: bool) -> list[Pat
     if folder.exists() and not folder.is_dir():
         raise RailbenchInputError("--out", str(folder), "must be a folder")
     _check_targets(targets, overwrite)
+    manifest = folder / CSV_MANIFEST
+    stale = sorted(n for n in set(_read_manifest(manifest)) - {p.name for p in targets} if (folder / n).exists())
+    if stale and not overwrite:
+        raise RailbenchInputError("--out", str(folder), "holds another export of a file of this name "
+                                  f"({', '.join(stale[:3])}{' ...' if len(stale) > 3 else ''}); pass "
+                                  "--overwrite to replace it")
     check_writable_folder(folder, "--out", folder)
     folder.mkdir(parents=True, exist_ok=True)
     with staged_files("--out", folder) as written:     # renamed only when all are written
@@ -214,7 +220,26 @@ def _export_csv(rf, folder: Path, names: list[str], overwrite: bool) -> list[Pat
             tmp = temp_name(p)
             written.append((tmp, p))
             tmp.write_bytes(data)
+        tmp = temp_name(manifest)
+        written.append((tmp, manifest))
+        tmp.write_text(json.dumps(sorted(p.name for p in targets)))
+    # an overwrite removes what the previous export into the folder wrote and this one does not
+    # (the variants of another file of the same name), never a file the exports did not make
+    for name in stale:
+        (folder / name).unlink(missing_ok=True)
     return targets
+
+
+CSV_MANIFEST = ".railbench-export.json"     # the names the last CSV export into the folder wrote
+
+
+def _read_manifest(path: Path) -> list[str]:
+    try:
+        names = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return []
+    return [n for n in names if isinstance(n, str) and "/" not in n and n.endswith(".csv")] \
+        if isinstance(names, list) else []
 
 
 def _flat_arrays(rf, names: list[str]) -> tuple[dict[str, np.ndarray], dict[str, str]]:
@@ -284,7 +309,10 @@ def _mat_key(k: str) -> str:
 def _export_mat(rf, path: Path, names: list[str], overwrite: bool) -> Path:
     """MATLAB file (scipy.io.savemat, format 5): one struct per variant (``time_s``, the result
     arrays, ``model``), ``variants``, ``receptance``, and ``units`` (JSON text: unit of every
-    array by its slash-separated name, as in the NPZ export)."""
+    array by its slash-separated name, as in the NPZ export). MATLAB field names allow only
+    letters, digits and _ (<= 63 characters): names that differ only outside that alphabet get
+    suffixes _2, _3, ... so that no variant is lost, and ``names`` (JSON text) maps every renamed
+    array's slash-separated name to its dotted MATLAB path."""
     import scipy.io
     from .files import check_writable_folder
     _check_targets([path], overwrite)
@@ -292,13 +320,29 @@ def _export_mat(rf, path: Path, names: list[str], overwrite: bool) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     arrays, units = _flat_arrays(rf, names)
     tree: dict = {}
+    renamed: dict[tuple[int, str], str] = {}      # (id of the parent struct, name) -> its MATLAB name
+    mat_path: dict[str, str] = {}
     for key, a in arrays.items():
-        parts = [_mat_key(p) for p in key.split("/")]
-        cur = tree
-        for p in parts[:-1]:
-            cur = cur.setdefault(p, {})
-        cur[parts[-1]] = a
+        cur, out = tree, []
+        segs = key.split("/")
+        for i, seg in enumerate(segs):
+            mk = renamed.get((id(cur), seg))
+            if mk is None:               # MATLAB names are a narrower alphabet: keep them unique
+                base = _mat_key(seg)
+                mk, k = base, 1
+                taken = {v.lower() for (pid, _), v in renamed.items() if pid == id(cur)} | {"units", "names"}
+                while mk.lower() in taken:
+                    k += 1
+                    mk = f"{base[:63 - len(str(k)) - 1]}_{k}"
+                renamed[(id(cur), seg)] = mk
+            out.append(mk)
+            if i < len(segs) - 1:
+                cur = cur.setdefault(mk, {})
+            else:
+                cur[mk] = a
+        mat_path[key] = ".".join(out)
     tree["units"] = json.dumps(units, sort_keys=True)
+    tree["names"] = json.dumps({k: v for k, v in mat_path.items() if k.replace("/", ".") != v}, sort_keys=True)
     buf = io.BytesIO()
     scipy.io.savemat(buf, tree, do_compression=True, long_field_names=True)
     atomic_write_bytes(path, buf.getvalue())

@@ -103,7 +103,16 @@ def atomic_write_bytes(path: str | Path, data: bytes, field: str = "--out") -> N
         raise RailbenchInputError(field, str(path), "allowed: a file in a folder you can write to",
                                   f"writing failed: {exc.strerror or exc}") from None
     finally:
-        tmp.unlink(missing_ok=True)
+        _remove_quietly(tmp)
+
+
+def _remove_quietly(path: Path) -> None:
+    """Remove a temporary if it is there; a path that cannot even be looked at (its folder is a
+    file, or unreadable) has nothing to remove, and the error already raised is the one to show."""
+    try:
+        path.unlink(missing_ok=True)
+    except OSError:
+        pass
 
 
 @contextlib.contextmanager
@@ -126,7 +135,7 @@ def staged_files(field: str, where: Path):
                                   f"writing failed: {exc.strerror or exc}") from None
     finally:
         for tmp, _ in written:
-            tmp.unlink(missing_ok=True)
+            _remove_quietly(tmp)
 
 
 @contextlib.contextmanager
