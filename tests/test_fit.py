@@ -492,6 +492,10 @@ def test_railbench_fit_writes_the_sensitivity_and_both_web_scans_and_the_report_
     assert r.exit_code == 0, r.output
     doc = json.loads((tmp_path / "out" / "tiny-fit.fit.json").read_text())
     assert [s["web_kind"] for s in doc["scans"]] == ["continuous", "discrete"]
+    from workbench.studies.study import load_study
+    fs = load_study(study).fit                   # the optimiser's settings, seed included, are stored
+    assert (doc["optimiser"]["seed"], doc["optimiser"]["popsize"], doc["optimiser"]["maxiter"]) == \
+        (fs.seed, fs.popsize, fs.maxiter)
     cont = doc["scans"][0]
     np.testing.assert_allclose(cont["web_cut_on_Hz"][0], 1000.0, rtol=2e-3)
     np.testing.assert_allclose(cont["web_cut_on_Hz"][-1], 10000.0, rtol=2e-3)
@@ -561,6 +565,24 @@ def test_a_bad_fit_section_stops_the_study_before_anything_runs(tmp_path):
         r = CliRunner().invoke(app, args)
         assert r.exit_code == 2 and "fit.parameters[0].path" in r.output, (args, r.output)
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_fit_refuses_an_out_that_is_a_file_before_any_work(tmp_path, monkeypatch):
+    """Oracle: the output convention (--out is a folder; a bad one is refused before any work,
+    exit 2 naming --out): `railbench fit STUDY --out FILE` used to run the whole sensitivity
+    table and then fail writing its document with a traceback."""
+    from typer.testing import CliRunner
+
+    import workbench.engine.runner as runner_mod
+    from workbench.cli import app
+    study = tmp_path / "tiny-fit.toml"
+    study.write_text(TINY_STUDY)
+    afile = tmp_path / "base.h5"
+    afile.write_bytes(b"not a folder")
+    monkeypatch.setattr(runner_mod, "prepare", lambda *a, **k: (_ for _ in ()).throw(AssertionError("ran")))
+    r = CliRunner().invoke(app, ["fit", str(study), "--sensitivity-only", "--out", str(afile)])
+    assert r.exit_code == 2 and "--out" in r.output and "is a file" in r.output, r.output
+    assert afile.read_bytes() == b"not a folder"
 
 
 def test_a_fit_document_written_before_inequality_targets_still_renders():
@@ -928,3 +950,17 @@ def test_rail_on_pad_frequency_against_the_assembled_track():
     assert f_track == pytest.approx(f_discrete, rel=5e-4)
     smeared = F.implied_quantities(c)["rail_on_pad_Hz"]
     assert f_track < smeared < 1.01 * f_track
+
+
+def test_plausibility_reads_only_the_models_the_targets_use():
+    """Oracle: the fit's members run only the models its targets read (FitSpec.model_keys). A
+    study case no target uses (here 'other', listed first) has the fitted fields too, so the
+    parameters apply to it; the verdicts must come from the targets' models, not fail on the
+    case the fit never ran (a KeyError after the whole optimisation, before this was mended)."""
+    tiny = {"other": _tiny("double"), "single": _tiny("single"), "double": _tiny("double")}
+    spec = F.parse_fit_spec(_doc(), tiny)
+    assert spec.parameters[0].models[0] == "other" and "other" not in spec.model_keys()
+    best = {k: tiny[k] for k in spec.model_keys()}
+    verdicts = F.plausibility(best, spec)
+    assert {v["model"] for v in verdicts} <= set(spec.model_keys())
+    assert {v["quantity"] for v in verdicts} >= {PAD, "web_cut_on_Hz"}

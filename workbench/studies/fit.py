@@ -1239,7 +1239,9 @@ def plausibility(best_configs: Mapping[str, RunConfig], spec: FitSpec, ranges: M
     out = []
     seen = set()
     for p in spec.parameters:
-        key = p.models[0]
+        key = next((k for k in p.models if k in best_configs), None)
+        if key is None:              # the parameter acts on no model a target reads
+            continue
         cfg = best_configs[key]
         value = float(current_value(cfg, p.path))
         quantity = _split_index(p.path)[0]

@@ -285,8 +285,9 @@ def joint_docs_beside(h5_path: str | Path, plausible: bool = False) -> list[Path
 def _run(name: str, size: str, spec, models: dict, path: Path, overwrite: bool, sensitivity_only: bool,
          progress: Callable[[str], None] | None) -> tuple[Path, dict]:
     from . import fit as F
-    from ..schema.files import atomic_write_bytes
+    from ..schema.files import atomic_write_bytes, check_writable_folder
     say = progress or (lambda _msg: None)
+    check_writable_folder(path.parent, "--out", path.parent)     # before any work, not after it
     key, rkey = F.spec_hash(spec, models), F.ranges_hash()
     if path.exists():
         old = load_fit_doc(path) or {}
@@ -335,6 +336,10 @@ def _run(name: str, size: str, spec, models: dict, path: Path, overwrite: bool, 
     implied_ref = {k: F.implied_quantities(F.member_config(spec, models, k, ref_x)) for k in spec.model_keys()}
     doc: dict[str, Any] = {
         "format": FORMAT, "study": name, "size": size, "hash": key, "ranges_hash": rkey,
+        "optimiser": {"method": "scipy.optimize.differential_evolution", "seed": spec.seed,
+                      "popsize": spec.popsize, "maxiter": spec.maxiter, "tol": spec.tol,
+                      "mutation": list(spec.mutation), "recombination": spec.recombination, "init": spec.init,
+                      "sensitivity_points": spec.sensitivity_points, "time_step_share": spec.time_step_share},
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "parameters": [dataclasses.asdict(p) for p in spec.parameters],
         "targets": [t.summary() for t in spec.targets],
