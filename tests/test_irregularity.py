@@ -115,6 +115,7 @@ BAD_FILES = [
     ("missing column", "position [m], irregularity [mm]\n0, 0\n1\n", "p.csv:3", "missing column"),
     ("unknown unit", "position [m], irregularity [inch]\n0, 0\n1, 0\n", "p.csv:1", "unknown value unit"),
     ("no unit", "position, irregularity\n0, 0\n1, 0\n", "p.csv:1", "unit in brackets"),
+    ("too deep", "position [m], irregularity [mm]\n0, 0\n1, 1e6\n", "p.csv:3", "|value| <= 50 mm"),
 ]
 
 
@@ -124,6 +125,17 @@ def test_bad_profile_files_name_the_line_and_the_problem(tmp_path, name, text, w
     with pytest.raises(RailbenchInputError) as exc:
         measured_profile(p, np.arange(0.0, 0.5, 0.1), offset_m=0.0)
     assert where in str(exc.value) and what in str(exc.value)
+
+
+def test_a_measured_wheel_deviation_beyond_the_ceiling_is_refused(tmp_path):
+    """Oracle: the analytic wheel inputs' ceiling (polygon amplitude, flat depth <= 0.01 m): a
+    measured wheel whose radius deviation is 500 mm (more than the 430 mm radius) used to give a
+    table of zeros and the smooth wheel's forces; it is refused naming the line and the limit."""
+    from workbench.inputs.irregularity import measured_wheel_deviation
+    p = _csv(tmp_path, "angle [deg], radius_deviation [mm]\n0, 0\n10, 500\n20, 0\n")
+    with pytest.raises(RailbenchInputError) as exc:
+        measured_wheel_deviation(p, np.linspace(0.0, 1.0, 5))
+    assert "p.csv:3" in str(exc.value) and "|value| <= 10 mm" in str(exc.value) and "500 mm" in str(exc.value)
 
 
 def test_profile_too_short_for_the_run(tmp_path):

@@ -117,6 +117,13 @@ def _unit_of(header_col: str, path: Path, line: int, what: str) -> float:
     return LENGTH_UNITS[unit]
 
 
+# the largest |value| a measured profile may hold, m: the same ceilings as the analytic inputs'
+# (excitation.depth_m <= 0.05 m; a wheel's polygon amplitudes and flat depth <= 0.01 m)
+PROFILE_CAP_M = {"rail": 0.05, "wheel": 0.01}
+PROFILE_CAP_WHY = {"rail": "the ceiling of excitation.depth_m",
+                   "wheel": "the ceiling of a polygon amplitude or flat depth"}
+
+
 def read_profile_csv(path: str | Path, kind: str = "rail") -> tuple[np.ndarray, np.ndarray]:
     """Two-column CSV with a header giving units in brackets; '#' lines are comments.
 
@@ -158,6 +165,10 @@ def read_profile_csv(path: str | Path, kind: str = "rail") -> tuple[np.ndarray, 
             raise RailbenchInputError(f"{path}:{ln_no}", x, "duplicate position")
         if xs and x < xs[-1]:
             raise RailbenchInputError(f"{path}:{ln_no}", x, "positions must increase (non-monotonic)")
+        cap = PROFILE_CAP_M[kind]
+        if abs(val * vscale) > cap:
+            raise RailbenchInputError(f"{path}:{ln_no}", f"{val:g} {cols[1][cols[1].find('[') + 1:cols[1].rfind(']')]}",
+                                      f"allowed: |value| <= {cap * 1e3:g} mm ({PROFILE_CAP_WHY[kind]})")
         xs.append(x)
         vs.append(val)
     if len(xs) < 2:
