@@ -8,6 +8,7 @@ from typer.testing import CliRunner
 
 from helpers import assert_netcdf_readable, config_text
 from workbench.cli import app
+from workbench.errors import RailbenchInputError
 
 runner = CliRunner()
 
@@ -201,6 +202,27 @@ def test_receptance_log_grid_is_checked_before_any_work(tmp_path):
     out = tmp_path / "r.h5"
     res = runner.invoke(app, ["receptance", str(cfg), "--out", str(out), "--per-decade", "2"])
     assert res.exit_code == 2 and "--per-decade" in res.output and not out.exists(), res.output
+
+
+@pytest.mark.parametrize("args, field", [(["--models", ",,"], "--models"),
+                                         (["--models", "reference,reference"], "--models"),
+                                         (["--plot", "NOTDIR/x.png"], "--plot")])
+def test_receptance_models_and_plot_are_checked_before_any_work(tmp_path, args, field):
+    """Oracle: the input convention (a bad option is refused naming it, exit 2, nothing written):
+    an empty model list, a model named twice, and a plot inside a path whose folder is a file
+    used to give an IndexError, a duplicated model axis and a FileExistsError after the HDF5 had
+    been written. The Python API takes one model as a string, and refuses an empty list."""
+    from workbench import api
+    cfg = write_config(tmp_path, config_text(rail="single", kind="smooth"), name="c.toml")
+    (tmp_path / "NOTDIR").write_text("a file")
+    out = tmp_path / "r.h5"
+    args = [a.replace("NOTDIR", str(tmp_path / "NOTDIR")) for a in args]
+    res = runner.invoke(app, ["receptance", str(cfg), "--out", str(out), *args])
+    assert res.exit_code == 2 and field in res.output and not out.exists(), res.output
+    ds = api.receptance(cfg, models="reference", fmin_Hz=100.0, fmax_Hz=200.0, df_Hz=25.0, bays=20)
+    assert list(ds["model"].values) == ["reference"]
+    with pytest.raises(RailbenchInputError, match="models"):
+        api.receptance(cfg, models=[], fmin_Hz=100.0, fmax_Hz=200.0, df_Hz=25.0, bays=20)
 
 
 def test_simulate_fe_rail(taichi_cpu, tmp_path):

@@ -113,16 +113,12 @@ def receptance(config, models: str | list[str] = "all", fmin_Hz: float = 10.0, f
     import xarray as xr
 
     from .inputs.config import load_config
-    from .analysis.receptance import check_grid, frequency_grid, models_for, receptance_study
+    from .analysis.receptance import check_grid, frequency_grid, models_for, receptance_study, select_models
     check_grid(fmin_Hz, fmax_Hz, df_Hz, bays, ("fmin_Hz", "fmax_Hz", "df_Hz", "bays", "points_per_decade"),
                points_per_decade)
     variants, _ = load_config(config)
     cfg = variants[0]
-    allowed = models_for(cfg.rail)
-    names = allowed if models == "all" else list(models)
-    for n in names:
-        if n not in allowed:
-            raise RailbenchInputError("models", n, "allowed for this rail: " + ", ".join(allowed))
+    names = select_models(models, models_for(cfg.rail), "models")
     freqs = frequency_grid(fmin_Hz, fmax_Hz, df_Hz, points_per_decade)
     results, resonances, _, _ = receptance_study(cfg.rail, cfg.track, cfg.vehicle, names, freqs, bays,
                                                  residual=cfg.contact.residual_flexibility)

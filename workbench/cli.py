@@ -150,22 +150,18 @@ def receptance(
     """Point and transfer receptance of the track (no vehicle) for every rail model, with the
     pinned-pinned, rail-on-pad and sleeper-on-ballast resonances and the EN 15461 decay rate."""
     from .inputs.config import dumps_toml, load_config
-    from .analysis.receptance import models_for, receptance_study
+    from .analysis.receptance import models_for, receptance_study, select_models
     from .schema.files import check_target
     from .schema.store import write_receptance
     try:
         from .analysis.receptance import check_grid
         check_grid(fmin, fmax, df, bays, ("--fmin", "--fmax", "--df", "--bays", "--per-decade"), per_decade)
         check_target(out, overwrite)
-        if plot is not None and plot.exists() and not overwrite:
-            raise RailbenchInputError("--plot", str(plot), "file exists; pass --overwrite to replace it")
+        if plot is not None:
+            check_target(plot, overwrite, "--plot")
         variants, doc = load_config(config)
         cfg = variants[0]
-        allowed = models_for(cfg.rail)
-        names = allowed if models == "all" else [m.strip() for m in models.split(",") if m.strip()]
-        for n in names:
-            if n not in allowed:
-                raise RailbenchInputError("--models", n, "allowed for this rail: " + ", ".join(allowed))
+        names = select_models(models, models_for(cfg.rail), "--models")
     except RailbenchInputError as exc:
         _fail(str(exc))
     from .analysis.receptance import frequency_grid
@@ -655,8 +651,8 @@ def excitation_preview(
     from .inputs.config import load_config
     from .report.preview import preview_figure
     try:
-        if out.exists() and not overwrite:
-            raise RailbenchInputError("--out", str(out), "file exists; pass --overwrite to replace it")
+        from .schema.files import check_target
+        check_target(out, overwrite, "--out")
         variants, _ = load_config(config)
         path = preview_figure(variants, out)
     except RailbenchInputError as exc:

@@ -965,6 +965,27 @@ def models_for(rail: RailParams) -> list[str]:
     return base
 
 
+def select_models(models, allowed: list[str], field: str = "models") -> list[str]:
+    """The rail models asked for: ``"all"``, a comma-separated string or a list of names, each
+    one of ``allowed``, at least one, none twice (RailbenchInputError naming ``field`` otherwise)."""
+    if isinstance(models, str):
+        if models.strip() == "all":
+            return list(allowed)
+        names = [m.strip() for m in models.split(",")]
+    else:
+        names = [str(m).strip() for m in models]
+    names = [n for n in names if n]
+    if not names:
+        raise RailbenchInputError(field, models, "allowed: 'all' or one or more of " + ", ".join(allowed))
+    for n in names:
+        if n not in allowed:
+            raise RailbenchInputError(field, n, "allowed for this rail: " + ", ".join(allowed))
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise RailbenchInputError(field, ", ".join(dup), "each model at most once")
+    return names
+
+
 def receptance_study(rail: RailParams, track: TrackParams, vehicle: VehicleParams, models: list[str],
                      freqs_Hz: np.ndarray, n_bays: int = 120, residual: bool = True,
                      progress=None) -> tuple[list, list, np.ndarray, np.ndarray]:
