@@ -12,6 +12,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -70,3 +71,36 @@ def test_run_study_returns_the_study_file_as_a_tree(tmp_path):
         (b,) = list(h["batches"])
         np.testing.assert_array_equal(tree[f"batches/{b}/results/wheel_rail_force"].values,
                                       h[f"batches/{b}/results/wheel_rail_force"][()])
+
+
+def test_a_list_of_run_configs_is_checked_as_a_file_is_and_stored_re_runnable(taichi_cpu, tmp_path):
+    """Oracle: the configuration file's rules (docs/api.md: the same checks as the command line).
+    A list of RunConfig is refused where a file would be - duplicate or empty labels, a negative
+    pad stiffness, a NaN duration (the list path used to skip every check: a LinAlgError, a
+    misleading 'differs from nan') - and the stored input (input_toml) is a configuration that
+    loads back to the same variants. workbench.open gives a tree that compare accepts."""
+    import dataclasses
+
+    import workbench
+    from helpers import configs
+    from workbench.errors import RailbenchInputError
+    from workbench.inputs.config import load_config_text
+    (v,) = configs(duration=0.004, start=0.05)
+    soft = dataclasses.replace(v, label="soft", track=dataclasses.replace(v.track, pad_stiffness_N_per_m=3e7))
+    bad_cases = [([v, v], "labels must be unique"), ([dataclasses.replace(v, label="")], "label"),
+                 ([dataclasses.replace(v, track=dataclasses.replace(v.track, pad_stiffness_N_per_m=-1.0))],
+                  "track.pad_stiffness_N_per_m"),
+                 ([dataclasses.replace(v, run=dataclasses.replace(v.run, duration_s=float("nan")))], "run.duration_s")]
+    for bad, field in bad_cases:
+        with pytest.raises(RailbenchInputError, match=field):
+            workbench.simulate(bad, tmp_path / "never.h5")
+    assert not (tmp_path / "never.h5").exists()
+    out = tmp_path / "list.h5"
+    workbench.simulate([v, soft], out)
+    with h5py.File(out, "r") as h:
+        text = h.attrs["input_toml"]
+    again, _ = load_config_text(text.decode() if isinstance(text, bytes) else text)
+    assert again == [v, soft]
+    tree = workbench.open(out)
+    assert tree.attrs["railbench_path"] == str(out)
+    assert list(workbench.compare(tree)["baseline"].values) == [v.label, v.label]

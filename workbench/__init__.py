@@ -10,7 +10,9 @@ def open(path):  # noqa: A001 - the API name the docs use: workbench.open(path)
     import xarray as xr
 
     from .schema.check import require_valid
-    return xr.open_datatree(require_valid(path), engine="h5netcdf")
+    tree = xr.open_datatree(require_valid(path), engine="h5netcdf")
+    tree.attrs["railbench_path"] = str(path)        # what workbench.compare reads a tree's file by
+    return tree
 
 
 _API = ("simulate", "run_study", "compare", "receptance")

@@ -47,17 +47,13 @@ def simulate(config, out: str | Path | None = None, *, arch: str = "cpu", worker
     and return the result as an ``xarray.DataTree``. ``out``: where to keep the HDF5 file (default
     a scratch file removed when Python exits). Same checks and errors as ``railbench simulate``."""
     from .inputs.config import dumps_toml, load_config
-    from .inputs.params import to_dict
     from .engine.runner import prepare, run_batch
     from .schema.files import check_target
     from .schema.store import write_result
     if isinstance(config, (str, Path)):
         variants, doc = load_config(config)
     elif isinstance(config, list) and config:
-        variants = config
-        doc = {"variants": [{"label": v.label, **{s: to_dict(getattr(v, s)) for s in
-                                                   ("vehicle", "track", "rail", "contact", "excitation", "run")}}
-                            for v in variants]}
+        variants, doc = _config_of_variants(config)
     else:
         raise RailbenchInputError("config", config, "must be a configuration file (path) or a list of RunConfig")
     path = Path(out) if out is not None else _scratch() / f"simulate-{len(list(_scratch().iterdir()))}.h5"
@@ -65,6 +61,61 @@ def simulate(config, out: str | Path | None = None, *, arch: str = "cpu", worker
     result = run_batch(prepare(variants, allow_large=allow_large), arch=arch, workers=workers)
     write_result(result, path, doc, dumps_toml(doc), overwrite=overwrite)
     return _tree(path)
+
+
+SECTIONS = ("vehicle", "track", "rail", "contact", "excitation", "run")
+
+
+def _diff_paths(a: dict, b: dict, prefix: str) -> dict | None:
+    """Dotted paths -> values of ``b`` where it differs from ``a`` (plain dicts of to_dict); None
+    where a difference is a whole table present on one side only (not a ``set`` override)."""
+    out: dict = {}
+    for k in sorted(set(a) | set(b)):
+        va, vb = a.get(k), b.get(k)
+        if va == vb:
+            continue
+        if isinstance(va, dict) and isinstance(vb, dict):
+            sub = _diff_paths(va, vb, f"{prefix}.{k}")
+            if sub is None:
+                return None
+            out.update(sub)
+        elif isinstance(va, dict) or isinstance(vb, dict) or vb is None:
+            return None
+        else:
+            out[f"{prefix}.{k}"] = vb
+    return out
+
+
+def _config_of_variants(config: list) -> tuple[list, dict]:
+    """A list of RunConfig -> (variants, input document) checked as a configuration file is: the
+    document is the first variant's sections plus one [[variants]] entry per variant (its label
+    and the fields where it differs), read back by the configuration loader (every field's range,
+    labels, the rail's consistency), and must give back the same variants. Variants that differ
+    by whole tables are checked section by section instead (the document then lists them)."""
+    from .inputs.config import check_label, dumps_toml, load_config_text
+    from .inputs.params import SECTION_TYPES, RunConfig, build, to_dict
+    for i, v in enumerate(config):
+        if not isinstance(v, RunConfig):
+            raise RailbenchInputError(f"config[{i}]", type(v).__name__, "must be a RunConfig")
+        check_label(v.label, f"config[{i}].label")
+    labels = [v.label for v in config]
+    dup = next((lb for lb in labels if labels.count(lb) > 1), None)
+    if dup is not None:
+        raise RailbenchInputError("variants.label", dup, "labels must be unique")
+    base = {s: to_dict(getattr(config[0], s)) for s in SECTIONS}
+    sets = [_diff_paths(base, {s: to_dict(getattr(v, s)) for s in SECTIONS}, "")
+            for v in config]
+    if all(d is not None for d in sets):
+        doc = {**base, "variants": [{"label": v.label, **({"set": {k[1:]: val for k, val in d.items()}} if d else {})}
+                                    for v, d in zip(config, sets)]}
+        variants, _ = load_config_text(dumps_toml(doc))
+        if variants == list(config):
+            return variants, doc
+    for i, v in enumerate(config):             # not expressible as overrides: each section checked
+        for s, cls in SECTION_TYPES.items():
+            build(cls, to_dict(getattr(v, s)), f"config[{i}].{s}")
+    return list(config), {"variants": [{"label": v.label, **{s: to_dict(getattr(v, s)) for s in SECTIONS}}
+                                       for v in config]}
 
 
 def run_study(name_or_path, size: str = "quick", out: str | Path = "results", *, workers: int = 0,
