@@ -485,5 +485,14 @@ def test_item18_compare_store_and_out(sim, tmp_path):
     assert r.exit_code == 0 and f"stored /comparison/wheel_rail_force in {sim}" in r.output, r.output
     with h5py.File(sim) as h:
         assert "comparison/wheel_rail_force" in h
+    # a stored comparison is not replaced silently (it was, by a second --store with another baseline)
+    stored = _digest(sim)
+    r = runner.invoke(app, ["compare", str(sim), "--store", "--baseline", "a"])
+    assert r.exit_code == 2 and "--store = " in r.output and "--overwrite" in r.output, r.output
+    assert _digest(sim) == stored
+    r = runner.invoke(app, ["compare", str(sim), "--store", "--baseline", "a", "--overwrite"])
+    assert r.exit_code == 0, r.output
+    with h5py.File(sim) as h:
+        assert h["comparison/wheel_rail_force"].attrs["baseline"] == "variant 'a'"
     assert runner.invoke(app, ["inspect", str(sim)]).exit_code == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["copy.h5", "r.h5"]

@@ -202,7 +202,8 @@ def compare(
                                         "a complete copy is renamed over it)")] = False,
     out: Annotated[Path | None, typer.Option("--out", help="write a copy of FILE with /comparison/<output> "
                                              "here instead (FILE is left unchanged)")] = None,
-    overwrite: Annotated[bool, typer.Option("--overwrite", help="replace an existing --out file")] = False,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="replace an existing --out file, or with "
+                                            "--store an existing /comparison/<output> in FILE")] = False,
 ) -> None:
     """Band levels (0-200 Hz, 200-1000 Hz, pinned-pinned, third octaves) and time-domain metrics per
     variant, differences to the baseline model in dB and %. Printed only; with --store also stored
@@ -212,7 +213,7 @@ def compare(
     from .analysis.compare import SIGNALS, compare_file, rich_tables
     from .schema.results import load
     from .schema.files import check_target, check_writable_folder
-    from .schema.store import store_comparison
+    from .schema.store import check_no_comparison, store_comparison
     try:
         if store and out is not None:
             raise RailbenchInputError("--out", str(out), "allowed: either --store (add /comparison to FILE) or "
@@ -230,6 +231,7 @@ def compare(
                                           "/comparison to FILE itself)")
         if store:
             check_writable_folder(file.parent, "--store", file)
+            check_no_comparison(file, output, overwrite)
         ds = compare_file(load(file), output, baseline, None if wheel is None else wheel - 1)
     except RailbenchInputError as exc:
         _fail(str(exc))

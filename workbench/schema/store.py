@@ -303,13 +303,23 @@ def write_receptance(results: list, resonances: list[dict], bands: np.ndarray, d
     return path
 
 
+def check_no_comparison(path: str | Path, output: str, overwrite: bool) -> None:
+    """Refuse to replace a stored /comparison/<output> of ``path`` unless ``overwrite``."""
+    with h5py.File(path, "r") as h:
+        there = f"comparison/{output}" in h
+    if there and not overwrite:
+        raise RailbenchInputError("--store", str(path), f"holds /comparison/{output} already; pass --overwrite "
+                                  "to replace it")
+
+
 def store_comparison(path: str | Path, ds, out: str | Path | None = None, overwrite: bool = False) -> Path:
     """Add the comparison Dataset ``ds`` (workbench.analysis.compare.compare_file) as the netCDF-4 group
     /comparison/<output> (its variables with their own dimension scales variant, metric, band,
     third_octave and units on every variable; ``xarray.open_dataset(path, group=...)`` gives the
     Dataset back) to a copy of the result file ``path`` and rename the copy, durably, over ``out``
     (default: over ``path`` itself, for ``railbench compare --store``). Either the target is
-    complete or it is unchanged; an existing ``out`` is replaced only with ``overwrite``."""
+    complete or it is unchanged; an existing ``out``, or an existing /comparison/<output> in
+    ``path`` itself, is replaced only with ``overwrite``."""
     import shutil
     path = Path(path)
     dst = Path(out) if out is not None else path
@@ -317,6 +327,7 @@ def store_comparison(path: str | Path, ds, out: str | Path | None = None, overwr
         check_target(dst, overwrite)
     else:
         check_writable_folder(path.parent, "--store", path)
+        check_no_comparison(path, ds.attrs["output"], overwrite)
     dst.parent.mkdir(parents=True, exist_ok=True)
     tmp = dst.with_name(f".{dst.name}.tmp-{os.getpid()}")
     output = ds.attrs["output"]
