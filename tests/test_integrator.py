@@ -9,6 +9,7 @@ import taichi as ti
 
 from helpers import configs
 from kernels import layout as LY
+from kernels.contact import contact_force as kernel_contact_force
 from kernels.integrator import zhai_predict
 from workbench.model.contact import contact_force, contact_potential
 from workbench.model.integrator import spectral_radius, stability_limit_wdt
@@ -243,3 +244,26 @@ def test_a_system_too_large_for_the_exact_check_is_analysed_once(monkeypatch):
     runner.clear_caches()
     small = runner.prepare([c])
     assert small.stab[0].exact_check and len(calls) == 2 and calls[1] is not None
+
+
+@ti.kernel
+def _contact_kernel(d: ti.types.ndarray(), G: ti.types.ndarray(), c: ti.types.ndarray(), out: ti.types.ndarray()):
+    for i in range(d.shape[0]):
+        out[i] = kernel_contact_force(d[i], G[i], c[i])
+
+
+def test_contact_solve_is_exact_for_any_hertz_constant_and_compliance(taichi_cpu):
+    """Oracle: the equation itself, G P^(2/3) + c P = delta (docs/model.md, contact), for Hertz
+    constants from 1e-12 to 1e-6 m/N^(2/3) (the field's range; the default is ~4.4e-8), residual
+    compliances 0 and 1e-12 to 1e-7 m/N and compressions 1 nm to 10 mm: the fixed six Newton steps
+    must solve it to 1e-12 of delta, in the NumPy solve and in the kernel (equal to 1e-12). With
+    the old start u0 = sqrt(delta/G) a stiff Hertz spring (G = 1e-11) in series with a compliance
+    was several Newton steps short (P off by orders of magnitude)."""
+    Gs, cs, ds = np.logspace(-12, -6.05, 9), np.r_[0.0, np.logspace(-12, -7, 6)], np.logspace(-9, -2, 8)
+    G, c, d = (a.ravel().copy() for a in np.meshgrid(Gs, cs, ds, indexing="ij"))
+    P = contact_force(d, G, c)
+    np.testing.assert_allclose(G * P ** (2.0 / 3.0) + c * P, d, rtol=1e-12, atol=0.0)
+    out = np.zeros_like(d)
+    _contact_kernel(d, G, c, out)
+    np.testing.assert_allclose(out, P, rtol=1e-12, atol=0.0)
+    assert np.all(contact_force(-d, G, c) == 0.0)

@@ -17,6 +17,8 @@ def contact_force(delta: np.ndarray, G: float, c_res: float, steps: int = 6) -> 
     """P solving G P^(2/3) + c_res P = delta (delta > 0), 0 otherwise; same Newton as the kernel."""
     d = np.maximum(np.asarray(delta, dtype=float), 0.0)
     u = np.sqrt(d / G)
+    c = np.asarray(c_res, dtype=float)
+    u = np.where(c > 0, np.minimum(u, np.cbrt(d / np.where(c > 0, c, 1.0))), u)   # the tighter upper bound
     for _ in range(steps):
         f = G * u * u + c_res * u**3 - d
         fp = 2.0 * G * u + 3.0 * c_res * u * u
@@ -28,9 +30,10 @@ def contact_force(delta: np.ndarray, G: float, c_res: float, steps: int = 6) -> 
 def contact_stiffness(P: np.ndarray, G: float, c_res: float) -> np.ndarray:
     """dP/d delta = 1 / (2/3 G P^(-1/3) + c_res) for P > 0."""
     P = np.asarray(P, dtype=float)
+    c = np.broadcast_to(np.asarray(c_res, dtype=float), P.shape)    # one compliance, or one per wheel
     out = np.zeros_like(P)
     pos = P > 0
-    out[pos] = 1.0 / ((2.0 / 3.0) * G * P[pos] ** (-1.0 / 3.0) + c_res)
+    out[pos] = 1.0 / ((2.0 / 3.0) * G * P[pos] ** (-1.0 / 3.0) + c[pos])
     return out
 
 

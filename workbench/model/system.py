@@ -279,8 +279,9 @@ class StaticState:
 
 def static_equilibrium(model: VariantModel, eta_at_wheels_m: np.ndarray, K: np.ndarray | None = None,
                        tol_N: float = 1e-6, max_iter: int = 200) -> StaticState:
-    """Solve K x + sum_j P_j(b_j.x - eta_j) b_j = F_g by modified Newton (contact tangent frozen
-    at the nominal static wheel load, so one Cholesky factorisation serves every iteration)."""
+    """Solve K x + sum_j P_j(b_j.x - eta_j) b_j = F_g by Newton's method: one factorisation of the
+    tangent with the contact stiffness of the nominal static wheel load, and each iteration's true
+    contact tangent by a rank-4 (Woodbury) correction of it."""
     if K is None:
         _, K, _ = assemble_linear(model)
     free = model.free_mask()
@@ -302,17 +303,35 @@ def static_equilibrium(model: VariantModel, eta_at_wheels_m: np.ndarray, K: np.n
 
         def solve(r):
             return sla.cho_solve(cho, r)
+    # Newton on the true tangent K + B^T diag(k_t) B by Woodbury on the frozen factorisation:
+    # T^-1 r = S r - S B^T (I + D B S B^T)^-1 D B S r, D = diag(k_t - k0), S = (K + k0 B^T B)^-1
+    # (a 4 x 4 solve per iteration; quadratic convergence where the frozen tangent crawled, e.g. a
+    # wheel load far from the nominal one on a rough start)
+    SBt = np.asarray(solve(np.ascontiguousarray(B.T)))           # [n_free, 4]
+    BSBt = B @ SBt
     x = np.zeros(free.sum())
     eta = np.asarray(eta_at_wheels_m, dtype=float)
+    k_diag = float(np.max(np.abs(Kf.diagonal())))
+    worst = math.inf
     for it in range(1, max_iter + 1):
         delta = B @ x - eta
         P = contact_force(delta, G, c_res)
         res = Kf @ x + B.T @ P - Ff
-        if np.max(np.abs(res)) < tol_N:
+        worst = float(np.max(np.abs(res)))
+        kt = contact_stiffness(P, G, c_res)
+        # converged: below tol_N, or at the round-off floor of the stiffest term (a very stiff
+        # contact, small G, cannot get below ~eps k |x| N)
+        floor = 1e3 * np.finfo(float).eps * max(k_diag, float(kt.max(initial=0.0))) * float(np.max(np.abs(x), initial=0.0))
+        if worst < max(tol_N, floor):
             break
-        x = x - solve(res)
+        Sr = np.asarray(solve(res))
+        D = np.where(P > 0, kt - k0, 0.0)     # an open contact keeps the frozen stiffness (a free wheelset is singular)
+        x = x - (Sr - SBt @ np.linalg.solve(np.eye(len(D)) + D[:, None] * BSBt, D * (B @ Sr)))
     else:
-        raise RuntimeError(f"static equilibrium did not converge for variant {model.cfg.label!r}")
+        raise RuntimeError(f"static equilibrium did not converge for variant {model.cfg.label!r} in "
+                           f"{max_iter} Newton iterations (largest force residual {worst:.3g} N): check "
+                           "contact.contact_constant_m_per_N2_3 and the irregularity under the wheels at the "
+                           "start (excitation.amplitude_scale, start_m)")
     full = np.zeros(model.n_dof)
     full[free] = x
     delta = B @ x - eta
