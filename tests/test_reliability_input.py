@@ -419,3 +419,37 @@ def test_study_run_takes_saved_receptance_jobs(tmp_path, monkeypatch):
         visit("/", h)
         h.visititems(visit)
     assert 0.123456 in found, found
+
+
+def test_the_speed_in_km_per_h_is_accepted_wherever_run_accepts_it():
+    """Oracle: [run] takes speed_km_per_h (converted to speed_m_per_s = v / 3.6, range echoed in
+    km/h); [sweep] and [[variants]].set take it too (they refused it as an unknown field), with
+    the same range check naming their own field."""
+    sweep = '\n[sweep]\n"run.speed_km_per_h" = [200.0, 300.0]\n'
+    vs, _ = load_config_text(config_text() + sweep)
+    assert [v.run.speed_m_per_s for v in vs] == [200.0 / 3.6, 300.0 / 3.6]
+    var = '\n[[variants]]\nlabel = "slow"\nset = { "run.speed_km_per_h" = 160.0 }\n'
+    (v,), _ = load_config_text(config_text() + var)
+    assert v.run.speed_m_per_s == 160.0 / 3.6
+    with pytest.raises(RailbenchInputError) as exc:
+        load_config_text(config_text() + sweep.replace("300.0", "-5.0"))
+    assert exc.value.field == "sweep.run.speed_km_per_h" and "[km/h]" in str(exc.value)
+
+
+def test_messages_are_well_formed_and_top_level_text_is_text(tmp_path):
+    """Oracle: the message convention (field, value, allowed range): a non-numeric number names
+    its whole range, the unit's ceiling included, with balanced brackets (it read 'must be a
+    number (> 0 and <= 100 [s] (not numeric)'); a top-level name or description that is not text
+    is refused (it was accepted); `simulate --workers -5` is refused as `study run` refuses it."""
+    with pytest.raises(RailbenchInputError) as exc:
+        load_config_text(config_text().replace("duration_s = 0.01", 'duration_s = "long"'))
+    text = str(exc.value)
+    assert "must be a number; allowed: > 0 and <= 100 [s]" in text and text.count("(") == text.count(")")
+    with pytest.raises(RailbenchInputError) as exc:
+        load_config_text(config_text().replace("[track]", '[track]\npad_stiffness_N_per_m = "soft"'))
+    assert "<= 1e+12 [N/m]" in str(exc.value)
+    for top in ("name = 5\n", 'description = ["x"]\n'):
+        with pytest.raises(RailbenchInputError, match="must be text"):
+            load_config_text(top + config_text())
+    _refused(["simulate", str(_cfg(tmp_path)), "--out", str(tmp_path / "r.h5"), "--workers", "-5"], "--workers")
+    assert not (tmp_path / "r.h5").exists()

@@ -70,6 +70,8 @@ def simulate(
     try:
         if arch not in ("cpu", "cuda"):
             raise RailbenchInputError("--arch", arch, "allowed: one of 'cpu', 'cuda'")
+        if workers < 0:
+            raise RailbenchInputError("--workers", workers, "allowed: an integer >= 0 (0 = one per core)")
         check_target(out, overwrite)
         variants, doc = load_config(config)
         batch = prepare(variants, allow_large=allow_large)
@@ -81,7 +83,9 @@ def simulate(
     except (RuntimeError, ValueError, ArithmeticError) as exc:    # model set-up failed: say so, no traceback
         _fail(f"could not set up the model: {exc}", code=1)
     from .engine.runner import suggested_workers
-    n_workers = workers if workers > 0 else suggested_workers(batch)
+    n_workers = min(workers, batch.V) if workers > 0 else suggested_workers(batch)   # what run_batch uses
+    if arch != "cpu":
+        n_workers = 1
     rail = batch.variants[0].rail
     from .engine.families import family_of
     disc = family_of(rail).describe(rail, batch.geom.n_modes)

@@ -94,6 +94,9 @@ def resolve_document(doc: dict, base: Path) -> dict:
     if unknown:
         raise RailbenchInputError(unknown[0], doc[unknown[0]],
                                   "unknown section; allowed: " + ", ".join(sorted(TOP_LEVEL)))
+    for key in ("name", "description"):
+        if key in doc and not isinstance(doc[key], str):
+            raise RailbenchInputError(key, doc[key], "must be text")
     out = {}
     for k, v in doc.items():
         out[k] = _expand_files(v, base, k) if isinstance(v, dict) and k in SECTION_TYPES else copy.deepcopy(v)
@@ -102,17 +105,28 @@ def resolve_document(doc: dict, base: Path) -> dict:
         if "speed_m_per_s" in run:
             raise RailbenchInputError("run.speed_km_per_h", run["speed_km_per_h"],
                                       "give either speed_km_per_h or speed_m_per_s, not both")
-        kmh = run.pop("speed_km_per_h")
-        if isinstance(kmh, bool) or not isinstance(kmh, (int, float)):
-            raise RailbenchInputError("run.speed_km_per_h", kmh, "must be a number (>= 0 [km/h])", "not numeric")
-        from .params import RunParams
-        hi_kmh = RunParams.__dataclass_fields__["speed_m_per_s"].metadata["le"] * 3.6
-        if not (math.isfinite(kmh) and 0.0 <= kmh <= hi_kmh):   # echo the unit the user typed
-            raise RailbenchInputError("run.speed_km_per_h", kmh, f"allowed: >= 0 and <= {hi_kmh:g} [km/h]")
-        run["speed_m_per_s"] = float(kmh) / 3.6
+        run["speed_m_per_s"] = speed_from_km_per_h(run.pop("speed_km_per_h"), "run.speed_km_per_h")
     from .excitation import resolve_paths
     resolve_paths(out, base, REPO_ROOT)
     return out
+
+
+def speed_from_km_per_h(kmh, field: str) -> float:
+    """A speed given in km/h -> m/s, checked against run.speed_m_per_s's range in the unit typed."""
+    from .params import RunParams
+    hi_kmh = RunParams.__dataclass_fields__["speed_m_per_s"].metadata["le"] * 3.6
+    if isinstance(kmh, bool) or not isinstance(kmh, (int, float)):
+        raise RailbenchInputError(field, kmh, f"must be a number; allowed: >= 0 and <= {hi_kmh:g} [km/h]", "not numeric")
+    if not (math.isfinite(kmh) and 0.0 <= kmh <= hi_kmh):   # echo the unit the user typed
+        raise RailbenchInputError(field, kmh, f"allowed: >= 0 and <= {hi_kmh:g} [km/h]")
+    return float(kmh) / 3.6
+
+
+def _override(cfg: RunConfig, dotted: str, value, where: str) -> RunConfig:
+    """with_override, also for the speed in km/h (as [run] accepts it)."""
+    if dotted == "run.speed_km_per_h":
+        return with_override(cfg, "run.speed_m_per_s", speed_from_km_per_h(value, where))
+    return with_override(cfg, dotted, value)
 
 
 def base_config(doc: dict, label: str = "base") -> RunConfig:
@@ -146,7 +160,7 @@ def expand_variants(doc: dict, base: RunConfig) -> list[RunConfig]:
                 raise RailbenchInputError(f"variants[{i}].set", sets, "must be a table of dotted paths to values")
             cfg = base
             for path, value in sets.items():
-                cfg = with_override(cfg, path, value)
+                cfg = _override(cfg, path, value, f"variants[{i}].set.{path}")
             seeds.append(_relabel(cfg, str(label)))
     if not sweep:
         return seeds
@@ -165,7 +179,7 @@ def expand_variants(doc: dict, base: RunConfig) -> list[RunConfig]:
         for combo in itertools.product(*(sweep[k] for k in keys)):
             cfg = seed
             for k, val in zip(keys, combo):
-                cfg = with_override(cfg, k, val)
+                cfg = _override(cfg, k, val, f"sweep.{k}")
             tag = ",".join(f"{k.split('.')[-1]}={number_label(val)}" for k, val in zip(keys, combo))
             variants.append(_relabel(cfg, f"{seed.label}[{tag}]" if seed.label != "base" else tag))
     return variants

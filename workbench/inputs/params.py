@@ -386,9 +386,11 @@ def check_value(path: str, value: Any, fld: dataclasses.Field) -> Any:
                 raise RailbenchInputError(f"{path}[{i}]", x, f"allowed: {rng} [{meta.get('unit', '-')}]")
             out.append(x)
         return tuple(out)
+    if typ in ("float", "int") and meta.get("ceiling") is not None:
+        meta = {**meta, "le": meta["ceiling"]}             # numbers: the unit's physical ceiling
     if typ in ("float",):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise RailbenchInputError(path, value, "must be a number " + allowed_text(meta).replace("allowed: ", "("), "not numeric")
+            raise RailbenchInputError(path, value, "must be a number; " + allowed_text(meta), "not numeric")
         value = float(value)
         if not math.isfinite(value):
             raise RailbenchInputError(path, value, allowed_text(meta), "not finite")
@@ -405,8 +407,6 @@ def check_value(path: str, value: Any, fld: dataclasses.Field) -> Any:
             raise RailbenchInputError(path, value, "must be a string; " + allowed_text(meta))
     if meta.get("choices") and value not in meta["choices"]:
         raise RailbenchInputError(path, value, allowed_text(meta))
-    if typ in ("float", "int") and meta.get("ceiling") is not None:
-        meta = {**meta, "le": meta["ceiling"]}             # numbers: the unit's physical ceiling
     for key, ok in (("gt", lambda a, b: a > b), ("ge", lambda a, b: a >= b),
                     ("lt", lambda a, b: a < b), ("le", lambda a, b: a <= b)):
         lim = meta.get(key)
