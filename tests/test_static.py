@@ -141,3 +141,34 @@ def test_static_deflection_against_beam_on_elastic_foundation():
     w = modal_static_deflection(lim, L2, ls2, int(4 * L2 / ls2), 60 * ls2)
     assert abs(w / w0 - 1) < 0.01, (w, w0)
     assert math.isfinite(w)
+
+
+@pytest.mark.parametrize("G", [None, 1e-11])
+def test_static_equilibrium_on_a_rough_start_and_a_stiff_contact(G):
+    """Oracles: the vehicle's global force balance (the four wheel loads carry the whole vehicle,
+    sum P = (M_c + 2 M_t + 4 M_w) g / 2 per rail; Newton's law for the free body) and the contact
+    law at every wheel (G P^(2/3) + c P = b.x - eta). The start is rough - the wheels sit on
+    irregularities of +1, -0.5, 0 and +2 mm - and the contact either the worn tread's or a Hertz
+    spring 4000x stiffer (G = 1e-11 m/N^(2/3)); Newton on the true contact tangent, open wheels
+    stepping as springs through delta = 0, must converge in at most 20 iterations (measured 7 and
+    14; the frozen tangent took 52, and never converged at G = 1e-11). The vehicle is statically
+    determinate (two wheelsets per bogie, two bogies per car), so the loads come out equal."""
+    from workbench.inputs.params import with_override
+    from workbench.model.contact import contact_force
+    from workbench.model.rail_modal import geometry
+    from workbench.model.system import build_variant_model, static_equilibrium
+    c = configs(rail="single")[0]
+    if G is not None:
+        c = with_override(c, "contact.contact_constant_m_per_N2_3", G)
+    L = 60.0
+    m = build_variant_model(c, geometry(L, c.track.sleeper_spacing_m, 200), L / 2 + np.array([10.0, 7.5, -7.5, -10.0]))
+    eta = np.array([1.0e-3, -0.5e-3, 0.0, 2.0e-3])
+    st = static_equilibrium(m, eta)
+    assert st.iterations <= 20
+    v = c.vehicle
+    weight = (v.car_body_mass_kg + 2 * v.bogie_mass_kg + 4 * v.wheelset_mass_kg) * v.gravity_m_per_s2 / 2.0
+    assert st.wheel_load_N.sum() == pytest.approx(weight, rel=1e-9)
+    np.testing.assert_allclose(st.wheel_load_N, weight / 4.0, rtol=1e-9)
+    B = m.contact_vectors()
+    P = contact_force(B @ st.x - eta, m.G_m_per_N2_3, m.contact_compliance_m_per_N())
+    np.testing.assert_allclose(P, st.wheel_load_N, rtol=1e-9)      # k eps |x|: 3e-11 at G = 1e-11

@@ -63,9 +63,6 @@ def simulate(config, out: str | Path | None = None, *, arch: str = "cpu", worker
     return _tree(path)
 
 
-SECTIONS = ("vehicle", "track", "rail", "contact", "excitation", "run")
-
-
 def _diff_paths(a: dict, b: dict, prefix: str) -> dict | None:
     """Dotted paths -> values of ``b`` where it differs from ``a`` (plain dicts of to_dict); None
     where a difference is a whole table present on one side only (not a ``set`` override)."""
@@ -102,9 +99,8 @@ def _config_of_variants(config: list) -> tuple[list, dict]:
     dup = next((lb for lb in labels if labels.count(lb) > 1), None)
     if dup is not None:
         raise RailbenchInputError("variants.label", dup, "labels must be unique")
-    base = {s: to_dict(getattr(config[0], s)) for s in SECTIONS}
-    sets = [_diff_paths(base, {s: to_dict(getattr(v, s)) for s in SECTIONS}, "")
-            for v in config]
+    base = {s: to_dict(getattr(config[0], s)) for s in SECTION_TYPES}
+    sets = [_diff_paths(base, {s: to_dict(getattr(v, s)) for s in SECTION_TYPES}, "") for v in config]
     if all(d is not None for d in sets):
         doc = {**base, "variants": [{"label": v.label, **({"set": {k[1:]: val for k, val in d.items()}} if d else {})}
                                     for v, d in zip(config, sets)]}
@@ -114,7 +110,7 @@ def _config_of_variants(config: list) -> tuple[list, dict]:
     for i, v in enumerate(config):             # not expressible as overrides: each section checked
         for s, cls in SECTION_TYPES.items():
             build(cls, to_dict(getattr(v, s)), f"config[{i}].{s}")
-    return list(config), {"variants": [{"label": v.label, **{s: to_dict(getattr(v, s)) for s in SECTIONS}}
+    return list(config), {"variants": [{"label": v.label, **{s: to_dict(getattr(v, s)) for s in SECTION_TYPES}}
                                        for v in config]}
 
 

@@ -321,11 +321,15 @@ def static_equilibrium(model: VariantModel, eta_at_wheels_m: np.ndarray, K: np.n
         kt = contact_stiffness(P, G, c_res)
         # converged: below tol_N, or at the round-off floor of the stiffest term (a very stiff
         # contact, small G, cannot get below ~eps k |x| N)
-        floor = 1e3 * np.finfo(float).eps * max(k_diag, float(kt.max(initial=0.0))) * float(np.max(np.abs(x), initial=0.0))
+        floor = 16.0 * np.finfo(float).eps * max(k_diag, float(kt.max(initial=0.0))) * float(np.max(np.abs(x), initial=0.0))
         if worst < max(tol_N, floor):
             break
-        Sr = np.asarray(solve(res))
-        D = np.where(P > 0, kt - k0, 0.0)     # an open contact keeps the frozen stiffness (a free wheelset is singular)
+        # an open contact (P = 0: the wheelset is free, its tangent singular) steps as a spring of the
+        # frozen stiffness through delta = 0, P ~ k0 delta < 0: one step brings it to the rail
+        # (stepping from its open delta with that stiffness moved it P / k0 ~ 0.04 mm per iteration)
+        P_step = np.where(P > 0, P, k0 * np.minimum(delta, 0.0))
+        Sr = np.asarray(solve(res + B.T @ (P_step - P)))
+        D = np.where(P > 0, kt - k0, 0.0)
         x = x - (Sr - SBt @ np.linalg.solve(np.eye(len(D)) + D[:, None] * BSBt, D * (B @ Sr)))
     else:
         raise RuntimeError(f"static equilibrium did not converge for variant {model.cfg.label!r} in "
