@@ -453,3 +453,18 @@ def test_messages_are_well_formed_and_top_level_text_is_text(tmp_path):
             load_config_text(top + config_text())
     _refused(["simulate", str(_cfg(tmp_path)), "--out", str(tmp_path / "r.h5"), "--workers", "-5"], "--workers")
     assert not (tmp_path / "r.h5").exists()
+
+
+@pytest.mark.parametrize("rail, model", [("single", "fe-timoshenko"), ("double", "fe-double-timoshenko"),
+                                         ("double", "modal-double-timoshenko")])
+def test_an_odd_element_count_is_refused_at_load_for_every_rail(rail, model):
+    """Oracle: the FE mesh's rule (sleepers at bay centres are nodes: an even number of intervals
+    per bay; docs/model.md). It was checked at load only for single rails: a double FE rail with
+    fe_element = 'iie' and 7 per bay got to the set-up and failed there (exit 1, 'could not set
+    up the model'); a modal rail's fields also build the FE rails of `railbench receptance`."""
+    t = config_text(rail=rail).replace(f'file = "data/rail/seed_table2_{rail}.toml"',
+                                       f'file = "data/rail/seed_table2_{rail}.toml"\nmodel = "{model}"\n'
+                                       'fe_element = "iie"\nelements_per_bay = 7')
+    with pytest.raises(RailbenchInputError) as exc:
+        load_config_text(t)
+    assert exc.value.field == "rail.elements_per_bay" and "even" in str(exc.value)

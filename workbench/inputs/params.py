@@ -469,14 +469,15 @@ def _check_rail(rail: RailParams, path: str) -> None:
         if rail.section is None:
             raise RailbenchInputError(f"{path}.section", None,
                                       f"missing section: model {rail.model!r} needs [rail.section]")
-        if rail.is_fe and rail.elements_per_bay % 2:
-            raise RailbenchInputError(f"{path}.elements_per_bay", rail.elements_per_bay,
-                                      "allowed: an even number (sleepers sit at bay centres, which must be nodes)")
     else:
         for part in ("head", "foot", "web"):
             if getattr(rail, part) is None:
                 raise RailbenchInputError(f"{path}.{part}", None,
                                           f"missing section: model {rail.model!r} needs [rail.{part}]")
+    # every rail, modal ones too: `railbench receptance` builds FE rails (single and double) from the fields
+    if rail.elements_per_bay % 2:
+        raise RailbenchInputError(f"{path}.elements_per_bay", rail.elements_per_bay,
+                                  "allowed: an even number (sleepers sit at bay centres, which must be nodes)")
     if rail.fe_element == "spectral4" and rail.model != "fe-euler":
         # also for modal rails: `railbench receptance` builds FE Timoshenko rails from their fields
         if rail.elements_per_bay % 8:
