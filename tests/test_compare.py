@@ -67,6 +67,73 @@ def test_peak_accelerations_in_g():
     assert math.isnan(time_metrics(t, F, np.zeros_like(t), frame, 1e5)["peak_wheelset_acceleration_g"])
 
 
+def test_time_metrics_leave_out_what_comes_before_the_excitation():
+    """Oracle: the definitions (docs: a metric is the response to the excitation). A 40 Hz
+    start-up wobble of 20 um and 2 kN that dies out before a decaying transient at t0 = 0.05 s
+    (5 um, 30 kN, tau = 20 ms): with start_s = onset_s = t0 the peak wheelset displacement is the
+    transient's 5 um (not the wobble's 20), and the attenuation time is tau ln 10 even though the
+    wobble exceeds 2 % of the peak long before t0 (the threshold onset starts the window at the
+    wobble, and a next-wheel window of 0.03 s then ends before the transient settles: NaN)."""
+    from workbench.analysis.compare import time_metrics
+    fs, F0, tau, f = 20000.0, 54e3, 0.02, 300.0
+    t = np.arange(0, 0.3, 1 / fs)
+    t0 = 0.05
+    after = t >= t0
+    wobble = np.where(t < 0.045, np.sin(2 * math.pi * 40.0 * t), 0.0)
+    decay = np.where(after, np.exp(-(t - t0) / tau) * np.cos(2 * math.pi * f * (t - t0)), 0.0)
+    F = F0 + 2e3 * wobble + 30e3 * decay
+    z = 20e-6 * wobble + 5e-6 * decay
+    zero = np.zeros_like(t)
+    m = time_metrics(t, F, z, zero, F0, window_s=0.06, start_s=t0, onset_s=t0)
+    assert m["peak_wheelset_displacement_m"] == pytest.approx(5e-6, rel=1e-3)
+    assert abs(m["force_attenuation_time_s"] - tau * math.log(10)) < 1 / f
+    whole = time_metrics(t, F, z, zero, F0, window_s=0.03)
+    assert whole["peak_wheelset_displacement_m"] == pytest.approx(20e-6, rel=1e-3)
+    assert math.isnan(whole["force_attenuation_time_s"])
+
+
+def test_excitation_onset_is_when_the_defect_reaches_the_wheel(taichi_cpu, tmp_path):
+    """Oracle: kinematics. A harmonic starting start_m ahead of the leading wheel reaches wheel j,
+    x_j behind it, at t = (start_m + x_0 - x_j) / v; a joint's slope begins half_length_m before
+    its position; a random profile and a wheel polygon act from the start (None)."""
+    from helpers import configs
+    from workbench.analysis.compare import excitation_onset_s
+    from workbench.engine.runner import prepare, run_batch
+    from workbench.schema.results import load
+    from workbench.schema.store import write_result
+    c = configs(rail="single", duration=0.004, start=0.2)[0]
+    p = tmp_path / "r.h5"
+    write_result(run_batch(prepare([c]), workers=1), p, {}, "")
+    (v,) = load(p).variants
+    x = np.asarray(v.model["wheel_initial_position"])
+    speed = c.run.speed_m_per_s
+    for j in range(4):
+        assert excitation_onset_s(v, j) == pytest.approx((0.2 + x[0] - x[j]) / speed, rel=1e-12)
+    v.config = {**v.config, "excitation": {**v.config["excitation"], "kind": "joint", "start_m": 2.0,
+                                           "half_length_m": 0.5}}
+    assert excitation_onset_s(v, 0) == pytest.approx(1.5 / speed, rel=1e-12)
+    v.config["excitation"]["kind"] = "random"
+    assert excitation_onset_s(v, 0) is None
+    v.config["excitation"] = {**v.config["excitation"], "kind": "harmonic",
+                              "wheel": {"kind": "polygon", "orders": [3], "amplitudes_m": [1e-5]}}
+    assert excitation_onset_s(v, 0) is None
+    # [compare] run_in_s: the analysed record starts there; one that leaves too little is refused
+    from workbench.analysis.compare import compare_file
+    from workbench.errors import RailbenchInputError
+    from workbench.studies.sections import CompareSection
+    assert CompareSection(run_in_s=0.1).run_in_s == 0.1
+    rf = load(p)
+    rf.compare_settings = {"run_in_s": 10.0}
+    with pytest.raises(RailbenchInputError, match="compare.run_in_s"):
+        compare_file(rf)
+    rf.compare_settings = {"run_in_s": 0.002}
+    ds = compare_file(rf)
+    (v,) = rf.variants
+    F = v.results["wheel_rail_force"][:, 0]
+    assert ds.attrs["run_in_s"] == 0.002
+    assert float(ds["metric_value"].sel(metric="peak_wheel_rail_force_N")[0]) == F[v.time_s >= 0.002].max()
+
+
 def test_compare_command_prints_and_stores(taichi_cpu, tmp_path):
     runner = CliRunner()
     cfg = tmp_path / "c.toml"

@@ -16,8 +16,13 @@ Definitions (all inputs SI, signals sampled uniformly at fs [Hz]):
 * difference to a baseline: level difference [dB] and relative RMS difference [%];
 * attenuation time of the force after a local excitation: from the largest peak of |F - F_ref|
   (F_ref the static wheel load) until |F - F_ref| stays below 10 % of that peak, both searched
-  between the moment the excitation is first felt and the moment the next wheel reaches the same
-  rail position (its passage comes back through the rail and bogie); NaN if it does not settle.
+  between the moment the excitation reaches the wheel (:func:`excitation_onset_s`) and the moment
+  the next wheel reaches the same rail position (its passage comes back through the rail and
+  bogie); NaN if it does not settle;
+* time-domain peaks (force, wheelset displacement from its static value, accelerations) from that
+  same onset, and after the study's run-in (``[compare] run_in_s``, which also starts the spectra):
+  the start-up transient from the standing to the moving equilibrium is not a response to the
+  excitation.
 """
 
 from __future__ import annotations
@@ -69,9 +74,11 @@ def named_bands(pinned_pinned_Hz: float | None = None, fmax: float = 1000.0) -> 
 
 
 def attenuation_time_s(t: np.ndarray, F: np.ndarray, F_ref: float, threshold: float = 0.1,
-                       onset_fraction: float = 0.02, window_s: float | None = None) -> float:
-    """See module docstring: onset = first sample where |F - F_ref| exceeds ``onset_fraction`` of
-    its maximum; the reference peak is the largest |F - F_ref| within ``window_s`` after the onset
+                       onset_fraction: float = 0.02, window_s: float | None = None,
+                       onset_s: float | None = None) -> float:
+    """See module docstring: onset = ``onset_s`` (when the excitation reaches the wheel, known for
+    a local rail excitation), else the first sample where |F - F_ref| exceeds ``onset_fraction``
+    of its maximum (which sleeper-passing ripple of ~2 % can trigger at once); the reference peak is the largest |F - F_ref| within ``window_s`` after the onset
     (default: to the end of the record); the attenuation time runs from that peak until
     |F - F_ref| stays below ``threshold`` x peak up to the end of the window. ``window_s`` keeps
     the next wheel's passage over the same excitation out (its force reaches this wheel through
@@ -80,7 +87,9 @@ def attenuation_time_s(t: np.ndarray, F: np.ndarray, F_ref: float, threshold: fl
     peak_all = dev.max()
     if peak_all <= 0:
         return float("nan")
-    onset = int(np.argmax(dev > onset_fraction * peak_all))
+    onset = int(np.searchsorted(t, onset_s)) if onset_s is not None else int(np.argmax(dev > onset_fraction * peak_all))
+    if onset >= len(dev) - 1:
+        return float("nan")
     end = len(dev)
     if window_s is not None and window_s > 0:
         end = min(end, int(np.searchsorted(t, t[onset] + window_s)))
@@ -96,19 +105,48 @@ def attenuation_time_s(t: np.ndarray, F: np.ndarray, F_ref: float, threshold: fl
 
 def time_metrics(t: np.ndarray, force_N: np.ndarray, wheelset_m: np.ndarray, frame_acc_m_per_s2: np.ndarray,
                  static_force_N: float, window_s: float | None = None,
-                 wheelset_acc_m_per_s2: np.ndarray | None = None) -> dict[str, float]:
+                 wheelset_acc_m_per_s2: np.ndarray | None = None, start_s: float = 0.0,
+                 onset_s: float | None = None) -> dict[str, float]:
     """Peak wheel-rail force [N], peak wheelset displacement from its initial (static) value [m],
     peak bogie-frame acceleration [g], force attenuation time [s] (within ``window_s``) and peak
     wheelset (axle-box) acceleration [g] (NaN without ``wheelset_acc_m_per_s2``): the second
-    reading of what a paper calls "frame acceleration"."""
-    wa = np.nan if wheelset_acc_m_per_s2 is None else float(np.max(np.abs(wheelset_acc_m_per_s2)) / G_M_PER_S2)
+    reading of what a paper calls "frame acceleration". The peaks are taken from ``start_s`` on
+    (the run-in and, for a local rail excitation, the time before it reaches the wheel are left
+    out: the start-up transient from the standing to the moving equilibrium is not the response
+    to the excitation); the attenuation starts at ``onset_s`` where the excitation's arrival is known."""
+    i0 = min(int(np.searchsorted(t, start_s)), len(t) - 1)
+    wa = np.nan if wheelset_acc_m_per_s2 is None else float(np.max(np.abs(wheelset_acc_m_per_s2[i0:])) / G_M_PER_S2)
     return {
-        "peak_wheel_rail_force_N": float(np.max(force_N)),
-        "peak_wheelset_displacement_m": float(np.max(np.abs(wheelset_m - wheelset_m[0]))),
-        "peak_frame_acceleration_g": float(np.max(np.abs(frame_acc_m_per_s2)) / G_M_PER_S2),
-        "force_attenuation_time_s": attenuation_time_s(t, force_N, static_force_N, window_s=window_s),
+        "peak_wheel_rail_force_N": float(np.max(force_N[i0:])),
+        "peak_wheelset_displacement_m": float(np.max(np.abs(wheelset_m[i0:] - wheelset_m[0]))),
+        "peak_frame_acceleration_g": float(np.max(np.abs(frame_acc_m_per_s2[i0:])) / G_M_PER_S2),
+        "force_attenuation_time_s": attenuation_time_s(t[i0:], force_N[i0:], static_force_N, window_s=window_s,
+                                                       onset_s=onset_s),
         "peak_wheelset_acceleration_g": wa,
     }
+
+
+LOCAL_RAIL_EXCITATIONS = ("harmonic", "dip", "bump", "joint")
+
+
+def excitation_onset_s(v, wheel: int) -> float | None:
+    """When a local rail excitation (harmonic, dip, bump, joint: it starts at ``start_m`` ahead of
+    the leading wheel, workbench.inputs.excitation.rail_extent_m) reaches ``wheel`` [s]; None for
+    distributed or no rail excitation, a wheel with its own irregularity, or a standing vehicle."""
+    from ..inputs.excitation import rail_extent_m
+    from ..inputs.params import ExcitationParams, build
+    exc = v.config.get("excitation", {}) if isinstance(v.config, dict) else {}
+    if exc.get("kind", "smooth") not in LOCAL_RAIL_EXCITATIONS:
+        return None
+    own = [exc.get(k, {}).get("kind", "none") for k in ("wheel", f"wheel_{wheel + 1}") if isinstance(exc.get(k), dict)]
+    if any(kd not in ("none", "") for kd in own):
+        return None
+    speed = float(v.model["speed"])
+    if speed <= 0:
+        return None
+    s_begin, _ = rail_extent_m(build(ExcitationParams, exc, "excitation"), 0.0, 0.0)
+    x = np.asarray(v.model["wheel_initial_position"], dtype=float)
+    return max(0.0, float((s_begin - (x[wheel] - x[0])) / speed))
 
 
 def next_wheel_delay_s(v, wheel: int) -> float | None:
@@ -238,6 +276,7 @@ def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = No
     lo, hi = third_octave_Hz or tuple(cs.get("third_octave_Hz", (20.0, 2000.0)))
     desc, partners = resolve_baseline(rf, baseline)
     window = cs.get("window", "hann")
+    run_in = float(cs.get("run_in_s", 0.0))          # the analysed record starts here (every quantity)
     ma = rf.model_axis
     fs_min = min(v.fs_Hz for v in rf.variants)
     tob = third_octave_bands(lo, min(hi, 0.5 * fs_min))
@@ -252,12 +291,18 @@ def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = No
     for i, v in enumerate(rf.variants):
         x, _ = signal(v, output, wheel)
         fs = v.fs_Hz
-        f, p = psd(x, fs, window=window)
+        i_run = int(np.searchsorted(v.time_s, run_in))
+        if len(x) - i_run < 16:
+            raise RailbenchInputError("compare.run_in_s", run_in, f"allowed: a run-in that leaves at least 16 "
+                                      f"samples of the {v.time_s[-1]:g} s record of variant {v.label!r}")
+        f, p = psd(x[i_run:], fs, window=window)
         F = v.results["wheel_rail_force"][:, wheel]
+        onset = excitation_onset_s(v, wheel)
         tm = time_metrics(v.time_s, F, v.results["vehicle_displacement"][:, 6 + wheel],
                           v.results["vehicle_acceleration"][:, 2], float(v.model["static_wheel_load"][wheel]),
                           window_s=next_wheel_delay_s(v, wheel),
-                          wheelset_acc_m_per_s2=v.results["vehicle_acceleration"][:, 6 + wheel])
+                          wheelset_acc_m_per_s2=v.results["vehicle_acceleration"][:, 6 + wheel],
+                          start_s=max(run_in, onset or 0.0), onset_s=None if onset is None else max(run_in, onset))
         metric[i] = [tm[k] for k in TIME_METRICS]
         pp[i] = np.nan if v.pinned_pinned_Hz is None else v.pinned_pinned_Hz
         edges = {**named_bands(v.pinned_pinned_Hz), **extra}
@@ -315,6 +360,7 @@ def compare_file(rf, output: str = "wheel_rail_force", baseline: str | None = No
                 "model": ("variant", [v.group_label(ma) for v in rf.variants], {"units": "-"}),
                 "baseline": ("variant", [labels[j] if j is not None else "" for j in partners], {"units": "-"})},
         attrs={"output": output, "units": unit, "wheel": wheel + 1, "baseline": desc, "psd_window": window,
+               "run_in_s": run_in,
                "model_axis": ma or "", "level_reference": ref, "level_reference_unit": unit})
 
 

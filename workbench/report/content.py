@@ -389,9 +389,11 @@ def _bands(rf, tables: dict) -> Section | None:
                             num(mv(v, "peak_wheelset_acceleration_g"), ".3f"),
                             num(mv(v, "force_attenuation_time_s"), ".2f", 1e3)]
                            for v, m in zip(t["variant"].values, t["model"].values)],
-                          f"Time-domain metrics of wheel {t.attrs['wheel']} (wheelset displacement from its initial "
-                          "static value; attenuation time: from the first force peak until |F - F_static| stays "
-                          "below 10 % of it; n/a when it never settles within the record)."))
+                          f"Time-domain metrics of wheel {t.attrs['wheel']} (from the moment a local rail "
+                          "excitation reaches it, and after the study's run-in; wheelset displacement from its "
+                          "initial static value; attenuation time: from the largest force peak before the next "
+                          "wheel reaches the same rail position until |F - F_static| stays below 10 % of it; n/a "
+                          "when it never settles in that window)."))
     return s
 
 

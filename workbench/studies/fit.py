@@ -711,7 +711,8 @@ def _variant_data(batch, arrays: dict, i: int, key: str, member: int, receptance
              "speed": np.array(cfg.run.speed_m_per_s)}
     v = VariantData(label=cfg.label, batch="fit", row=i, rail_model=cfg.rail.model,
                     levels={"model": key, "member": str(member)}, time_s=np.arange(T) * batch.decim * batch.dt_s,
-                    results=res, units=units, model=model, batch_attrs={}, layers=[], config={})
+                    results=res, units=units, model=model, batch_attrs={}, layers=[],
+                    config={"excitation": to_dict(cfg.excitation)})       # the excitation's onset (compare)
     v.pinned_pinned_Hz = (pinned_pinned_estimate_Hz(cfg.rail.layers[0], batch.geom.sleeper_spacing_m)
                           if receptance is None else pinned_pinned_of(cfg, receptance))
     return v
@@ -787,7 +788,8 @@ def _metric_values(items: list[tuple[Any, dict, int]], keys: list[str], members:
         vals = {}
         for t in targets:
             if t.metric == "force_amplitude_N":
-                vals[_metric_id(t)] = force_amplitude_N(v, float(t.frequency_Hz), wheel=wheel)
+                vals[_metric_id(t)] = force_amplitude_N(v, float(t.frequency_Hz), wheel=wheel,
+                                                        run_in_s=float(compare.get("run_in_s", 0.0)))
             else:
                 vals[t.metric] = claim_value(table, v.label, t.metric)
         out.append(vals)

@@ -39,9 +39,10 @@ CLOSE_PP = 5.0
 DEFAULT_TOLERANCE = {"change": 3.0, "value": 0.25}    # percentage points (change), relative (value)
 
 
-def force_amplitude_N(v, f_Hz: float, wheel: int = 0, window: float = 0.05) -> float:
-    """Largest Hann-corrected amplitude of the wheel force within f (1 +- window)."""
-    x = v.results["wheel_rail_force"][:, wheel]
+def force_amplitude_N(v, f_Hz: float, wheel: int = 0, window: float = 0.05, run_in_s: float = 0.0) -> float:
+    """Largest Hann-corrected amplitude of the wheel force within f (1 +- window), from the
+    study's run-in (``[compare] run_in_s``) on."""
+    x = v.results["wheel_rail_force"][int(np.searchsorted(v.time_s, run_in_s)):, wheel]
     f, a = amplitude_spectrum(x, v.fs_Hz)
     sel = (f >= f_Hz * (1 - window)) & (f <= f_Hz * (1 + window))
     return float(a[sel].max()) if sel.any() else float("nan")
@@ -50,7 +51,7 @@ def force_amplitude_N(v, f_Hz: float, wheel: int = 0, window: float = 0.05) -> f
 def _metric(ds, v, claim: dict) -> float:
     m = claim["metric"]
     if m == "force_amplitude_N":
-        return force_amplitude_N(v, float(claim["frequency_Hz"]))
+        return force_amplitude_N(v, float(claim["frequency_Hz"]), run_in_s=float(ds.attrs.get("run_in_s", 0.0)))
     return claim_value(ds, v.label, m)
 
 

@@ -29,6 +29,8 @@ class CompareSection:
                                      (20.0, 2000.0), item=float, item_ge=0.0)
     wheel: int = f("1", "wheel whose signals are compared (1 = leading)", 1, ge=1, le=4)
     window: str = f("-", "spectral window", "hann", choices=("hann", "boxcar"))
+    run_in_s: float = f("s", "the analysed record starts here: spectra, bands and time-domain metrics leave "
+                        "out the start-up transient from the standing to the moving equilibrium", 0.0, ge=0.0, le=100.0)
 
     def __post_init__(self) -> None:
         tob = self.third_octave_Hz
