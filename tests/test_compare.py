@@ -175,3 +175,22 @@ def test_boxcar_band_energy_does_not_depend_on_where_the_transient_falls():
                 assert abs(band_rms(f, p, 0.0, fs / 2) ** 2 / np.var(x) - 1) < 1e-6   # trapezoid vs sum
     assert abs(rms["boxcar", 0.02] / rms["boxcar", 0.2] - 1) < 0.01
     assert rms["hann", 0.02] / rms["hann", 0.2] < 0.5
+
+
+@pytest.mark.parametrize("f0, between", [(185.06, True), (616.9, True), (586.0, False)])
+def test_force_amplitude_of_a_sine_between_bins(f0, between):
+    """Oracle: a sinusoid of amplitude A. Between the record's FFT bins the Hann window's
+    scalloping reads it up to 15 % low (0.876 at 185.06 Hz, 0.850 at 616.9 Hz in 0.5 s at
+    10 kHz: the reviewer's figures; 586 Hz falls on a bin); force_amplitude_N reads the 8x
+    zero-padded spectrum, within 0.5 % of A wherever the frequency falls."""
+    from types import SimpleNamespace
+
+    from workbench.studies.paper import force_amplitude_N
+    fs, T, A = 10000.0, 0.5, 1000.0
+    t = np.arange(0, T, 1 / fs)
+    F = 54e3 + A * np.sin(2 * math.pi * f0 * t + 0.3)
+    v = SimpleNamespace(results={"wheel_rail_force": F[:, None]}, time_s=t, fs_Hz=fs)
+    assert force_amplitude_N(v, f0) == pytest.approx(A, rel=5e-3)
+    f, a = amplitude_spectrum(F, fs)
+    raw = a[(f >= f0 * 0.95) & (f <= f0 * 1.05)].max()
+    assert (raw < 0.9 * A) if between else (raw == pytest.approx(A, rel=1e-3))

@@ -36,11 +36,16 @@ from scipy.signal import welch
 G_M_PER_S2 = 9.80665   # standard acceleration of gravity (ISO 80000-3), the "g" of accelerations in g
 
 
-def amplitude_spectrum(x: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
+def amplitude_spectrum(x: np.ndarray, fs: float, oversample: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Hann-corrected single-sided amplitude spectrum (a sinusoid on a bin centre peaks at its
+    amplitude). ``oversample`` > 1 zero-pads to that many times the record: the spectrum of the
+    same window on a finer grid, so that a peak between bins is not read up to 15 % low (the Hann
+    window's scalloping loss at half a bin)."""
     x = np.asarray(x, dtype=float)
     w = np.hanning(len(x))
-    X = np.fft.rfft((x - x.mean()) * w)
-    return np.fft.rfftfreq(len(x), 1.0 / fs), np.abs(X) / (w.sum() / 2.0)
+    n = len(x) * max(1, int(oversample))
+    X = np.fft.rfft((x - x.mean()) * w, n=n)
+    return np.fft.rfftfreq(n, 1.0 / fs), np.abs(X) / (w.sum() / 2.0)
 
 
 def psd(x: np.ndarray, fs: float, segment_s: float | None = None, window: str = "hann") -> tuple[np.ndarray, np.ndarray]:

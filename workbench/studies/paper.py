@@ -41,9 +41,10 @@ DEFAULT_TOLERANCE = {"change": 3.0, "value": 0.25}    # percentage points (chang
 
 def force_amplitude_N(v, f_Hz: float, wheel: int = 0, window: float = 0.05, run_in_s: float = 0.0) -> float:
     """Largest Hann-corrected amplitude of the wheel force within f (1 +- window), from the
-    study's run-in (``[compare] run_in_s``) on."""
+    study's run-in (``[compare] run_in_s``) on, on an 8x zero-padded grid (a peak between the
+    record's bins is read within 0.3 %, not up to 15 % low)."""
     x = v.results["wheel_rail_force"][int(np.searchsorted(v.time_s, run_in_s)):, wheel]
-    f, a = amplitude_spectrum(x, v.fs_Hz)
+    f, a = amplitude_spectrum(x, v.fs_Hz, oversample=8)
     sel = (f >= f_Hz * (1 - window)) & (f <= f_Hz * (1 + window))
     return float(a[sel].max()) if sel.any() else float("nan")
 
