@@ -543,6 +543,7 @@ def test_railbench_fit_writes_the_sensitivity_and_both_web_scans_and_the_report_
     assert r.exit_code == 0, r.output
     html = (tmp_path / "rep" / "tiny-fit.html").read_text()
     assert '<section id="implications">' in html and "What the paper&#39;s numbers imply" in html
+    assert "of 2 checkable statement(s) agree with ours" in html       # both claims can agree or not
     assert "within ±50 % (close)" in html
     for fig in ("implications-web-scan", "implications-sensitivity"):
         assert (tmp_path / "rep" / "tiny-fit_figures" / f"{fig}.png").is_file(), fig

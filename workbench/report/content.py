@@ -93,7 +93,16 @@ def _summary(rf, tables: dict, claims: list[dict]) -> Section:
                              f"({rec.labels[hi]}), a spread of {fr[hi] - fr[lo]:.1f} Hz{edge}.")
     if claims:
         n_ok = sum(c["verdict"] == "agrees" for c in claims)
-        diffs.append(f"seed paper: {n_ok} of {len(claims)} statement(s) agree with ours (see below).")
+        checkable = [c for c in claims if c["verdict"] in ("agrees", "disagrees")]
+        others = len(claims) - len(checkable)
+        n_file = len(rf.paper.get("claims", [])) if rf.paper else len(claims)
+        text = f"seed paper: {n_ok} of {len(checkable)} checkable statement(s) agree with ours"
+        extra = []
+        if others:
+            extra.append(f"{others} without a verdict (figure only, inconclusive or not comparable)")
+        if n_file > len(claims):
+            extra.append(f"{n_file - len(claims)} need models this size of the study does not run")
+        diffs.append(text + (f"; {'; '.join(extra)}" if extra else "") + " (see below).")
     if diffs:
         s.blocks.append(Para("Largest differences between models:" if len(model_names(rf)) > 1 or rec is not None
                              else "Largest differences between variants:"))
