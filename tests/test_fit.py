@@ -965,3 +965,15 @@ def test_plausibility_reads_only_the_models_the_targets_use():
     verdicts = F.plausibility(best, spec)
     assert {v["model"] for v in verdicts} <= set(spec.model_keys())
     assert {v["quantity"] for v in verdicts} >= {PAD, "web_cut_on_Hz"}
+
+
+def test_a_change_of_the_metrics_definitions_changes_the_fit_hash(monkeypatch):
+    """Oracle: the reuse rule (a fit document is reused only when it was made from the same
+    specification, input and metric definitions): raising compare.METRICS_VERSION changes
+    spec_hash, so documents computed with an older definition are not reused silently."""
+    import workbench.analysis.compare as C
+    models = {"single": _tiny("single"), "double": _tiny("double")}
+    spec = F.parse_fit_spec(_doc(), models)
+    before = F.spec_hash(spec, models)
+    monkeypatch.setattr(C, "METRICS_VERSION", C.METRICS_VERSION + 1)
+    assert F.spec_hash(spec, models) != before

@@ -33,6 +33,11 @@ import math
 import numpy as np
 from scipy.signal import welch
 
+# Raised whenever a metric's definition changes (what is measured, over which part of the record),
+# so that fit documents made with the old definition are not reused (workbench.studies.fit.spec_hash).
+# 2: time-domain metrics from the excitation's arrival and the study's run-in (2026-12-19).
+METRICS_VERSION = 2
+
 G_M_PER_S2 = 9.80665   # standard acceleration of gravity (ISO 80000-3), the "g" of accelerations in g
 
 

@@ -948,8 +948,10 @@ class FitResult:
 
 
 def spec_hash(spec: FitSpec, models: Mapping[str, RunConfig]) -> str:
-    """SHA-256 of the specification and the full input of every model it uses (resume key)."""
-    payload = {"spec": dataclasses.asdict(spec),
+    """SHA-256 of the specification, the full input of every model it uses and the version of the
+    metrics' definitions (resume and reuse key)."""
+    from ..analysis.compare import METRICS_VERSION
+    payload = {"metrics_version": METRICS_VERSION, "spec": dataclasses.asdict(spec),
                "models": {k: {s: to_dict(getattr(models[k], s)) for s in ("vehicle", "track", "rail", "contact",
                                                                          "excitation", "run")}
                           for k in spec.model_keys()}}
