@@ -977,3 +977,37 @@ def test_a_change_of_the_metrics_definitions_changes_the_fit_hash(monkeypatch):
     before = F.spec_hash(spec, models)
     monkeypatch.setattr(C, "METRICS_VERSION", C.METRICS_VERSION + 1)
     assert F.spec_hash(spec, models) != before
+
+
+def test_conflict_sentences_say_only_what_the_evaluations_show():
+    """Oracle: the report's "agrees" (|residual| <= 1 tolerance) and the evaluations at hand.
+    (1) A metric that could not be computed (NaN) fails an inequality target instead of meeting
+    it (min(0, nan) was 0); (2) a claim met within its tolerance one parameter at a time is no
+    conflict (7 .. 8.5 % against +9 +- 3); (3) the two web kinds are judged each on its own: a
+    claim that neither kind meets inside the cross-section's range is named even though the
+    paper's value lies between them; (4) separate intervals where a scan meets the claim are
+    named separately (not one interval spanning the range); (5) an inequality's shortfall is
+    |r| - 1 tolerances; (6) without scans no sentence mentions them."""
+    from workbench.studies.fit_run import conflicts, web_range_conflicts
+    spec = F.parse_fit_spec(_doc(parameters=[{"path": PAD, "lower": 3e7, "upper": 3e8, "scale": "log", "unit": "N/m"}]),
+                            {"single": _tiny("single"), "double": _tiny("double")})
+    t = spec.targets[0]
+    inc = dataclasses.replace(t, expect="increase", min_effect=1.0, paper=None)
+    assert math.isnan(inc.residual(float("nan"))) and math.isnan(t.residual(float("nan")))
+    sens = [{"target": t.name, "parameter": PAD, "values": [3e7, 6e7, 1.5e8, 3e8], "ours": [7.0, 7.5, 8.0, 8.5],
+             "span": 1.5, "per_decade": 1.5, "goal": 9.0, "slope_unit": "% per decade"}]
+    assert conflicts(spec, sens, [], None, {PAD: 9.5e7}) == []
+    far = [dict(sens[0], ours=[1.0, 2.0, 3.0, 4.0])]
+    (text,) = conflicts(spec, far, [], None, {PAD: 9.5e7})
+    assert "web scan" not in text
+    f = [1000.0, 2154.0, 4642.0, 10000.0]
+    ranges = {"web_cut_on": {"status": "derived", "lower": 4320.0, "upper": 5200.0}}
+    scans = [{"web_kind": "continuous", "web_cut_on_Hz": f, "ours": [[12.0], [9.0], [5.2], [9.5]]},
+             {"web_kind": "discrete", "web_cut_on_Hz": f, "ours": [[20.0], [18.0], [13.4], [13.0]]}]
+    (w,) = web_range_conflicts(spec, scans, ranges)
+    assert "continuous-web scan between 1 and 4.3 kHz; continuous-web scan between 5.2 and 10 kHz" in w
+    assert "between 1 and 10 kHz" not in w and "discrete" not in w.split("only outside")[1]
+    missed = {"targets": [{"claim": t.name, "ours": -0.5, "residual": -1.5}]}
+    spec_inc = dataclasses.replace(spec, targets=(inc,))
+    (text,) = conflicts(spec_inc, [dict(sens[0], target=inc.name, ours=[-2.0, -1.0, -0.5, 0.0])], [], missed, {PAD: 9.5e7})
+    assert "0.50 tolerances short of the paper's ≥ +1 % (increase)" in text

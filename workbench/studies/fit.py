@@ -184,6 +184,12 @@ class FitTarget:
         return f"within ±{self.tolerance:g} {u} (close)"
 
     def residual(self, ours: float) -> float:
+        """(ours - goal) / tolerance for a number; for an inequality 0 where it holds, else the
+        distance beyond its edge in tolerances plus 1 (so |r| <= 1 is the report's "agrees"). NaN
+        where ``ours`` is not finite (a metric that could not be computed fails the member; it
+        used to count as an inequality met, min(0, nan) = 0)."""
+        if not math.isfinite(ours):
+            return float("nan")
         if self.expect == "increase":
             return min(0.0, (ours - self.min_effect) / self.tolerance - 1.0)
         if self.expect == "decrease":
@@ -889,8 +895,9 @@ def evaluate(spec: FitSpec, models: Mapping[str, RunConfig], X: np.ndarray,
 
 def fix_time_steps(spec: FitSpec, models: Mapping[str, RunConfig]) -> dict[str, RunConfig]:
     """``models`` with ``run.time_step_s`` fixed where it was automatic (0): the automatic step of
-    one batch holding the model at every corner of the parameter box (2^N corners for N <= 4,
-    else the 2N one-at-a-time extremes and the centre), found by workbench.engine.runner.prepare (static
+    one batch holding the model at every corner of the parameter box (all 2^N corners for N <= 6;
+    above, 64 corners drawn with the fit's seed besides the 2N one-at-a-time extremes and the
+    centre: the extremes alone missed the stiffest corners, whose members were then refused), found by workbench.engine.runner.prepare (static
     solves and stability estimates, no time integration). A fixed step makes each member's
     metrics independent of the rest of its generation. ``fit.time_step_share`` lowers the share of
     the smallest limit the step takes (default 0.8): the exact amplification check is skipped above
@@ -899,12 +906,14 @@ def fix_time_steps(spec: FitSpec, models: Mapping[str, RunConfig]) -> dict[str, 
 
     from ..engine.runner import prepare
     N = spec.n_parameters
-    if N <= 4:
+    if N <= 6:
         U = np.array(list(itertools.product((0.0, 1.0), repeat=N)))
     else:
         U = np.full((2 * N + 1, N), 0.5)
         for j in range(N):
             U[2 * j, j], U[2 * j + 1, j] = 0.0, 1.0
+        corners = np.random.default_rng(spec.seed).integers(0, 2, size=(64, N)).astype(float)
+        U = np.vstack([U, np.ones((1, N)), np.zeros((1, N)), corners])
     X = spec.to_physical(U)
     out = dict(models)
     for key in spec.model_keys():

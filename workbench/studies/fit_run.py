@@ -117,8 +117,8 @@ def web_range_conflicts(spec, scans: list[dict], ranges: dict | None = None) -> 
     lo, hi = float(r["lower"]), float(r["upper"])
     out = []
     for i, t in enumerate(spec.targets):
-        reach_any, vals, reach_where = False, [], []
-        for sc in scans:
+        met_inside, vals, reach_where = False, [], []
+        for sc in scans:             # each web kind on its own: a kind is a model choice, nothing lies between them
             f = np.asarray(sc["web_cut_on_Hz"], float)
             y = np.asarray([row[i] for row in sc["ours"]], float)
             ok = np.isfinite(f) & np.isfinite(y) & (f > 0)
@@ -128,13 +128,23 @@ def web_range_conflicts(spec, scans: list[dict], ranges: dict | None = None) -> 
             order = np.argsort(f)
             f, y = f[order], y[order]
             at = np.concatenate([[lo, hi], f[(f > lo) & (f < hi)]])
-            at = at[(at >= f[0]) & (at <= f[-1])]
-            vals.extend(float(v) for v in np.interp(np.log(at), np.log(f), y))
-            hits = [fv for j in range(len(f) - 1) if _met(t, [y[j], y[j + 1]]) for fv in (f[j], f[j + 1])]
-            if hits:
-                reach_any = True
-                reach_where.append(f"{sc['web_kind']}-web scan between {min(hits) / 1e3:.2g} and {max(hits) / 1e3:.2g} kHz")
-        if not reach_any or not vals or _met(t, vals):
+            at = np.sort(at[(at >= f[0]) & (at <= f[-1])])
+            inside = [float(v) for v in np.interp(np.log(at), np.log(f), y)]
+            vals.extend(inside)
+            if inside and any(_met(t, inside[j:j + 2]) for j in range(max(1, len(inside) - 1))):
+                met_inside = True
+            runs: list[list[float]] = []            # scan intervals where the claim is met, merged where they touch
+            for j in range(len(f) - 1):
+                if _met(t, [y[j], y[j + 1]]):
+                    if runs and runs[-1][1] == f[j]:
+                        runs[-1][1] = f[j + 1]
+                    else:
+                        runs.append([f[j], f[j + 1]])
+            for a, b in runs:        # the parts outside the range (inside it the interpolation above decides)
+                for a2, b2 in ((a, min(b, lo)), (max(a, hi), b)):
+                    if b2 > a2:
+                        reach_where.append(f"{sc['web_kind']}-web scan between {a2 / 1e3:.2g} and {b2 / 1e3:.2g} kHz")
+        if not reach_where or not vals or met_inside:
             continue
         out.append(f"{t.name}: with a web inside the cross-section's cut-on range ({lo / 1e3:.3g}–{hi / 1e3:.3g} kHz, "
                    f"SAFE on 60 kg/m sections) the web scans give {min(vals):+.3g} .. {max(vals):+.3g} {t.unit} "
@@ -161,16 +171,20 @@ def conflicts(spec, sens: list[dict], scans: list[dict], fit_doc: dict | None, r
             res = next((x for x in fit_doc["targets"] if x["claim"] == t.name), None)
             if res is not None and abs(res["residual"]) <= 1.0:
                 continue
-        reach = t.reachable(vals)
+        reach = _met(t, vals)        # within tolerance somewhere, or the number crossed
         if reach and fit_doc is None:
             continue
+        kinds = [s_["web_kind"] for s_ in scans]
+        where = "one parameter at a time" + (f" and along the web scans ({' and '.join(kinds)})" if kinds else "")
         if res is not None:          # the fit decides; the one-at-a-time envelope is context
-            s = (f"{t.name}: not met at the best fit ({res['ours']:+.3g} {unit}, {res['residual']:+.2f} tolerances "
-                 f"from the paper's {t.goal_text}); one parameter at a time and along the web scans it spans "
+            r = float(res["residual"])
+            off = (f"{abs(r) - 1.0:.2f} tolerances short of the paper's {t.goal_text}" if t.expect is not None
+                   else f"{r:+.2f} tolerances from the paper's {t.goal_text}")
+            s = (f"{t.name}: not met at the best fit ({res['ours']:+.3g} {unit}, {off}); {where} it spans "
                  f"{lo:+.3g} .. {hi:+.3g} {unit}" + ("" if reach else ", not reaching the paper's value either"))
         else:
             s = (f"{t.name}: the paper's {t.goal_text} lies outside everything found across the ranges "
-                 f"({lo:+.3g} .. {hi:+.3g} {unit}, one parameter at a time and the web scans of both kinds)"
+                 f"({lo:+.3g} .. {hi:+.3g} {unit}, {where})"
                  if not reach else
                  f"{t.name}: the paper's {t.goal_text} is inside the one-at-a-time envelope "
                  f"({lo:+.3g} .. {hi:+.3g} {unit}) but not met together with the other claims at the best fit")
