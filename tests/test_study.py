@@ -490,3 +490,16 @@ def test_sweep_labels_stay_distinct_for_close_values():
                                    '\n[sweep]\n"track.pad_stiffness_N_per_m" = [4.0e7, 4.0000001e7, 6.0e7]\n')
     labels = [v.label for v in variants]
     assert labels == ["pad_stiffness_N_per_m=4e+07", "pad_stiffness_N_per_m=40000001.0", "pad_stiffness_N_per_m=6e+07"]
+
+
+@pytest.mark.parametrize("size", ["quick", "full"])
+def test_every_shipped_study_loads_and_passes_the_preflight(size):
+    """Oracle: the study-file rules (docs/studies.md) and the engine's preflight (sizes, shared
+    batch fields): every study under studies/ loads at both sizes and every batch of it is
+    accepted by `study show`'s checks, so none fails only when a user runs it."""
+    from workbench.studies.study import list_studies, load_study
+    from workbench.studies.study_run import check_study
+    names = list_studies()
+    assert {"paper-harmonic", "paper-polygon", "paper-random", "receptance-models", "harmonic-dip-position"} <= set(names)
+    for name in names:
+        check_study(load_study(name, size))
