@@ -174,7 +174,7 @@ def build_kernels(n_layers: int):
             o_force[v, idx, j] += w * (wheel_scr[v, WS_P, j])
             o_wr[v, idx, WR_DISP, j] += w * (wd + wheel_scr[v, WS_LOCAL, j])   # the whole deflection
             o_wr[v, idx, WR_ACC, j] += w * (wa)
-            o_wr[v, idx, WR_REL, j] += w * (wd - wf)
+            o_wr[v, idx, WR_REL, j] += w * (wd + wheel_scr[v, WS_LOCAL, j] - wf)   # the local part is the head's
         for layer in ti.static(range(n_layers)):
             for o in range(obs_dof.shape[1]):
                 o_obs[v, idx, 0, layer, o] += w * (st[v, STATE_X, obs_dof[layer, o]])

@@ -92,7 +92,9 @@ WS_RAIL_A = 4      # rail (head) acceleration under the wheel, modes only, m/s^2
 WS_FOOT_Z = 5      # foot displacement under the wheel, modes only, m (modal kernel, double beam)
 WS_LOCAL = 6       # c P: the rail's local deflection under the wheel that its DOFs do not carry (residual
                    # compliance of the modal rail, interior compliance of the FE element, m/N, times the force), m
-N_WS = 7
+WS_LOCAL_REL = 7   # the head-minus-foot part of WS_LOCAL (double beam: c_rel P of the modal rail; the FE
+                   # element's interior compliance is the head's alone, so there it equals WS_LOCAL), m
+N_WS = 8
 
 # diag [V, 10] int32
 DG_STATUS = 0      # -1 running, else the step at which divergence was detected

@@ -14,6 +14,7 @@ Array layouts (f64 unless noted; V variants, NM modes, Ns sleepers, see kernels.
     apar      [V, 3, nS, Ns]        their omega^2 (1/s^2), damping (1/s), sleeper coefficient (1/sqrt(kg))
     atab      [V, nS*nL*2, Ns, nT+1]  their shapes over one bay (A, B rows per set and layer), 1/sqrt(kg)
     cres      [V, n_c]              residual compliance left at a wheel at x = i l_s / nT, m/N
+    crel      [V, n_c]              its head-minus-foot part (double beam; zero for a single one), m/N
     wpsi      [V, 4 (1 + nF), Ns]   shapes at the wheels (work array): set 0 on the head, then the nF
                                     sets' foot shapes of a double beam (outputs), 1/sqrt(kg)
     obs_psi   [V, nS*nL, n_obs, Ns] set shapes per layer at the observation points, 1/sqrt(kg)
@@ -46,7 +47,7 @@ from .integrator import zhai_predict
 from .layout import (DG_STATUS, SC_LS, SC_ETA_X0, SC_G, SC_NORM0, SC_NORM1, SC_SPEED, SC_WHEEL_DS,
                      SCR_FOLD_D_H, SCR_FOLD_D_P, SCR_FOLD_V_H, SCR_FOLD_V_P, SCR_LOAD_H, SCR_LOAD_P,
                      SCR_PAD_F, SCR_PROJ_H, SCR_PROJ_P, SCR_W_H, SCR_W_P, SCR_WV_H, SCR_WV_P, STATE_A,
-                     STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA, WS_FOOT_Z, WS_LOCAL, WS_P, WS_RAIL_A,
+                     STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA, WS_FOOT_Z, WS_LOCAL, WS_LOCAL_REL, WS_P, WS_RAIL_A,
                      WS_RAIL_Z, WS_X)
 from .modal_augmentation import (augmentation_accelerations, augmentation_at_wheels,
                                  fold_augmentation, shapes_at_wheels)
@@ -138,7 +139,8 @@ def build_kernels(settings: KernelSettings):
                       sl_half: ti.template(), sl_half_t: ti.template(), fold_idx: ti.template(),
                       fold_sign: ti.template(), eta_r: ti.template(), eta_w: ti.template(),
                       scratch: ti.template(), wheel_scr: ti.template(), aug: ti.template(), apar: ti.template(),
-                      atab: ti.template(), cres: ti.template(), wpsi: ti.template(), L: ti.f64, dx: ti.f64):
+                      atab: ti.template(), cres: ti.template(), crel: ti.template(), wpsi: ti.template(),
+                      L: ti.f64, dx: ti.f64):
         speed = scal[v, SC_SPEED]
         for j in ti.static(range(4)):
             wheel_scr[v, WS_X, j] = wheel_x0[v, j] + speed * t
@@ -173,13 +175,17 @@ def build_kernels(settings: KernelSettings):
             eta = table_1d(eta_r, v, xw, scal[v, SC_ETA_X0], dx) + table_wheel(eta_w, v, j, s, scal[v, SC_WHEEL_DS])
             delta = veh[v, STATE_X, 6 + j] - wr[j] - eta
             c_rem = 0.0
+            c_rel = 0.0
             if ti.static(corr):
                 c_rem = table_1d(cres, v, xw, 0.0, scal[v, SC_LS] / n_tab)
+                if ti.static(n_layers == 2):
+                    c_rel = table_1d(crel, v, xw, 0.0, scal[v, SC_LS] / n_tab)
             wheel_scr[v, WS_RAIL_Z, j] = wr[j]          # kept for the outputs (no second mode sum)
             wheel_scr[v, WS_DELTA, j] = delta
             P = contact_force(delta, scal[v, SC_G], c_rem)
             wheel_scr[v, WS_P, j] = P
             wheel_scr[v, WS_LOCAL, j] = c_rem * P       # the rail's deflection the modes and shapes miss
+            wheel_scr[v, WS_LOCAL_REL, j] = c_rel * P   # ... and its head-minus-foot part
         modal_accelerations(v, rail, rpar, scal, scratch, fold_idx, fold_sign, wheel_scr, L, n_layers,
                             continuous_web, discrete_web, SCR_PROJ_P, SCR_PROJ_H)
         if ti.static(corr):
@@ -228,7 +234,8 @@ def build_kernels(settings: KernelSettings):
             wa += augmentation_at_wheels(v, wpsi, aug, STATE_A, 0, 0)
         rel = ti.Vector([0.0, 0.0, 0.0, 0.0])
         if ti.static(n_layers == 2):
-            rel = wd - ti.Vector([wheel_scr[v, WS_FOOT_Z, j] for j in ti.static(range(4))])
+            rel = wd - ti.Vector([wheel_scr[v, WS_FOOT_Z, j] - wheel_scr[v, WS_LOCAL_REL, j]
+                                  for j in ti.static(range(4))])
             for b in ti.static(range(n_foot_sets)):
                 rel -= augmentation_at_wheels(v, wpsi, aug, STATE_X, b, 4 * (1 + b))
         for j in ti.static(range(4)):
@@ -263,7 +270,7 @@ def build_kernels(settings: KernelSettings):
                 sl_half: F64_2, sl_half_t: F64_2, fold_idx: I32_1, fold_sign: F64_1, obs_sin: F64_2, obs_sl: I32_1,
                 eta_r: F64_2, eta_w: F64_3, scratch: F64_3, wheel_scr: F64_3, diag: I32_2,
                 o_force: F64_3, o_veh: F64_4, o_wr: F64_4, o_obs: F64_5, o_pad: F64_3,
-                aug: F64_4, apar: F64_4, atab: F64_4, cres: F64_2, wpsi: F64_3, obs_psi: F64_4,
+                aug: F64_4, apar: F64_4, atab: F64_4, cres: F64_2, crel: F64_2, wpsi: F64_3, obs_psi: F64_4,
                 rail_flat: F64_2, supp_flat: F64_2, aug_flat: F64_2, L: ti.f64, dx: ti.f64):
         """Steps n0+1 .. n0+count for every variant still running; outputs accumulate (zeroed
         arrays): instantaneous every decim steps, or the centred box average (out_mean = 1).
@@ -276,7 +283,8 @@ def build_kernels(settings: KernelSettings):
                     if n > 0:
                         predict(v, veh, rail_flat, supp_flat, aug_flat, dt, psi, phi)
                     accelerations(v, n * dt, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_half, sl_half_t,
-                                  fold_idx, fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, apar, atab, cres, wpsi, L, dx)
+                                  fold_idx, fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, apar, atab, cres, crel,
+                                  wpsi, L, dx)
                     if n == 0:
                         zhai_start(v, veh, rail_flat, supp_flat, aug_flat)
                     check_vehicle_state(v, n, veh, wheel_scr, diag)

@@ -143,7 +143,9 @@ def run_twin(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, dt
             foot = norm[:, 1, None] * np.einsum("vjk,vk->vj", Sw, q[:, X, 1])
             for b in range(n_sets):
                 foot = foot + np.einsum("vjc,vc->vj", shapes((b * n_layers + 1) * 2, xw), aug[:, X, b])
-            a["o_wr"][:, idx, LY.WR_REL] = wd - foot
+            crel = a["crel"]
+            c_rel = np.stack([np.interp(xw[v], x_c, crel[v]) for v in range(V)])
+            a["o_wr"][:, idx, LY.WR_REL] = wd - foot + c_rel * P      # the local part's head-minus-foot share
         op = a["obs_psi"]
         for layer in range(n_layers):
             d = norm[:, layer, None] * (q[:, X, layer] @ obs_sin.T)

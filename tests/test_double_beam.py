@@ -193,3 +193,36 @@ def test_assembled_matrices_add_each_point_term_as_its_full_gram_product(kind):
         ref = full[np.ix_(np.r_[si, bi], np.r_[si, bi])]
         ref[ns:, ns:] += np.eye(ns) * (tr.subgrade_stiffness_N_per_m if A is K0 else tr.subgrade_damping_N_s_per_m)
         np.testing.assert_allclose(part, ref, rtol=0, atol=1e-14 * np.abs(A).max())
+
+
+@pytest.mark.parametrize("kind", ["continuous", "discrete"])
+def test_head_foot_relative_displacement_under_the_load_is_independent_of_the_mode_count(kind):
+    """Oracle: convergence under mode refinement (the static solution of one load does not depend
+    on how many modes represent it). The head-minus-foot displacement under a point load is the
+    modes' and static-correction shapes' share plus c_rel(x) P, the share of the omitted modes
+    (workbench/model/rail_residual.py: c_rel = c_rem - c_foot). With it the value at NM = 2, 4 and
+    8 L / l_s must equal the one at NM = 32 L / l_s within 1e-3 (measured: <= 1e-4, both web kinds,
+    load above a sleeper and at mid-bay). Without it the modal value misses 0.7-120 % (measured at
+    these mode counts: mid-bay with a continuous web -119 / -93 / -53 %), so the check can fail; the
+    missing share must also shrink as the mode count grows (it is the omitted modes')."""
+    d = configs(rail="double")[0]
+    if kind == "discrete":
+        d = with_override(d, "rail.web.kind", "discrete")
+    P = 1e5
+    for x_load, over_sleeper in ((15 * LS + 0.5 * LS, True), (15 * LS, False)):
+        xl = np.array([x_load])
+        with_c, without_c = [], []
+        for factor in (2, 4, 8, 32):
+            m, x, _ = track_static(d, L, LS, int(factor * L / LS), x_load, P)
+            r = (rail_displacement(m, x, 0, xl) - rail_displacement(m, x, 1, xl))[0]
+            without_c.append(r)
+            with_c.append(r + m.aug.relative_at(xl)[0] * P)
+        ref = with_c[-1]
+        err_with = np.abs(np.array(with_c[:3]) / ref - 1)
+        err_without = np.abs(np.array(without_c[:3]) / ref - 1)
+        assert np.max(err_with) < 1e-3, (kind, x_load, err_with)
+        if kind == "discrete" and over_sleeper:
+            # the discrete web's spring sits at the sleeper, where the shapes are exact: nothing is left
+            assert np.max(err_without) < 1e-6, err_without
+        else:
+            assert np.min(err_without) > 5e-3 and np.all(np.diff(err_without) < 0), (kind, x_load, err_without)

@@ -75,7 +75,7 @@ def smooth_runs(taichi_cpu):
             a = run_batch(b, workers=1).arrays
             G = b.arrays["scal"][0, LY.SC_G] if name == "modal" else b.arrays["fsc"][0, LY.FS_G]
             out[rail, name] = dict(P=a["o_force"][0, :, 0], z_wheel=a["o_veh"][0, :, 0, 6],
-                                   w_rail=a["o_wr"][0, :, LY.WR_DISP, 0], G=G)
+                                   w_rail=a["o_wr"][0, :, LY.WR_DISP, 0], rel=a["o_wr"][0, :, LY.WR_REL, 0], G=G)
     return out
 
 
@@ -106,4 +106,20 @@ def test_modal_and_fe_rails_deflect_alike_under_the_moving_wheel(smooth_runs, ra
     mod = fe.max() - fe.min()
     assert 20e-6 < mod < 40e-6
     assert abs((mo.max() - mo.min()) / mod - 1) < 0.02
+    assert np.max(np.abs(mo - fe)) < 0.02 * mod, (np.max(np.abs(mo - fe)), mod)
+
+
+def test_modal_and_fe_double_rails_compress_the_web_alike_under_the_moving_wheel(smooth_runs):
+    """Two discretisations of one double rail (continuous web): the head-minus-foot displacement
+    under the leading wheel (smooth track, 300 km/h) from the modal rail (3 kHz cutoff; modes,
+    shapes and the local share c_rel P) and from the FE rail (l_s/16; nodes plus the element's
+    interior compliance, the head's alone) must agree in mean within 2 % and at every sample within
+    2 % of the sleeper-passing modulation. Measured 2026-12-24: mean 12.33 (modal) against 12.22
+    (FE l_s/16) and 12.19 um (l_s/32), modulation 42.7 / 42.6 um, largest difference 0.36 um; with
+    the discrete web (not run here) 35.93 against 35.83 um. Before the modal output carried c_rel P
+    it read 8.0 um, a third low (discrete web: 30.1 um, 16 % low)."""
+    mo, fe = smooth_runs["double", "modal"]["rel"], smooth_runs["double", "fe"]["rel"]
+    mod = fe.max() - fe.min()
+    assert np.all(fe > 0) and 20e-6 < mod < 80e-6, (fe.min(), mod)
+    assert abs(mo.mean() / fe.mean() - 1) < 0.02, (mo.mean(), fe.mean())
     assert np.max(np.abs(mo - fe)) < 0.02 * mod, (np.max(np.abs(mo - fe)), mod)

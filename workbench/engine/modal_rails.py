@@ -58,6 +58,7 @@ def kernel_arrays(b) -> dict:
     apar = np.zeros((V, LY.N_AP, n_sets, ns))
     atab = np.zeros((V, n_sets * nl * 2, ns, n_tab + 1))
     cres = np.zeros((V, n_tab * ns + 1))
+    crel = np.zeros((V, n_tab * ns + 1))
     obs_psi = np.zeros((V, n_sets * nl, len(b.obs_x_m), ns))
     for v, (m, st) in enumerate(zip(b.models, b.statics)):
         if m.aug is not None:                        # else: inert zero coordinates (no correction)
@@ -70,6 +71,8 @@ def kernel_arrays(b) -> dict:
                 for layer in range(nl):
                     obs_psi[v, si * nl + layer] = m.aug.shapes_at(si, layer, b.obs_x_m)
             cres[v] = m.aug.cres_m_per_N
+            if m.aug.crel_m_per_N is not None:
+                crel[v] = m.aug.crel_m_per_N
         tr = m.cfg.track
         veh[v, LY.STATE_X] = st.x[:10]
         vpar[v, LY.VP_K:LY.VP_K + 10] = m.veh.stiffness
@@ -125,11 +128,11 @@ def kernel_arrays(b) -> dict:
         scratch=np.zeros((V, LY.N_SCR, ns)), wheel_scr=np.zeros((V, LY.N_WS, 4)), diag=diag,
         o_force=np.zeros((V, n_out, 4)), o_veh=np.zeros((V, n_out, 3, 10)), o_wr=np.zeros((V, n_out, 3, 4)),
         o_obs=np.zeros((V, n_out, 2, nl, n_obs)), o_pad=np.zeros((V, n_out, len(b.obs_sleepers))),
-        aug=aug, apar=apar, atab=atab, cres=cres, wpsi=np.zeros((V, 4 * (1 + n_foot_sets), ns)), obs_psi=obs_psi,
+        aug=aug, apar=apar, atab=atab, cres=cres, crel=crel, wpsi=np.zeros((V, 4 * (1 + n_foot_sets), ns)), obs_psi=obs_psi,
     )
 
 
-STATE_KEYS = ("veh", "vpar", "rail", "rpar", "supp", "scal", "wheel_x0", "aug", "apar", "atab", "cres", "obs_psi")
+STATE_KEYS = ("veh", "vpar", "rail", "rpar", "supp", "scal", "wheel_x0", "aug", "apar", "atab", "cres", "crel", "obs_psi")
 PER_VARIANT_KEYS = STATE_KEYS + ("eta_r", "eta_w", "scratch", "wheel_scr", "diag",
                                  "o_force", "o_veh", "o_wr", "o_obs", "o_pad", "wpsi")
 

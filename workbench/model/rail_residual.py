@@ -38,10 +38,22 @@ The static residual of a wheel load that these shapes do not carry is put in ser
 
     c_rem(x) = (2/L) sum_{k > NM} sin^2(k pi x / L) F_k[0, 0]  -  sum_c psi^0_c(x)^2 / K_c   >= 0
 
+On a double rail the same wheel load also moves the foot through the omitted modes; the foot's
+share, by the same superposition (the foot's row of the flexibility, the shapes' foot tables)::
+
+    c_foot(x) = (2/L) sum_{k > NM} sin^2(k pi x / L) F_k[1, 0]  -  sum_c psi^1_c(x) psi^0_c(x) / K_c
+
+and the head-foot relative displacement under the wheel carries c_rel = c_rem - c_foot times the
+contact force (zero for a single rail; c_foot = 0 with a discrete web, whose layers the omitted
+modes do not couple). F_k[1, 0] falls like k^-4 (both layers' shear in series with the web), so
+its explicit sum over REST_PERIODS alias periods needs no tail.
+
 The first sum uses sum_{k>=1} sin^2(k a)/k^2 = (pi a - a^2)/2 (0 <= a <= pi) for its shear
 asymptote F ~ L^2 / (pi^2 kGA k^2) and an explicit sum of the O(k^-4) rest.
-Tests: tests/test_rail_residual.py (exactness at the sleepers, table interpolation, static
-deflection under a wheel and over a pad against the exact simply supported Timoshenko beam).
+Tests: tests/test_static.py (static deflection under a load anywhere in a bay against an exact
+direct-stiffness solve at every mode count), tests/test_double_beam.py (the head-foot relative
+displacement with c_rel P independent of the mode count), tests/test_fe_time_domain.py (modal
+against FE under the moving wheel).
 """
 
 from __future__ import annotations
@@ -111,6 +123,7 @@ class Augmentation:
     length_m: float
     sleeper_spacing_m: float
     cres_m_per_N: np.ndarray   # [TABLE_POINTS * Ns + 1] c_rem at x = j l_s / TABLE_POINTS, m/N
+    crel_m_per_N: np.ndarray | None = None   # [same] c_rel = c_rem - c_foot (double rail; None: zero), m/N
 
     @property
     def n_sleepers(self) -> int:
@@ -132,6 +145,17 @@ class Augmentation:
         i = np.minimum(np.floor(u).astype(int), len(self.cres_m_per_N) - 2)
         fr = u - i
         return self.cres_m_per_N[i] * (1 - fr) + self.cres_m_per_N[i + 1] * fr
+
+    def relative_at(self, x_m: np.ndarray) -> np.ndarray:
+        """c_rel(x) [m/N], head minus foot per unit wheel load, by linear interpolation (as the kernel)."""
+        x = np.asarray(x_m, dtype=float)
+        if self.crel_m_per_N is None:
+            return np.zeros_like(x)
+        tab = self.crel_m_per_N
+        u = np.clip(x / self.table_dx_m, 0.0, len(tab) - 1.0)
+        i = np.minimum(np.floor(u).astype(int), len(tab) - 2)
+        fr = u - i
+        return tab[i] * (1 - fr) + tab[i + 1] * fr
 
 
 def shapes_from_tables(tab: np.ndarray, L: float, ls: float, x_m: np.ndarray) -> np.ndarray:
@@ -228,4 +252,12 @@ def build_augmentation(rail: RailParams, length_m: float, sleeper_spacing_m: flo
     cres = full - carried
     if np.min(cres) < -1e-3 * np.max(full):
         raise AssertionError(f"residual compliance negative ({np.min(cres):.3g} m/N): shapes inconsistent")
-    return Augmentation(sets=tuple(sets), length_m=L, sleeper_spacing_m=ls, cres_m_per_N=np.maximum(cres, 0.0))
+    cres = np.maximum(cres, 0.0)
+    crel = None
+    if nl == 2:                                           # the foot's share of the same wheel load
+        F10 = static_flexibility(rail, k_rest * np.pi / L)[1, 0]
+        foot = (2 / L) * _sin2_series(F10, k_rest, n_grid)
+        for si, st in enumerate(sets):
+            foot -= np.sum(aug0.shapes_at(si, 1, x) * aug0.shapes_at(si, 0, x) / st.omega2[None, :], axis=1)
+        crel = cres - foot
+    return Augmentation(sets=tuple(sets), length_m=L, sleeper_spacing_m=ls, cres_m_per_N=cres, crel_m_per_N=crel)
