@@ -408,6 +408,17 @@ def main() -> None:
         + " (target: 240 m <= 4.5x)")
     print(f"static correction, modal double rail, V = 8: on {8 * b8.n_steps / t_on:10.0f} vs/s, compiled out "
           f"{8 * b8.n_steps / t_off:10.0f} vs/s, cost per step {100 * (t_on / t_off - 1):+.0f} %")
+    r64, g64 = rows[-1][1], rows[-1][4]
+    c240 = lengths[240.0][0] / c60
+    print()
+    print("issue 13 targets, as read in this run:")
+    for what, value, target, met in (
+            ("kernel throughput per core, V = 64, default output filter", f"{r64:,.0f} vs/s", ">= 230,000 vs/s",
+             r64 >= 230e3),
+            ("share of one core's GEMM rate (same operation count)", f"{100 * g64:.1f} %", ">= 25 %", g64 >= 0.25),
+            ("cost per variant-step, 240 m / 60 m", f"{c240:.2f}x", "<= 4.5x", c240 <= 4.5),
+            (f"{workers} worker processes / one runtime, V = 64", f"{r_w / r64:.2f}x", ">= 1.8x", r_w / r64 >= 1.8)):
+        print(f"  {what:<58} {value:>16}  target {target:<16} {'met' if met else 'NOT met'}")
 
 
 if __name__ == "__main__":
