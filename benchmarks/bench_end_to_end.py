@@ -114,14 +114,21 @@ def main() -> None:
         from workbench.engine.runner import clear_caches
         row(f"set-up (prepare) {name}", *timed(lambda: (clear_caches(), prepare([cfg])), reps),
             note="stability cache cleared: the whole set-up")
-    n_lo, n_hi = (4, 24) if args.quick else (10, 70)
+    n_lo, n_hi = (4, 64) if args.quick else (10, 130)     # enough points that their cost exceeds the set-up's noise
     discrete = with_override(with_override(double, "rail.web.kind", "discrete"), "rail.web.stiffness_N_per_m2", 4.2857e9)
     def per_point(model, cfg, **kw):
-        t_lo, _ = timed(lambda: track_receptance(model, cfg.rail, cfg.track, cfg.vehicle,
-                                                 np.geomspace(20.0, 3000.0, n_lo), n_bays=120, **kw), reps)
-        t_hi, spread = timed(lambda: track_receptance(model, cfg.rail, cfg.track, cfg.vehicle,
-                                                      np.geomspace(20.0, 3000.0, n_hi), n_bays=120, **kw), reps)
+        # the two grid sizes alternate, best of max(reps, 3) each: a slow spell hits both alike
+        ts = {n_lo: [], n_hi: []}
+        for _ in range(max(reps, 3)):
+            for n in (n_lo, n_hi):
+                ts[n].append(timed(lambda: track_receptance(model, cfg.rail, cfg.track, cfg.vehicle,
+                                                            np.geomspace(20.0, 3000.0, n), n_bays=120, **kw), 1)[0])
+        t_lo, t_hi = min(ts[n_lo]), min(ts[n_hi])
+        spread = max(ts[n_hi]) / t_hi - 1.0
         per = (t_hi - t_lo) / (n_hi - n_lo)
+        if per <= 0:                 # set-up noise larger than the points' cost: say so, never a negative rate
+            raise RuntimeError(f"receptance {model}: {n_hi} points took no longer than {n_lo} "
+                               f"({t_hi:.3f} s against {t_lo:.3f} s); rerun on an idle machine")
         return per, spread, t_lo - n_lo * per
 
     for name, cfg, model in (("modal single", single, single.rail.model), ("modal double", double, double.rail.model),

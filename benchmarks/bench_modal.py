@@ -311,20 +311,26 @@ def main() -> None:
         agree.append(agreement(bn, min(n_np, 60)))
     # V = 64 over worker processes (one thread each): marginal rate from two run lengths, so that
     # process start-up, Taichi init and the cached compile (paid once per run) drop out
+    # and the same measurement on one spawned worker, so that the ratio compares like with like
     V = 64
     workers = os.cpu_count() or 1
-    times = {}
-    for n in (max(40, int(1000 * scale)), max(80, int(5000 * scale))):
-        times[n] = np.inf
-        for _ in range(REPEATS):
-            bw = dataclasses.replace(bt, n_steps=n)
-            bw.arrays = make_arrays(bw)
-            t = time.perf_counter()
-            run_batch(bw, workers=workers)
-            times[n] = min(times[n], time.perf_counter() - t)
-    (n1, t1), (n2, t2) = sorted(times.items())
-    r_w = V * (n2 - n1) / (t2 - t1)
-    overhead = t1 - V * n1 / r_w
+
+    def spawned_rate(n_workers: int) -> tuple[float, float]:
+        times = {}
+        for n in (max(40, int(1000 * scale)), max(80, int(10000 * scale))):
+            times[n] = np.inf
+            for _ in range(REPEATS):
+                bw = dataclasses.replace(bt, n_steps=n)
+                bw.arrays = make_arrays(bw)
+                t = time.perf_counter()
+                run_batch(bw, workers=n_workers)
+                times[n] = min(times[n], time.perf_counter() - t)
+        (n1, t1), (n2, t2) = sorted(times.items())
+        rate = V * (n2 - n1) / (t2 - t1)
+        return rate, t1 - V * n1 / rate
+
+    r_w, overhead = spawned_rate(workers)
+    r_w1, overhead1 = spawned_rate(1)
     # FE double rail on the same track (automatic step: its stability limit is lower)
     bf = batch_for(8, max(40, int(1000 * scale)), model="fe-double-timoshenko")
     from workbench.engine.fe_rails import run_arrays as run_arrays_fe
@@ -389,8 +395,10 @@ def main() -> None:
         print(f"{name:<8} {a:12.0f} {r0:14.0f} {100 * bl_spread[name]:6.1f}% {a / r0:9.2f} {bl[1]:20.1e}")
     print(f"{'V=64':<8} {r_w:12.0f} {'':>12} {r_w / rows[-1][2]:7.1f}   taichi on {workers} spawned worker processes, "
           f"ratio vs numpy V=64")
-    print(f"{'':<8} {'':>12} {'':>12} {r_w / rows[-1][1]:7.2f}   workers vs one in-process Taichi runtime "
-          f"(marginal rate; fixed start-up cost {overhead:.1f} s per run)")
+    print(f"{'V=64':<8} {r_w1:12.0f} {'':>12} {r_w / r_w1:7.2f}   {workers} workers vs 1 spawned worker, same method "
+          f"(marginal rates from two run lengths; fixed start-up cost {overhead:.1f} s and {overhead1:.1f} s per run)")
+    print(f"{'':<8} {'':>12} {'':>12} {r_w / rows[-1][1]:7.2f}   {workers} workers vs the in-process runtime above "
+          f"(one thread; a different measurement: read the line above for the scaling)")
     print()
     n_fe = bf.models[0].n_dof
     print(f"FE double rail ({bf.variants[0].rail.fe_element}, {bf.variants[0].rail.elements_per_bay} intervals per bay, "
@@ -417,7 +425,8 @@ def main() -> None:
              r64 >= 230e3),
             ("share of one core's GEMM rate (same operation count)", f"{100 * g64:.1f} %", ">= 25 %", g64 >= 0.25),
             ("cost per variant-step, 240 m / 60 m", f"{c240:.2f}x", "<= 4.5x", c240 <= 4.5),
-            (f"{workers} worker processes / one runtime, V = 64", f"{r_w / r64:.2f}x", ">= 1.8x", r_w / r64 >= 1.8)):
+            (f"{workers} worker processes / 1 worker process, V = 64", f"{r_w / r_w1:.2f}x", ">= 1.8x",
+             r_w / r_w1 >= 1.8)):
         print(f"  {what:<58} {value:>16}  target {target:<16} {'met' if met else 'NOT met'}")
 
 
