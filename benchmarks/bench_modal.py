@@ -15,8 +15,11 @@ same run, on one core in a child process with single-threaded BLAS, and on all c
 rows use the default output filter (box average); the first launch (compile + warm-up) is timed
 and reported separately; the two implementations' forces are compared after the same steps
 (last column); ti.sync() is called before the clock is read, and every figure is the best of
-three runs, with the spread of the three (max / min - 1). A last row runs V = 64 on spawned worker processes (one Taichi
-runtime and one thread each); it includes process start-up and the (cached) compile.
+three runs, with the spread of the three (max / min - 1). These rows run on one Taichi thread.
+Last rows: V = 64 on spawned worker processes (one Taichi runtime and one thread each) and in one
+fresh process with Taichi's default threads (one per core, the variants spread one task each),
+both as marginal rates from two run lengths (start-up and compile drop out), against workers=1
+on one thread measured the same way.
 
     python benchmarks/bench_modal.py            # full
     python benchmarks/bench_modal.py --quick    # fewer steps
@@ -280,12 +283,43 @@ def time_twin(b) -> float:
     return best
 
 
+THREADED = """
+import sys, time, dataclasses
+sys.path.insert(0, {bench!r}); sys.path.insert(0, {root!r})
+import numpy as np
+import bench_modal as B
+from workbench.engine.runtime import init_taichi
+from workbench.engine.runner import make_arrays, run_batch
+init_taichi("cpu")                      # Taichi's default: one thread per core
+b = B.batch_for({V}, {n1})
+times = {{}}
+for n in ({n1}, {n2}):
+    times[n] = np.inf
+    for _ in range(B.REPEATS):
+        bw = dataclasses.replace(b, n_steps=n)
+        bw.arrays = make_arrays(bw)
+        t = time.perf_counter()
+        run_batch(bw, workers=1)
+        times[n] = min(times[n], time.perf_counter() - t)
+print({V} * ({n2} - {n1}) / (times[{n2}] - times[{n1}]))
+"""
+
+
+def threaded_rate(V: int, lengths: tuple[int, int]) -> float:
+    """Marginal variant-steps/s of run_batch(workers=1) in a fresh process whose Taichi runtime has
+    its default threads (one per core), from two run lengths (start-up and compile drop out)."""
+    import subprocess
+    code = THREADED.format(bench=str(ROOT / "benchmarks"), root=str(ROOT), V=V, n1=lengths[0], n2=lengths[1])
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
     scale = 0.25 if args.quick else 1.0
-    init_taichi("cpu")
+    init_taichi("cpu", threads=1)          # the per-core rows; all cores: threaded_rate() in a child process
     ti = import_taichi()
     gemm = gemm_rate()
     gemm1 = gemm_rate_one_core()
@@ -311,7 +345,7 @@ def main() -> None:
         agree.append(agreement(bn, min(n_np, 60)))
     # V = 64 over worker processes (one thread each): marginal rate from two run lengths, so that
     # process start-up, Taichi init and the cached compile (paid once per run) drop out
-    # and the same measurement on one spawned worker, so that the ratio compares like with like
+    # and the same measurement with workers=1 (run_batch in this process), so that the ratio compares like with like
     V = 64
     workers = os.cpu_count() or 1
 
@@ -331,6 +365,7 @@ def main() -> None:
 
     r_w, overhead = spawned_rate(workers)
     r_w1, overhead1 = spawned_rate(1)
+    r_thr = threaded_rate(V, (max(40, int(1000 * scale)), max(80, int(10000 * scale))))
     # FE double rail on the same track (automatic step: its stability limit is lower)
     bf = batch_for(8, max(40, int(1000 * scale)), model="fe-double-timoshenko")
     from workbench.engine.fe_rails import run_arrays as run_arrays_fe
@@ -395,8 +430,10 @@ def main() -> None:
         print(f"{name:<8} {a:12.0f} {r0:14.0f} {100 * bl_spread[name]:6.1f}% {a / r0:9.2f} {bl[1]:20.1e}")
     print(f"{'V=64':<8} {r_w:12.0f} {'':>12} {r_w / rows[-1][2]:7.1f}   taichi on {workers} spawned worker processes, "
           f"ratio vs numpy V=64")
-    print(f"{'V=64':<8} {r_w1:12.0f} {'':>12} {r_w / r_w1:7.2f}   {workers} workers vs 1 spawned worker, same method "
+    print(f"{'V=64':<8} {r_w1:12.0f} {'':>12} {r_w / r_w1:7.2f}   {workers} workers vs workers=1 (run_batch in this process), same method "
           f"(marginal rates from two run lengths; fixed start-up cost {overhead:.1f} s and {overhead1:.1f} s per run)")
+    print(f"{'V=64':<8} {r_thr:12.0f} {'':>12} {r_thr / r_w1:7.2f}   one process, Taichi threads = {workers} cores, vs "
+          f"workers=1 on one thread, same method (the default in-process run: one task per variant)")
     print(f"{'':<8} {'':>12} {'':>12} {r_w / rows[-1][1]:7.2f}   {workers} workers vs the in-process runtime above "
           f"(one thread; a different measurement: read the line above for the scaling)")
     print()
@@ -425,8 +462,10 @@ def main() -> None:
              r64 >= 230e3),
             ("share of one core's GEMM rate (same operation count)", f"{100 * g64:.1f} %", ">= 25 %", g64 >= 0.25),
             ("cost per variant-step, 240 m / 60 m", f"{c240:.2f}x", "<= 4.5x", c240 <= 4.5),
-            (f"{workers} worker processes / 1 worker process, V = 64", f"{r_w / r_w1:.2f}x", ">= 1.8x",
-             r_w / r_w1 >= 1.8)):
+            (f"{workers} worker processes / workers=1, V = 64", f"{r_w / r_w1:.2f}x", ">= 1.8x",
+             r_w / r_w1 >= 1.8),
+            (f"Taichi threads on {workers} cores / one thread, V = 64", f"{r_thr / r_w1:.2f}x", ">= 1.8x",
+             r_thr / r_w1 >= 1.8)):
         print(f"  {what:<58} {value:>16}  target {target:<16} {'met' if met else 'NOT met'}")
 
 

@@ -110,9 +110,11 @@ def interior_compliance(v: ti.i32, cint: ti.template(), fsc: ti.template(), xi: 
 
 
 @functools.cache
-def build_kernels(n_layers: int):
+def build_kernels(n_layers: int, lanes: int = 1):
     """Return the advance kernel for FE rails with n_layers beam layers: its launch from n0 = -1
-    is the start (accelerations at t = 0, Zhai's A_{-1} = A_0, sample 0), as in kernels.modal_vtcd."""
+    is the start (accelerations at t = 0, Zhai's A_{-1} = A_0, sample 0), as in kernels.modal_vtcd.
+    ``lanes``: loop iterations per variant, lane 0 working (kernels.layout.CPU_TASK_ITERATIONS on
+    the CPU: one task per variant)."""
 
     @ti.func
     def accelerations(v: ti.i32, t: ti.f64, st: ti.template(), inv_m: ti.template(), grav: ti.template(),
@@ -189,29 +191,30 @@ def build_kernels(n_layers: int):
                 fsc: F64_2, wheel_x0: F64_2, eta_r: F64_2, eta_w: F64_3, obs_dof: I32_2, pad_dof: I32_2,
                 pad_kc: F64_2, wheel_scr: F64_3, diag: I32_2, o_force: F64_3, o_veh: F64_4, o_wr: F64_4,
                 o_obs: F64_5, o_pad: F64_3, cint: F64_2, n_nodes: ti.i32, dx: ti.f64):
-        for v in range(st.shape[0]):
-            for n in range(n0 + 1, n0 + count + 1):
-                if diag[v, DG_STATUS] < 0:
-                    if n > 0:
-                        for i in range(st.shape[2]):
-                            x, vv = zhai_predict(st[v, STATE_X, i], st[v, STATE_V, i], st[v, STATE_A, i],
-                                                 st[v, STATE_AP, i], dt, psi, phi)
-                            st[v, STATE_X, i] = x
-                            st[v, STATE_V, i] = vv
-                            st[v, STATE_AP, i] = st[v, STATE_A, i]
-                    accelerations(v, n * dt, st, inv_m, grav, kval, cval, indptr, indices, fsc, wheel_x0, eta_r,
-                                  eta_w, wheel_scr, cint, n_nodes, dx)
-                    if n == 0:                    # the start: Zhai's A_{-1} = A_0
-                        for i in range(st.shape[2]):
-                            st[v, STATE_AP, i] = st[v, STATE_A, i]
-                    check_vehicle_state(v, n, st, wheel_scr, diag)
-                    ka, wa, kb, wb = step_samples(n, decim, out_mean)
-                    for part in range(2):
-                        idx, w = ka, wa
-                        if part == 1:
-                            idx, w = kb, wb
-                        if w > 0.0:
-                            record(v, idx, w, st, fsc, obs_dof, pad_dof, pad_kc, wheel_scr, o_force, o_veh, o_wr,
-                                   o_obs, o_pad, n_nodes)
+        for v, lane in ti.ndrange(st.shape[0], lanes):     # one task per variant (kernels.layout)
+            if lane == 0:
+                for n in range(n0 + 1, n0 + count + 1):
+                    if diag[v, DG_STATUS] < 0:
+                        if n > 0:
+                            for i in range(st.shape[2]):
+                                x, vv = zhai_predict(st[v, STATE_X, i], st[v, STATE_V, i], st[v, STATE_A, i],
+                                                     st[v, STATE_AP, i], dt, psi, phi)
+                                st[v, STATE_X, i] = x
+                                st[v, STATE_V, i] = vv
+                                st[v, STATE_AP, i] = st[v, STATE_A, i]
+                        accelerations(v, n * dt, st, inv_m, grav, kval, cval, indptr, indices, fsc, wheel_x0, eta_r,
+                                      eta_w, wheel_scr, cint, n_nodes, dx)
+                        if n == 0:                    # the start: Zhai's A_{-1} = A_0
+                            for i in range(st.shape[2]):
+                                st[v, STATE_AP, i] = st[v, STATE_A, i]
+                        check_vehicle_state(v, n, st, wheel_scr, diag)
+                        ka, wa, kb, wb = step_samples(n, decim, out_mean)
+                        for part in range(2):
+                            idx, w = ka, wa
+                            if part == 1:
+                                idx, w = kb, wb
+                            if w > 0.0:
+                                record(v, idx, w, st, fsc, obs_dof, pad_dof, pad_kc, wheel_scr, o_force, o_veh, o_wr,
+                                       o_obs, o_pad, n_nodes)
 
     return advance

@@ -125,3 +125,12 @@ N_FS = 9
 
 DIVERGENCE_FORCE_N = 1.0e8
 DIVERGENCE_DISP_M = 1.0
+
+
+# Taichi 1.7.4's CPU backend cuts the outermost range-for of a kernel into tasks of 512
+# consecutive iterations, whatever ti.loop_config(block_dim=...) says (measured, docs/performance.md:
+# a loop of N <= 512 heavy iterations runs on one thread; 640 gives 1.25x, 1000 1.93x on two).
+# The advance kernels therefore loop over (variant, lane) with CPU_TASK_ITERATIONS lanes per
+# variant on the CPU, of which lane 0 does the work: each variant is a task of its own and a batch
+# of two or more spreads over the threads. On CUDA one lane (one GPU thread per variant).
+CPU_TASK_ITERATIONS = 512

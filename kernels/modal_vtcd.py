@@ -69,6 +69,7 @@ class KernelSettings:
     n_layers: int   # 1 single beam, 2 double beam
     web: str        # "none", "continuous", "discrete"
     static_correction: bool = True   # static-correction shapes + residual compliance (compiled out if False)
+    lanes: int = 1  # loop iterations per variant, lane 0 working (kernels.layout.CPU_TASK_ITERATIONS on the CPU)
 
 
 @ti.func
@@ -130,6 +131,7 @@ def build_kernels(settings: KernelSettings):
     n_sets = 2 if discrete_web else 1     # static-correction sets; the last one is the pad layer's
     sp = n_sets - 1
     corr = settings.static_correction
+    lanes = settings.lanes
     n_sets_on = n_sets if corr else 0     # sets the outputs sum over (none when compiled out)
     n_foot_sets = n_sets_on if n_layers == 2 else 0   # sets whose foot shapes the outputs need
 
@@ -277,24 +279,25 @@ def build_kernels(settings: KernelSettings):
         Step 0 (n0 = -1) is the start: accelerations at t = 0, Zhai's A_{-1} = A_0, sample 0.
         One kernel for both (each kernel's machine code is generated again in every process).
         rail_flat, supp_flat, aug_flat: [V, -1] views of the same memory as rail, supp, aug."""
-        for v in range(veh.shape[0]):
-            for n in range(n0 + 1, n0 + count + 1):
-                if diag[v, DG_STATUS] < 0:
-                    if n > 0:
-                        predict(v, veh, rail_flat, supp_flat, aug_flat, dt, psi, phi)
-                    accelerations(v, n * dt, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_half, sl_half_t,
-                                  fold_idx, fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, apar, atab, cres, crel,
-                                  wpsi, L, dx)
-                    if n == 0:
-                        zhai_start(v, veh, rail_flat, supp_flat, aug_flat)
-                    check_vehicle_state(v, n, veh, wheel_scr, diag)
-                    ka, wa, kb, wb = step_samples(n, decim, out_mean)
-                    for part in range(2):
-                        idx, w = ka, wa
-                        if part == 1:
-                            idx, w = kb, wb
-                        if w > 0.0:
-                            record(v, idx, w, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
-                                   o_force, o_veh, o_wr, o_obs, o_pad, aug, wpsi, obs_psi)
+        for v, lane in ti.ndrange(veh.shape[0], lanes):    # one task per variant (kernels.layout)
+            if lane == 0:
+                for n in range(n0 + 1, n0 + count + 1):
+                    if diag[v, DG_STATUS] < 0:
+                        if n > 0:
+                            predict(v, veh, rail_flat, supp_flat, aug_flat, dt, psi, phi)
+                        accelerations(v, n * dt, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_half, sl_half_t,
+                                      fold_idx, fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, apar, atab, cres, crel,
+                                      wpsi, L, dx)
+                        if n == 0:
+                            zhai_start(v, veh, rail_flat, supp_flat, aug_flat)
+                        check_vehicle_state(v, n, veh, wheel_scr, diag)
+                        ka, wa, kb, wb = step_samples(n, decim, out_mean)
+                        for part in range(2):
+                            idx, w = ka, wa
+                            if part == 1:
+                                idx, w = kb, wb
+                            if w > 0.0:
+                                record(v, idx, w, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
+                                       o_force, o_veh, o_wr, o_obs, o_pad, aug, wpsi, obs_psi)
 
     return advance

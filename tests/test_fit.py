@@ -282,9 +282,11 @@ def test_identical_runs_are_run_once_and_equal_to_running_them_again(taichi_cpu,
 def test_a_fit_evaluation_in_shared_workers_equals_the_in_process_one(taichi_cpu, two_models, monkeypatch):
     """Oracle: the same members evaluated in this process, one batch after another. With the fit's
     pool of spawned workers (engine.executor.shared_workers) each batch is split over two workers
-    and started without waiting, the next batch prepared meanwhile: the metrics must be equal bit
-    for bit, and the pool must be spawned once for every batch of two evaluations (it was spawned
-    again per batch: 1.7-1.9 s each)."""
+    and started without waiting, the next batch prepared meanwhile: the metrics must be equal
+    within 1e-12 relative (the workers' one-thread kernel is a second compilation of the same sums,
+    rounded differently in the last bits: measured 1e-13; bit for bit when this runtime has one
+    thread too), and the pool must be spawned once for every batch of two evaluations (it was
+    spawned again per batch: 1.7-1.9 s each)."""
     from workbench.engine import executor, runner
     spec, models = _web_fit(two_models)
     X = np.array([[1e9], [4e9], [2e10]])
@@ -301,8 +303,11 @@ def test_a_fit_evaluation_in_shared_workers_equals_the_in_process_one(taichi_cpu
         ev = F.evaluate(spec, models, X)
         again = F.evaluate(spec, models, X[::-1])
     assert len(pools) == 1 and ev.n_batches == 2
-    np.testing.assert_array_equal(ev.ours, ref.ours)
-    np.testing.assert_array_equal(again.ours, ref.ours[::-1])
+    from workbench.engine.runtime import kernel_lanes
+    same = np.testing.assert_array_equal if kernel_lanes() == 1 else \
+        (lambda x, y: np.testing.assert_allclose(x, y, rtol=1e-12, atol=0))
+    same(ev.ours, ref.ours)
+    same(again.ours, ref.ours[::-1])
 
 
 def test_implied_quantities_and_plausibility():

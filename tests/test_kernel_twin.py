@@ -85,14 +85,27 @@ def test_kernel_equals_assembled_matrix_formulation(taichi_cpu, rail, extra, lay
     np.testing.assert_allclose(r.arrays["o_force"][0], ref, rtol=0, atol=1e-8 * np.max(ref))
 
 
-def test_workers_give_identical_results(taichi_cpu):
-    """Two spawned worker processes (one Taichi runtime each) give bit-identical results to the
-    in-process run."""
-    cfg = random_batch("single", "", seed=5, n=2)
+@pytest.mark.parametrize("rail", ["single", "double"])
+def test_workers_and_threads_give_the_same_results(taichi_cpu, rail):
+    """Variants share nothing while they step. In this process (Taichi's default threads, the
+    variants spread one task each: kernels.layout.CPU_TASK_ITERATIONS lanes) each variant run
+    alone gives its row of the batch bit for bit, whichever thread ran it; two spawned worker
+    processes (one thread each, the plain variant loop: a second compilation of the same sums,
+    rounded differently under fast math) give the same results within 1e-12 of the largest force
+    (measured ~1e-15), and bit for bit whenever this runtime has one thread too."""
+    from workbench.engine.runtime import kernel_lanes
+    cfg = random_batch(rail, "", seed=5, n=3)
     a = run_batch(prepare(cfg), workers=1).arrays
     bres = run_batch(prepare(cfg), workers=2).arrays
     for key in ("o_force", "o_veh", "veh", "rail"):
-        np.testing.assert_array_equal(a[key], bres[key])
+        if kernel_lanes() == 1:
+            np.testing.assert_array_equal(a[key], bres[key])
+        else:
+            np.testing.assert_allclose(a[key], bres[key], rtol=0, atol=1e-12 * np.max(np.abs(a[key])))
+    for v in range(len(cfg)):
+        alone = run_batch(prepare([cfg[v]]), workers=1).arrays
+        for key in ("o_force", "o_veh", "veh", "rail"):
+            np.testing.assert_array_equal(alone[key][0], a[key][v])
 
 
 def test_kernel_equals_twin_with_every_excitation_kind(taichi_cpu):

@@ -129,7 +129,8 @@ def run_arrays(arrays: dict, n_layers: int, n_nodes: int, n_steps: int, decim: i
         raise ValueError(f"FE arrays disagree: {n_dof} DOFs (inv_m), indptr {arrays['indptr'].shape}, indices "
                          f"{arrays['indices'].shape}, kval {arrays['kval'].shape}, st {arrays['st'].shape}")
     from kernels.assembled_vtcd import build_kernels
-    return time_loop(build_kernels(n_layers), arrays, {"n_nodes": n_nodes, "dx": dx}, n_steps, decim, dt, psi, phi, chunk,
+    from .runtime import kernel_lanes
+    return time_loop(build_kernels(n_layers, kernel_lanes()), arrays, {"n_nodes": n_nodes, "dx": dx}, n_steps, decim, dt, psi, phi, chunk,
                      progress, on_chunk, output_mean)
 
 

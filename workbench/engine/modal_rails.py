@@ -152,7 +152,9 @@ def run_arrays(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, 
         raise ValueError(f"n_steps = {n_steps} at dt = {dt:g} s takes variant {v}'s leading wheel to x = "
                          f"{reach[v]:.3f} m, beyond the rail (L = {L:.3f} m)")
     from kernels.modal_vtcd import KernelSettings, build_kernels
-    advance = build_kernels(KernelSettings(n_layers=n_layers, web=web, static_correction=static_correction))
+    from .runtime import kernel_lanes
+    advance = build_kernels(KernelSettings(n_layers=n_layers, web=web, static_correction=static_correction,
+                                           lanes=kernel_lanes()))
     return time_loop(advance, arrays, {"L": L, "dx": dx, **flat_views(arrays)}, n_steps, decim, dt, psi,
                      phi, chunk, progress, on_chunk, output_mean)
 

@@ -342,11 +342,14 @@ class RunResult:
 
 
 # A spawned worker pays imports, Taichi start-up and the cached compile again (~2 s here, issue
-# 13). SPAWN_BREAK_EVEN_S is in the units of stepping_estimate_s, which is ~4x low for short
-# modal runs (per-step costs outside the sleeper x mode term): measured on the seed harmonic
-# double rail, wall time one process / two workers 9.0 / 10.9 s at an estimate of 0.87 s (README
-# example) and 14.1 / 13.0 s at 3.3 s; the two cross near 2.4 s.
-SPAWN_BREAK_EVEN_S = 2.5
+# 13), while the in-process run spreads the variants over Taichi's threads (one task per variant,
+# kernels.layout.CPU_TASK_ITERATIONS: 1.6x one core at V = 16, against 1.8x for two workers).
+# SPAWN_BREAK_EVEN_S is in the units of stepping_estimate_s, which is ~4x low for short modal
+# runs: measured 2026-12-24 on the seed harmonic double rail (two variants), wall time one
+# process / two workers 4.0 / 4.1 s at an estimate of 0.87 s (README example), 7.9 / 8.1 s at
+# 3.3 s and 29.3 / 31.5 s at 8.7 s (repeats spread ~10 %): the in-process run is never slower
+# there; workers win only for long batches, where their 1.8x beats the threads' 1.6x.
+SPAWN_BREAK_EVEN_S = 8.0
 
 
 def stepping_estimate_s(batch: PreparedBatch) -> float:
@@ -367,9 +370,12 @@ def suggested_workers(batch: PreparedBatch, cores: int | None = None) -> int:
 def run_batch(batch: PreparedBatch, arch: str = "cpu", workers: int = 1,
               progress: Callable[[int], None] | None = None, raise_on_divergence: bool = True,
               on_chunk: Callable[[dict, int], None] | None = None) -> RunResult:
-    """Run a prepared batch. ``workers`` > 1 spreads contiguous variant blocks over spawned
-    processes (one Taichi runtime each, one thread each): measured here, Taichi's own threads
-    gave no speed-up below ~512 outer iterations (docs/performance.md)."""
+    """Run a prepared batch. ``workers`` = 1 runs it in this process, its variants spread over
+    the Taichi runtime's threads (one task per variant: Taichi 1.7.4 cuts a loop into tasks of 512
+    iterations, kernels.layout.CPU_TASK_ITERATIONS); ``workers`` > 1 spreads contiguous variant
+    blocks over spawned processes (one Taichi runtime and one thread each). Results agree bit for
+    bit where both ways compile the same loop (runtime.kernel_lanes), else to ~1e-15 of the force
+    (fast-math rounding; tests/test_kernel_twin.py)."""
     import time
     fam = family_of(batch.variants[0].rail)
     kw = fam.run_settings(batch)

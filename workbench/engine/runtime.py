@@ -8,7 +8,7 @@ import os
 
 from ..errors import RailbenchInputError
 
-_STATE: dict = {"arch": None}
+_STATE: dict = {"arch": None, "threads": 1}   # threads: the CPU runtime's
 ARCHES = ("cpu", "cuda")
 
 
@@ -27,6 +27,24 @@ def cuda_available() -> bool:
         return bool(is_arch_supported(ti.cuda))
     except Exception:  # noqa: BLE001 - any failure means no usable CUDA
         return False
+
+
+def current_arch() -> str | None:
+    """The arch Taichi was initialised with in this process ('cpu', 'cuda'), None before."""
+    return _STATE["arch"]
+
+
+def kernel_lanes() -> int:
+    """Loop iterations per variant for the advance kernels (kernels.layout.CPU_TASK_ITERATIONS)
+    on a CPU runtime with more than one thread, so that the variants of a batch spread over the
+    threads; else 1 (one-thread runtimes such as the worker processes; CUDA: one GPU thread per
+    variant). The spread costs ~16 % per thread (the loop body compiles less well), and the two
+    compilations round differently in the last bits (fast math): runs with the same lanes agree bit
+    for bit, runs with different lanes to ~1e-15 of the force (docs/performance.md)."""
+    from kernels.layout import CPU_TASK_ITERATIONS
+    if _STATE["arch"] != "cpu" or _STATE["threads"] <= 1:
+        return 1
+    return CPU_TASK_ITERATIONS
 
 
 def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool | None = None) -> str:
@@ -50,6 +68,7 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool | Non
     with contextlib.redirect_stdout(io.StringIO()):
         ti.init(**kwargs)
     _STATE["arch"] = arch
+    _STATE["threads"] = int(threads) if threads is not None else (os.cpu_count() or 1)
     return arch
 
 
