@@ -3,7 +3,9 @@
 Rows (each the best of REPEATS runs, with the spread max/min - 1 of the repeats):
 
 * process start-up: a fresh interpreter importing the engine, then also initialising Taichi;
-* the README's ``railbench simulate`` example end to end (one process, and the default workers);
+* the README's ``railbench simulate`` example end to end (one process, and the default workers),
+  with an empty disk cache (workbench.cache: every run a fresh folder) and with the cache holding
+  its stability check (the second run of the same model);
 * set-up (``runner.prepare``: model, static solve, stability check, kernel arrays) of the seed's
   modal double rail and FE double rail;
 * receptance: milliseconds per frequency point per rail model on a 120-bay track (issue 13
@@ -46,8 +48,9 @@ def timed(fn, repeats: int) -> tuple[float, float]:
     return min(ts), max(ts) / min(ts) - 1.0
 
 
-def run(cmd: list[str]) -> None:
-    subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True)
+def run(cmd: list[str], env: dict | None = None) -> None:
+    subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True,
+                   env=None if env is None else {**os.environ, **env})
 
 
 def railbench() -> list[str]:
@@ -97,10 +100,16 @@ def main() -> None:
         *timed(lambda: run([py, "-c", "from workbench.engine.runtime import init_taichi; init_taichi('cpu')"]), reps))
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "r.h5"
+        warm = {"RAILBENCH_CACHE_DIR": str(Path(tmp) / "warm")}
         for workers, label in (("1", "one process"), ("0", "default workers")):
             cmd = railbench() + ["simulate", "data/configs/seed_harmonic_double.toml", "--out", str(out),
                                  "--overwrite", "--quiet", "--workers", workers]
-            row(f"README simulate example (seed harmonic double), {label}", *timed(lambda: run(cmd), reps),
+            cold = iter(range(1000))
+            row(f"README simulate example, {label}, cold cache",
+                *timed(lambda: run(cmd, {"RAILBENCH_CACHE_DIR": str(Path(tmp) / f"cold{next(cold)}")}), reps),
+                note="target <= 2 s")
+            run(cmd, warm)
+            row(f"README simulate example, {label}, warm cache", *timed(lambda: run(cmd, warm), reps),
                 note="target <= 2 s")
     from workbench.analysis.receptance import track_receptance
     from workbench.engine.runner import prepare
@@ -109,11 +118,12 @@ def main() -> None:
     single = load_config(ROOT / "data/configs/seed_harmonic_single.toml")[0][0]
     double = load_config(ROOT / "data/configs/seed_harmonic_double.toml")[0][0]
     fe_double = with_override(double, "rail.model", "fe-double-timoshenko")
+    os.environ["RAILBENCH_CACHE_DIR"] = "off"           # the set-up rows time the whole set-up
     prepare([single])                                  # imports and first-use caches outside the clock
     for name, cfg in (("modal double", double), ("FE double (spectral, 8 per bay)", fe_double)):
         from workbench.engine.runner import clear_caches
         row(f"set-up (prepare) {name}", *timed(lambda: (clear_caches(), prepare([cfg])), reps),
-            note="stability cache cleared: the whole set-up")
+            note="stability caches cleared and off: the whole set-up")
     n_lo, n_hi = (4, 64) if args.quick else (10, 130)     # enough points that their cost exceeds the set-up's noise
     discrete = with_override(with_override(double, "rail.web.kind", "discrete"), "rail.web.stiffness_N_per_m2", 4.2857e9)
     def per_point(model, cfg, **kw):

@@ -356,7 +356,60 @@ class StabilityInfo:
 
 def stability(model: VariantModel, static: StaticState, M: np.ndarray, K: np.ndarray, C: np.ndarray,
               psi: float, phi: float, verify_dt: float | None = None, verify_max_dof: int = 800) -> StabilityInfo:
-    """Time-step limit of the linearised system (contact tangent at the static state).
+    """Time-step limit of the linearised system (contact tangent at the static state): the free
+    DOFs' mass, tangent stiffness and damping, analysed by :func:`linear_stability`."""
+    if sp.issparse(K):               # only small systems come here (larger ones use a surrogate)
+        K, C = K.toarray(), C.toarray()
+    free = model.free_mask()
+    B = model.contact_vectors()[:, free]
+    Kt = K[np.ix_(free, free)] + (B.T * static.contact_stiffness_N_per_m) @ B
+    return linear_stability(np.asarray(M, dtype=float)[free], Kt, C[np.ix_(free, free)], psi, phi, verify_dt,
+                            verify_max_dof)
+
+
+STABILITY_VERSION = "stability/2"   # change with _analyse_stability, verified_limit or the integrator's table
+
+
+def linear_stability(m_free: np.ndarray, Kt: np.ndarray, C: np.ndarray, psi: float, phi: float,
+                     verify_dt: float | None = None, verify_max_dof: int = 800) -> StabilityInfo:
+    """:func:`_analyse_stability` through the disk cache (workbench.cache): its eigen-analyses are
+    the set-up's costliest step (~0.6 s of the README example's ~0.9 s; ~13 s of an FE double
+    rail's surrogate), and the same model asks the same question every time it runs. The key holds
+    the diagonal mass, the tangent stiffness and the damping bit for bit, and every argument."""
+    from .. import cache
+    m_free = np.ascontiguousarray(m_free, dtype=float)
+    Kt = np.ascontiguousarray(Kt, dtype=float)
+    C = np.ascontiguousarray(C, dtype=float)
+    key = cache.key_of("stability", STABILITY_VERSION, (m_free, Kt, C), psi=float(psi), phi=float(phi),
+                       verify_dt=None if verify_dt is None else float(verify_dt),
+                       verify_max_dof=int(verify_max_dof))
+    hit = cache.load("stability", key)
+    if hit is not None:
+        try:
+            info = StabilityInfo(**{f: hit[f] for f in _STABILITY_FIELDS})
+        except (KeyError, TypeError):
+            info = None
+        if info is not None and _plausible(info):
+            return info
+    info = _analyse_stability(m_free, Kt, C, psi, phi, verify_dt, verify_max_dof)
+    cache.store("stability", key, {**{f: getattr(info, f) for f in _STABILITY_FIELDS}, "n_dof": int(m_free.size)})
+    return info
+
+
+_STABILITY_FIELDS = ("max_frequency_Hz", "dt_limit_s", "controlling_frequency_Hz", "controlling_damping_ratio",
+                     "exact_check")
+
+
+def _plausible(info: StabilityInfo) -> bool:
+    """A cache entry's fields have the types and signs an analysis gives (anything else: a miss)."""
+    nums = (info.max_frequency_Hz, info.dt_limit_s, info.controlling_frequency_Hz, info.controlling_damping_ratio)
+    return (all(isinstance(x, float) and x >= 0.0 for x in nums) and isinstance(info.exact_check, bool)
+            and 0.0 < info.dt_limit_s < math.inf)
+
+
+def _analyse_stability(m_free: np.ndarray, Kt: np.ndarray, C: np.ndarray, psi: float, phi: float,
+                       verify_dt: float | None, verify_max_dof: int) -> StabilityInfo:
+    """Time-step limit of M x'' + C x' + Kt x = 0 (M = diag(m_free)) under Zhai's scheme.
 
     (1) Every undamped mode must satisfy w_i dt <= h_max(zeta_i) (workbench.model.integrator) with
     zeta_i = phi_i^T C phi_i / (2 w_i) for mass-normalised modes phi_i. (2) Damping is far from
@@ -370,14 +423,9 @@ def stability(model: VariantModel, static: StaticState, M: np.ndarray, K: np.nda
     spectral radius of the linearised scheme (3n x 3n amplification matrix) and the limit bisected
     below it if needed; skipped above ``verify_max_dof`` free DOFs (FE double-rail surrogates),
     where the automatic step's 20 % margin and the kernel's divergence check remain."""
-    if sp.issparse(K):               # only small systems come here (larger ones use a surrogate)
-        K, C = K.toarray(), C.toarray()
-    free = model.free_mask()
-    B = model.contact_vectors()[:, free]
-    Kt = K[np.ix_(free, free)] + (B.T * static.contact_stiffness_N_per_m) @ B
-    s = 1.0 / np.sqrt(M[free])
+    s = 1.0 / np.sqrt(m_free)
     Ks = Kt * np.outer(s, s)
-    Cs = C[np.ix_(free, free)] * np.outer(s, s)
+    Cs = C * np.outer(s, s)
     lam, phi_modes = sla.eigh(Ks)
     lam = np.maximum(lam, 0.0)
     w = np.sqrt(lam)
@@ -398,11 +446,12 @@ def stability(model: VariantModel, static: StaticState, M: np.ndarray, K: np.nda
                              controlling_frequency_Hz=0.0, controlling_damping_ratio=math.inf)
     # (3) the two criteria are estimates for non-proportional damping: on request, verify a step
     # with the exact spectral radius of the scheme's amplification matrix, bisecting below it
-    if verify_dt is None or free.sum() > verify_max_dof:
-        return replace(info, exact_check=bool(free.sum() <= verify_max_dof))
-    inv_m = 1.0 / M[free]
+    n_free = m_free.size
+    if verify_dt is None or n_free > verify_max_dof:
+        return replace(info, exact_check=bool(n_free <= verify_max_dof))
+    inv_m = 1.0 / m_free
     Ax = -inv_m[:, None] * Kt
-    Av = -inv_m[:, None] * C[np.ix_(free, free)]
+    Av = -inv_m[:, None] * C
     exact = verified_limit(Ax, Av, psi, phi, min(verify_dt, info.dt_limit_s))
     if exact < min(verify_dt, info.dt_limit_s):
         info = StabilityInfo(max_frequency_Hz=info.max_frequency_Hz, dt_limit_s=exact,
