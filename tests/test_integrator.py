@@ -246,6 +246,63 @@ def test_a_system_too_large_for_the_exact_check_is_analysed_once(monkeypatch):
     assert small.stab[0].exact_check and len(calls) == 2 and calls[1] is not None
 
 
+@pytest.mark.parametrize("n", [150, 300])
+def test_largest_damping_eigenvalue_equals_lapack_on_a_mirror_symmetric_chain(n):
+    """The damping criterion's lambda_max(M^-1/2 C M^-1/2) comes from Lanczos above 200 rows
+    (system._largest_eigenvalue). Oracle: LAPACK's full symmetric eigenvalues. The matrix is a
+    mirror-symmetric weighted chain (J C J = C), as a track with the vehicle at its centre is,
+    and at n = 300 its top eigenvector is antisymmetric: a symmetric start vector would be
+    orthogonal to it in exact arithmetic."""
+    import scipy.linalg as sla
+    import scipy.sparse as sp
+    from workbench.model.system import _largest_eigenvalue
+    j = np.arange(n)
+    w = 1.0 + np.cos(np.pi * (j - (n - 1) / 2) / (n - 1)) ** 2
+    L = np.diag(np.full(n, 2.0)) - np.diag(np.ones(n - 1), 1) - np.diag(np.ones(n - 1), -1)
+    C = np.diag(w) @ L @ np.diag(w) + np.diag(w)
+    assert np.array_equal(C, C[::-1, ::-1])
+    vals, vecs = sla.eigh(C)
+    if n == 300:
+        assert np.allclose(vecs[:, -1], -vecs[::-1, -1])
+    got = _largest_eigenvalue(C, sp.csr_matrix(C))
+    assert abs(got / vals[-1] - 1) < 1e-12
+
+
+def test_stability_analysis_equals_the_dense_textbook_analysis_on_an_fe_surrogate(monkeypatch):
+    """On the FE single rail's 40-bay surrogate (~730 free DOFs: divide-and-conquer eigenvectors,
+    the damping ratios through the sparse damping matrix, lambda_max(C) by Lanczos). Oracle: the
+    same criteria evaluated the plain dense way (LAPACK's default symmetric eigen-solver, dense
+    phi^T C phi, LAPACK's largest eigenvalue of C); limit and frequencies within 1e-10."""
+    import scipy.linalg as sla
+    from workbench.engine import fe_rails
+    from workbench.model import system
+    from workbench.model.integrator import stability_limit_wdt
+    monkeypatch.setenv("RAILBENCH_CACHE_DIR", "off")
+    seen = {}
+    real = system._analyse_stability
+
+    def keep(m, K, C, *a):
+        seen.update(m=m, K=K, C=C)
+        return real(m, K, C, *a)
+    monkeypatch.setattr(system, "_analyse_stability", keep)
+    c = with_override(configs(rail="single", kind="smooth", duration=0.002)[0], "rail.model", "fe-timoshenko")
+    b = prepare([c])
+    info = fe_rails.surrogate_stability(c, b.geom, 0.5, 0.5)
+    m, K, C = seen["m"], seen["K"], seen["C"]
+    assert m.size > 500                  # above the Lanczos threshold, C sparse
+    s = 1.0 / np.sqrt(m)
+    Ks, Cs = K * np.outer(s, s), C * np.outer(s, s)
+    lam, vec = sla.eigh(Ks)
+    w = np.sqrt(np.maximum(lam, 0.0))
+    pos = w > 1e-9
+    zeta = np.sum(vec * (Cs @ vec), axis=0)[pos] / (2 * w[pos])
+    dt_modes = stability_limit_wdt(zeta, 0.5, 0.5) / w[pos]
+    dt_damp = 2.0 / ((1.0 + 2.0 * 0.5) * sla.eigvalsh(Cs)[-1])
+    want = min(dt_modes.min(), dt_damp)
+    assert abs(info.dt_limit_s / want - 1) < 1e-10
+    assert abs(info.max_frequency_Hz / (w.max() / (2 * math.pi)) - 1) < 1e-10
+
+
 @ti.kernel
 def _contact_kernel(d: ti.types.ndarray(), G: ti.types.ndarray(), c: ti.types.ndarray(), out: ti.types.ndarray()):
     for i in range(d.shape[0]):

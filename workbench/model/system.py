@@ -367,7 +367,7 @@ def stability(model: VariantModel, static: StaticState, M: np.ndarray, K: np.nda
                             verify_max_dof)
 
 
-STABILITY_VERSION = "stability/2"   # change with _analyse_stability, verified_limit or the integrator's table
+STABILITY_VERSION = "stability/3"   # change with _analyse_stability, verified_limit or the integrator's table
 
 
 def linear_stability(m_free: np.ndarray, Kt: np.ndarray, C: np.ndarray, psi: float, phi: float,
@@ -426,17 +426,18 @@ def _analyse_stability(m_free: np.ndarray, Kt: np.ndarray, C: np.ndarray, psi: f
     s = 1.0 / np.sqrt(m_free)
     Ks = Kt * np.outer(s, s)
     Cs = C * np.outer(s, s)
-    lam, phi_modes = sla.eigh(Ks)
+    lam, phi_modes = sla.eigh(Ks, driver="evd")     # divide and conquer: 0.83x the default evr here
     lam = np.maximum(lam, 0.0)
     w = np.sqrt(lam)
-    cc = np.sum(phi_modes * (Cs @ phi_modes), axis=0)
+    Cs_sparse = _sparse_if_sparse(Cs)                # damping couples neighbours only (FE rails)
+    cc = np.sum(phi_modes * (Cs_sparse @ phi_modes), axis=0)
     pos = w > 1e-9
     zeta = np.zeros_like(w)
     zeta[pos] = cc[pos] / (2 * w[pos])
     h = stability_limit_wdt(zeta[pos], psi, phi)
     dts = h / w[pos]
     i = int(np.argmin(dts))
-    lam_c = float(sla.eigh(Cs, eigvals_only=True, subset_by_index=[Cs.shape[0] - 1, Cs.shape[0] - 1])[0])
+    lam_c = _largest_eigenvalue(Cs, Cs_sparse)
     info = StabilityInfo(max_frequency_Hz=float(w.max() / (2 * math.pi)), dt_limit_s=float(dts[i]),
                          controlling_frequency_Hz=float(w[pos][i] / (2 * math.pi)),
                          controlling_damping_ratio=float(zeta[pos][i]))
@@ -458,6 +459,30 @@ def _analyse_stability(m_free: np.ndarray, Kt: np.ndarray, C: np.ndarray, psi: f
                              controlling_frequency_Hz=info.controlling_frequency_Hz,
                              controlling_damping_ratio=info.controlling_damping_ratio)
     return info
+
+
+def _sparse_if_sparse(A: np.ndarray, max_density: float = 0.05):
+    """A as CSR when at most max_density of it is non-zero (products then cost nnz, not n^2), else A."""
+    nnz = np.count_nonzero(A)
+    return sp.csr_matrix(A) if nnz <= max_density * A.size else A
+
+
+def _largest_eigenvalue(A: np.ndarray, A_sparse=None, lanczos_above: int = 200) -> float:
+    """Largest eigenvalue of the symmetric positive semi-definite matrix A: Lanczos (ARPACK, one
+    eigenvalue; a fixed pseudo-random start vector, so the same bits every run and no eigenvector
+    it is orthogonal to, as a symmetric start would be to a mirror-symmetric track's antisymmetric
+    modes) on its sparse form above
+    ``lanczos_above`` rows (0.03 s against 0.66 s for LAPACK's subset solve on an FE surrogate's
+    2 650 DOFs, equal to 1e-15 there), dense LAPACK below, or when Lanczos does not converge."""
+    n = A.shape[0]
+    if n > lanczos_above:
+        try:
+            val = spla.eigsh(A if A_sparse is None else A_sparse, k=1, which="LA", tol=1e-12,
+                             v0=np.random.default_rng(0).standard_normal(n), maxiter=20 * n)[0]
+            return float(val[0])
+        except spla.ArpackError:           # no convergence, or a start vector ARPACK refuses
+            pass
+    return float(sla.eigh(A, eigvals_only=True, subset_by_index=[n - 1, n - 1])[0])
 
 
 def amplification_radius(Ax: np.ndarray, Av: np.ndarray, psi: float, phi: float, h: float) -> float:
