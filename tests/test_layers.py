@@ -1,5 +1,5 @@
 """Issue 12: the package layout is the architecture. Oracle: the layer order written in each
-subpackage's ``__init__`` docstring (errors < inputs < model < engine < schema < analysis <
+subpackage's ``__init__`` docstring (errors, cache < inputs < model < engine < schema < analysis <
 studies < report < api/cli); every import in every module is parsed (ast) and checked against it,
 so an import that runs back up, or that reaches into another module's private names, fails here."""
 
@@ -9,7 +9,7 @@ from pathlib import Path
 import workbench
 
 PKG = Path(workbench.__file__).resolve().parent
-LAYER = {"errors": 0, "inputs": 1, "model": 2, "engine": 3, "schema": 4, "analysis": 5, "studies": 6,
+LAYER = {"errors": 0, "cache": 0, "inputs": 1, "model": 2, "engine": 3, "schema": 4, "analysis": 5, "studies": 6,
          "report": 7, "api": 8, "cli": 8, "__init__": 8}
 
 
