@@ -220,18 +220,48 @@ def time_baseline(b, ti, kernels) -> tuple[float, float]:
 REPEATS = 3   # best of REPEATS for every timing: this machine shares its cores (run-to-run spread ~2x)
 
 
-def time_taichi(b, ti, output_mean: bool = True) -> tuple[float, float]:
-    """(best run time, first-launch time = compile + warm-up of a one-output-interval launch).
-    ``output_mean`` True: the default output filter (box average), as users run it."""
-    kw = dict(n_layers=b.models[0].n_layers, web=b.web, n_steps=b.n_steps, decim=b.decim, dt=b.dt_s, psi=0.5, phi=0.5,
-              L=b.geom.length_m, dx=b.tables.dx_m, chunk=b.n_steps, output_mean=output_mean)
+def _taichi_kw(b, output_mean: bool = True) -> dict:
+    return dict(n_layers=b.models[0].n_layers, web=b.web, n_steps=b.n_steps, decim=b.decim, dt=b.dt_s, psi=0.5,
+                phi=0.5, L=b.geom.length_m, dx=b.tables.dx_m, chunk=b.n_steps, output_mean=output_mean)
+
+
+def _warm_up(b, ti, kw: dict) -> float:
+    """Compile + warm-up of a one-output-interval launch: its wall time."""
     warm = {k: np.array(v, copy=True) for k, v in b.arrays.items()}
     ti.sync()
     t0 = time.perf_counter()
-    run_arrays(warm, **{**kw, "n_steps": b.decim, "chunk": b.decim})    # compile + warm-up, reported
+    run_arrays(warm, **{**kw, "n_steps": b.decim, "chunk": b.decim})
     ti.sync()
-    first = time.perf_counter() - t0
+    return time.perf_counter() - t0
+
+
+def time_taichi(b, ti, output_mean: bool = True) -> tuple[float, float]:
+    """(best run time, first-launch time = compile + warm-up of a one-output-interval launch).
+    ``output_mean`` True: the default output filter (box average), as users run it."""
+    kw = _taichi_kw(b, output_mean)
+    first = _warm_up(b, ti, kw)
     return best_time(lambda arrays: run_arrays(arrays, **kw), b.arrays, ti), first
+
+
+def time_taichi_interleaved(batches: list, ti, rounds: int) -> list[float]:
+    """Best run time of each batch, the batches timed in turn (A B C A B C ...) for ``rounds``
+    rounds: a ratio between them is then not the drift of a shared machine between two blocks of
+    repeats. Each batch's spread goes to SPREAD."""
+    kws = [_taichi_kw(b) for b in batches]
+    for b, kw in zip(batches, kws):
+        _warm_up(b, ti, kw)
+    ts = [[] for _ in batches]
+    for _ in range(rounds):
+        for i, (b, kw) in enumerate(zip(batches, kws)):
+            arrays = {k: np.array(v, copy=True) for k, v in b.arrays.items()}
+            ti.sync()
+            t = time.perf_counter()
+            run_arrays(arrays, **kw)
+            ti.sync()
+            ts[i].append(time.perf_counter() - t)
+    for t in ts:
+        SPREAD.append(max(t) / min(t) - 1.0)
+    return [min(t) for t in ts]
 
 
 SPREAD: list[float] = []    # max/min - 1 of the repeats of every timing, in the order taken
@@ -392,9 +422,8 @@ def main() -> None:
     t_off = best_time(lambda arrays: run_arrays(arrays, **kw_c, static_correction=False), b8.arrays, ti)
     # cost per variant-step against rail length (issue 13 target: 240 m <= 4.5x the 60 m cost)
     lengths = {}
-    for Lm in (60.0, 120.0, 240.0):
-        bl = batch_of_length(8, max(20, int(400 * scale)), Lm)
-        t, _ = time_taichi(bl, ti)
+    bls = [batch_of_length(8, max(20, int(400 * scale)), Lm) for Lm in (60.0, 120.0, 240.0)]
+    for Lm, bl, t in zip((60.0, 120.0, 240.0), bls, time_taichi_interleaved(bls, ti, 2 * REPEATS)):
         lengths[Lm] = (t / (8 * bl.n_steps), bl.geom.n_sleepers, bl.geom.n_modes)
     geom = bt.geom
     print(f"reference problem: double Timoshenko modal rail, L = {geom.length_m:.0f} m, {geom.n_sleepers} sleepers, "
@@ -450,7 +479,7 @@ def main() -> None:
     c60 = lengths[60.0][0]
     print("cost per variant-step against rail length, modal double rail, V = 8: " + ", ".join(
         f"{Lm:.0f} m ({ns} sleepers, {nm} modes) {1e6 * c:.1f} us = {c / c60:.2f}x" for Lm, (c, ns, nm) in lengths.items())
-        + " (target: 240 m <= 4.5x)")
+        + f" (timed in turn, best of {2 * REPEATS} rounds; target: 240 m <= 4.5x)")
     print(f"static correction, modal double rail, V = 8: on {8 * b8.n_steps / t_on:10.0f} vs/s, compiled out "
           f"{8 * b8.n_steps / t_off:10.0f} vs/s, cost per step {100 * (t_on / t_off - 1):+.0f} %")
     r64, g64 = rows[-1][1], rows[-1][4]
