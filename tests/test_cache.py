@@ -138,3 +138,28 @@ def test_a_second_set_up_of_the_same_model_reads_its_stability_from_the_cache(ca
     warm = prepare(cfg)
     assert calls == []
     assert warm.dt_s == cold.dt_s and warm.stab == cold.stab and warm.n_steps == cold.n_steps
+
+
+def test_cache_info_and_clear_on_the_command_line(cache_in):
+    """`railbench cache info` counts what the analyses wrote (oracle: the files on disk), `clear`
+    deletes exactly those entries and leaves other files in the folder alone; with the cache off
+    both say so and touch nothing."""
+    from typer.testing import CliRunner
+    from workbench.cli import app
+    m, K, C = _oscillators()
+    for psi in (0.5, 0.45):
+        system.linear_stability(m, K, C, psi, 0.5, 1e-3)
+    on_disk = list((cache_in / "stability").glob("*.json"))
+    assert len(on_disk) == 2
+    (cache_in / "notes.txt").write_text("keep me")
+    runner = CliRunner()
+    info = runner.invoke(app, ["cache", "info"])
+    assert info.exit_code == 0 and str(cache_in) in info.output and "entries         2" in info.output
+    cleared = runner.invoke(app, ["cache", "clear"])
+    assert cleared.exit_code == 0 and "deleted 2 entries" in cleared.output
+    assert list((cache_in / "stability").glob("*.json")) == [] and (cache_in / "notes.txt").exists()
+    assert "entries         0" in runner.invoke(app, ["cache", "info"]).output
+    system.linear_stability(m, K, C, 0.5, 0.5, 1e-3)
+    off = runner.invoke(app, ["cache", "clear"], env={cache.CACHE_ENV: "off"})
+    assert off.exit_code == 0 and "cache off" in off.output
+    assert len(list((cache_in / "stability").glob("*.json"))) == 1

@@ -88,3 +88,27 @@ def store(kind: str, key: str, value: dict) -> bool:
     except OSError:
         return False
     return True
+
+
+def entries() -> list[Path]:
+    """Every entry file in the cache (empty when the cache is off or has no folder yet)."""
+    d = cache_dir()
+    if d is None or not d.is_dir():
+        return []
+    return sorted(p for p in d.glob("*/*.json") if p.is_file() and not p.name.startswith(".tmp-"))
+
+
+def clear() -> int:
+    """Delete every entry and leftover temporary file of the cache; the number of entries deleted.
+    Nothing else in the folder is touched."""
+    d = cache_dir()
+    if d is None or not d.is_dir():
+        return 0
+    gone = 0
+    for p in d.glob("*/*.json"):
+        try:
+            p.unlink()
+            gone += not p.name.startswith(".tmp-")
+        except FileNotFoundError:
+            pass
+    return gone

@@ -643,6 +643,36 @@ def paper(
     typer.echo(f"report: {index}")
 
 
+cache_app = typer.Typer(no_args_is_help=True, help="The disk cache of stability analyses (RAILBENCH_CACHE_DIR).")
+app.add_typer(cache_app, name="cache")
+
+
+@cache_app.command("info")
+def cache_info() -> None:
+    """Where the cache is, how many entries it holds and their size (kind by kind)."""
+    from . import cache
+    d = cache.cache_dir()
+    if d is None:
+        typer.echo(f"cache off ({cache.CACHE_ENV}={os.environ.get(cache.CACHE_ENV, '')})")
+        return
+    found = cache.entries()
+    typer.echo(f"cache folder    {d}")
+    typer.echo(f"entries         {len(found)} ({sum(p.stat().st_size for p in found) / 1024:.1f} KiB)")
+    for kind in sorted({p.parent.name for p in found}):
+        typer.echo(f"  {kind:<14}{sum(p.parent.name == kind for p in found)}")
+
+
+@cache_app.command("clear")
+def cache_clear() -> None:
+    """Delete every cache entry (always safe: an entry is only ever a saved answer)."""
+    from . import cache
+    if cache.cache_dir() is None:
+        typer.echo("cache off: nothing to clear")
+        return
+    n = cache.clear()
+    typer.echo(f"deleted {n} {'entry' if n == 1 else 'entries'} from {cache.cache_dir()}")
+
+
 excitation_app = typer.Typer(no_args_is_help=True, help="Inspect excitations before running.")
 app.add_typer(excitation_app, name="excitation")
 
