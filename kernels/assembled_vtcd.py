@@ -66,7 +66,7 @@ def gll4_w_shape(xi: ti.f64):
     for j in ti.static(range(5)):
         for k in ti.static(range(5)):
             if ti.static(k != j):
-                out[j] *= (xi - GLL4[k]) / (GLL4[j] - GLL4[k])
+                out[j] = out[j] * ((xi - GLL4[k]) / (GLL4[j] - GLL4[k]))
     return out
 
 
@@ -146,21 +146,21 @@ def build_kernels(n_layers: int, lanes: int = 1):
             wheel_scr[v, WS_DELTA, j] = delta
             wheel_scr[v, WS_P, j] = P
             wheel_scr[v, WS_LOCAL, j] = c_int * P      # the rail's deflection the element's shapes miss
-            st[v, STATE_A, 6 + j] -= P
+            st[v, STATE_A, 6 + j] = st[v, STATE_A, 6 + j] - (P)
             for a in ti.static(range(N_SHAPE)):
                 if a < na:
-                    st[v, STATE_A, d0 + a * stride] += P * N[a]
+                    st[v, STATE_A, d0 + a * stride] = st[v, STATE_A, d0 + a * stride] + (P * N[a])
         for i in range(n):
-            st[v, STATE_A, i] *= inv_m[v, i]
+            st[v, STATE_A, i] = st[v, STATE_A, i] * inv_m[v, i]
 
     @ti.func
     def record(v: ti.i32, idx: ti.i32, w: ti.f64, st: ti.template(), fsc: ti.template(), obs_dof: ti.template(),
                pad_dof: ti.template(), pad_kc: ti.template(), wheel_scr: ti.template(), o_force: ti.template(),
                o_veh: ti.template(), o_wr: ti.template(), o_obs: ti.template(), o_pad: ti.template(), n_nodes: ti.i32):
         for i in range(10):
-            o_veh[v, idx, 0, i] += w * (st[v, STATE_X, i])
-            o_veh[v, idx, 1, i] += w * (st[v, STATE_V, i])
-            o_veh[v, idx, 2, i] += w * (st[v, STATE_A, i])
+            o_veh[v, idx, 0, i] = o_veh[v, idx, 0, i] + (w * (st[v, STATE_X, i]))
+            o_veh[v, idx, 1, i] = o_veh[v, idx, 1, i] + (w * (st[v, STATE_V, i]))
+            o_veh[v, idx, 2, i] = o_veh[v, idx, 2, i] + (w * (st[v, STATE_A, i]))
         for j in ti.static(range(4)):
             d0, stride, N, _, _ = head_element(v, wheel_scr[v, WS_X, j], fsc, n_nodes)
             na = 5 if stride == 2 else 4
@@ -173,17 +173,17 @@ def build_kernels(n_layers: int, lanes: int = 1):
                     wa += N[a] * st[v, STATE_A, d0 + a * stride]
                     if ti.static(n_layers == 2):
                         wf += N[a] * st[v, STATE_X, d0 + 2 * n_nodes + a * stride]
-            o_force[v, idx, j] += w * (wheel_scr[v, WS_P, j])
-            o_wr[v, idx, WR_DISP, j] += w * (wd + wheel_scr[v, WS_LOCAL, j])   # the whole deflection
-            o_wr[v, idx, WR_ACC, j] += w * (wa)
-            o_wr[v, idx, WR_REL, j] += w * (wd + wheel_scr[v, WS_LOCAL, j] - wf)   # the local part is the head's
+            o_force[v, idx, j] = o_force[v, idx, j] + (w * (wheel_scr[v, WS_P, j]))
+            o_wr[v, idx, WR_DISP, j] = o_wr[v, idx, WR_DISP, j] + (w * (wd + wheel_scr[v, WS_LOCAL, j]))   # the whole deflection
+            o_wr[v, idx, WR_ACC, j] = o_wr[v, idx, WR_ACC, j] + (w * (wa))
+            o_wr[v, idx, WR_REL, j] = o_wr[v, idx, WR_REL, j] + (w * (wd + wheel_scr[v, WS_LOCAL, j] - wf))   # the local part is the head's
         for layer in ti.static(range(n_layers)):
             for o in range(obs_dof.shape[1]):
-                o_obs[v, idx, 0, layer, o] += w * (st[v, STATE_X, obs_dof[layer, o]])
-                o_obs[v, idx, 1, layer, o] += w * (st[v, STATE_A, obs_dof[layer, o]])
+                o_obs[v, idx, 0, layer, o] = o_obs[v, idx, 0, layer, o] + (w * (st[v, STATE_X, obs_dof[layer, o]]))
+                o_obs[v, idx, 1, layer, o] = o_obs[v, idx, 1, layer, o] + (w * (st[v, STATE_A, obs_dof[layer, o]]))
         for m in range(pad_dof.shape[0]):
             r, sl = pad_dof[m, 0], pad_dof[m, 1]
-            o_pad[v, idx, m] += w * (pad_kc[v, 0] * (st[v, STATE_X, r] - st[v, STATE_X, sl]) + pad_kc[v, 1] * (st[v, STATE_V, r] - st[v, STATE_V, sl]))
+            o_pad[v, idx, m] = o_pad[v, idx, m] + (w * (pad_kc[v, 0] * (st[v, STATE_X, r] - st[v, STATE_X, sl]) + pad_kc[v, 1] * (st[v, STATE_V, r] - st[v, STATE_V, sl])))
 
     @ti.kernel
     def advance(n0: ti.i32, count: ti.i32, decim: ti.i32, out_mean: ti.i32, dt: ti.f64, psi: ti.f64, phi: ti.f64,

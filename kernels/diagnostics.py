@@ -18,12 +18,12 @@ def check_state(v: ti.i32, n: ti.i32, wheel_z: ti.template(), wheel_scr: ti.temp
             ok = 0
         bit = 1 << j
         if P <= 0.0:
-            diag[v, DG_LOSS_STEPS + j] += 1
+            diag[v, DG_LOSS_STEPS + j] = diag[v, DG_LOSS_STEPS + j] + (1)
             if (diag[v, DG_LOSS_FLAGS] & bit) == 0:
-                diag[v, DG_LOSS_EVENTS + j] += 1
-                diag[v, DG_LOSS_FLAGS] |= bit
+                diag[v, DG_LOSS_EVENTS + j] = diag[v, DG_LOSS_EVENTS + j] + (1)
+                diag[v, DG_LOSS_FLAGS] = diag[v, DG_LOSS_FLAGS] | (bit)
         else:
-            diag[v, DG_LOSS_FLAGS] &= ~bit
+            diag[v, DG_LOSS_FLAGS] = diag[v, DG_LOSS_FLAGS] & ~bit
     if ok == 0:
         diag[v, DG_STATUS] = n
 

@@ -133,4 +133,11 @@ DIVERGENCE_DISP_M = 1.0
 # The advance kernels therefore loop over (variant, lane) with CPU_TASK_ITERATIONS lanes per
 # variant on the CPU, of which lane 0 does the work: each variant is a task of its own and a batch
 # of two or more spreads over the threads. On CUDA one lane (one GPU thread per variant).
+# No kernel writes ``a[i] += x`` on an array: Taichi makes an augmented assignment an atomic
+# operation unless it proves that every iteration of the parallel loop touches its own elements,
+# and in the (variant, lane) loop it cannot (all lanes of a variant index the same elements). The
+# kernels write ``a[i] = a[i] + x`` (plain loads and stores; each variant is stepped by lane 0
+# alone): the lane loop then ran at 61.6k against the plain loop's 60.9k variant-steps/s on one
+# thread (timed in turn in one process), where the atomic adds of the sleeper folds and outputs had
+# cost 23 %. tests/test_engine.py refuses an augmented assignment to a subscript in kernels/.
 CPU_TASK_ITERATIONS = 512

@@ -67,7 +67,7 @@ def augmentation_at_wheels(v: ti.i32, wpsi: ti.template(), aug: ti.template(), r
     out = ti.Vector([0.0, 0.0, 0.0, 0.0])
     for j in ti.static(range(4)):
         for c in range(aug.shape[3]):
-            out[j] += wpsi[v, shape_row0 + j, c] * aug[v, row, s, c]
+            out[j] = out[j] + (wpsi[v, shape_row0 + j, c] * aug[v, row, s, c])
     return out
 
 
@@ -78,8 +78,8 @@ def fold_augmentation(v: ti.i32, aug: ti.template(), apar: ti.template(), s: ti.
     mode normalisation, which kernels.modal_rail.sleeper_values multiplies back)."""
     for c in range(aug.shape[3]):
         a = apar[v, AP_SL, s, c] * inv_norm
-        scratch[v, row_d, c] += a * aug[v, STATE_X, s, c]
-        scratch[v, row_v, c] += a * aug[v, STATE_V, s, c]
+        scratch[v, row_d, c] = scratch[v, row_d, c] + (a * aug[v, STATE_X, s, c])
+        scratch[v, row_v, c] = scratch[v, row_v, c] + (a * aug[v, STATE_V, s, c])
 
 
 @ti.func

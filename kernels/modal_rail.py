@@ -23,8 +23,8 @@ def fold_modes(v: ti.i32, rail: ti.template(), layer: ti.i32, fold_idx: ti.templ
         c = fold_idx[k]
         if c >= 0:
             s = fold_sign[k]
-            scratch[v, row_d, c] += s * rail[v, STATE_X, 2 * layer, k]
-            scratch[v, row_v, c] += s * rail[v, STATE_V, 2 * layer, k]
+            scratch[v, row_d, c] = scratch[v, row_d, c] + (s * rail[v, STATE_X, 2 * layer, k])
+            scratch[v, row_v, c] = scratch[v, row_v, c] + (s * rail[v, STATE_V, 2 * layer, k])
 
 
 @ti.func

@@ -227,9 +227,9 @@ def build_kernels(settings: KernelSettings):
                o_force: ti.template(), o_veh: ti.template(), o_wr: ti.template(), o_obs: ti.template(),
                o_pad: ti.template(), aug: ti.template(), wpsi: ti.template(), obs_psi: ti.template()):
         for i in range(10):
-            o_veh[v, idx, 0, i] += w * (veh[v, STATE_X, i])
-            o_veh[v, idx, 1, i] += w * (veh[v, STATE_V, i])
-            o_veh[v, idx, 2, i] += w * (veh[v, STATE_A, i])
+            o_veh[v, idx, 0, i] = o_veh[v, idx, 0, i] + (w * (veh[v, STATE_X, i]))
+            o_veh[v, idx, 1, i] = o_veh[v, idx, 1, i] + (w * (veh[v, STATE_V, i]))
+            o_veh[v, idx, 2, i] = o_veh[v, idx, 2, i] + (w * (veh[v, STATE_A, i]))
         wd = ti.Vector([wheel_scr[v, WS_RAIL_Z, j] for j in ti.static(range(4))])
         wa = ti.Vector([wheel_scr[v, WS_RAIL_A, j] for j in ti.static(range(4))])   # modal_accelerations
         if ti.static(corr):
@@ -241,10 +241,10 @@ def build_kernels(settings: KernelSettings):
             for b in ti.static(range(n_foot_sets)):
                 rel -= augmentation_at_wheels(v, wpsi, aug, STATE_X, b, 4 * (1 + b))
         for j in ti.static(range(4)):
-            o_force[v, idx, j] += w * (wheel_scr[v, WS_P, j])
-            o_wr[v, idx, WR_DISP, j] += w * (wd[j] + wheel_scr[v, WS_LOCAL, j])   # the whole deflection
-            o_wr[v, idx, WR_ACC, j] += w * (wa[j])
-            o_wr[v, idx, WR_REL, j] += w * (rel[j])
+            o_force[v, idx, j] = o_force[v, idx, j] + (w * (wheel_scr[v, WS_P, j]))
+            o_wr[v, idx, WR_DISP, j] = o_wr[v, idx, WR_DISP, j] + (w * (wd[j] + wheel_scr[v, WS_LOCAL, j]))   # the whole deflection
+            o_wr[v, idx, WR_ACC, j] = o_wr[v, idx, WR_ACC, j] + (w * (wa[j]))
+            o_wr[v, idx, WR_REL, j] = o_wr[v, idx, WR_REL, j] + (w * (rel[j]))
         for l in ti.static(range(n_layers)):
             norm = scal[v, SC_NORM0]
             if ti.static(l == 1):
@@ -261,10 +261,10 @@ def build_kernels(settings: KernelSettings):
                     for c in range(aug.shape[3]):
                         d += obs_psi[v, b * n_layers + l, o, c] * aug[v, STATE_X, b, c]
                         a += obs_psi[v, b * n_layers + l, o, c] * aug[v, STATE_A, b, c]
-                o_obs[v, idx, 0, l, o] += w * d
-                o_obs[v, idx, 1, l, o] += w * a
+                o_obs[v, idx, 0, l, o] = o_obs[v, idx, 0, l, o] + (w * d)
+                o_obs[v, idx, 1, l, o] = o_obs[v, idx, 1, l, o] + (w * a)
         for m in range(obs_sl.shape[0]):
-            o_pad[v, idx, m] += w * (scratch[v, SCR_PAD_F, obs_sl[m]])
+            o_pad[v, idx, m] = o_pad[v, idx, m] + (w * (scratch[v, SCR_PAD_F, obs_sl[m]]))
 
     @ti.kernel
     def advance(n0: ti.i32, count: ti.i32, decim: ti.i32, out_mean: ti.i32, dt: ti.f64, psi: ti.f64, phi: ti.f64,

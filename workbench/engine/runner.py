@@ -343,12 +343,14 @@ class RunResult:
 
 # A spawned worker pays imports, Taichi start-up and the cached compile again (~2 s here, issue
 # 13), while the in-process run spreads the variants over Taichi's threads (one task per variant,
-# kernels.layout.CPU_TASK_ITERATIONS: 1.6x one core at V = 16, against 1.8x for two workers).
+# kernels.layout.CPU_TASK_ITERATIONS: 1.65-1.75x one core at V = 16, against 1.8-2x for two workers).
 # SPAWN_BREAK_EVEN_S is in the units of stepping_estimate_s, which is ~4x low for short modal
 # runs: measured 2026-12-24 on the seed harmonic double rail (two variants), wall time one
 # process / two workers 4.0 / 4.1 s at an estimate of 0.87 s (README example), 7.9 / 8.1 s at
 # 3.3 s and 29.3 / 31.5 s at 8.7 s (repeats spread ~10 %): the in-process run is never slower
-# there; workers win only for long batches, where their 1.8x beats the threads' 1.6x.
+# there; workers win only for long batches, where their 1.8-2x beats the threads' ~1.7x. (Those
+# crossovers were measured while the lane loop still paid 18-23 % for atomic adds; it no longer
+# does, so in-process runs are now faster than they were there and the threshold errs on their side.)
 SPAWN_BREAK_EVEN_S = 8.0
 
 

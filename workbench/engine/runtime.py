@@ -38,9 +38,9 @@ def kernel_lanes() -> int:
     """Loop iterations per variant for the advance kernels (kernels.layout.CPU_TASK_ITERATIONS)
     on a CPU runtime with more than one thread, so that the variants of a batch spread over the
     threads; else 1 (one-thread runtimes such as the worker processes; CUDA: one GPU thread per
-    variant). The spread costs ~16 % per thread (the loop body compiles less well), and the two
-    compilations round differently in the last bits (fast math): runs with the same lanes agree bit
-    for bit, runs with different lanes to ~1e-15 of the force (docs/performance.md)."""
+    variant). The two compilations round differently in the last bits (fast math): runs with the
+    same lanes agree bit for bit, runs with different lanes to ~1e-15 of the force
+    (docs/performance.md)."""
     from kernels.layout import CPU_TASK_ITERATIONS
     if _STATE["arch"] != "cpu" or _STATE["threads"] <= 1:
         return 1
