@@ -253,12 +253,7 @@ def time_taichi_interleaved(batches: list, ti, rounds: int) -> list[float]:
     ts = [[] for _ in batches]
     for _ in range(rounds):
         for i, (b, kw) in enumerate(zip(batches, kws)):
-            arrays = {k: np.array(v, copy=True) for k, v in b.arrays.items()}
-            ti.sync()
-            t = time.perf_counter()
-            run_arrays(arrays, **kw)
-            ti.sync()
-            ts[i].append(time.perf_counter() - t)
+            ts[i].append(_timed_once(lambda arrays, kw=kw: run_arrays(arrays, **kw), b.arrays, ti))
     for t in ts:
         SPREAD.append(max(t) / min(t) - 1.0)
     return [min(t) for t in ts]
@@ -270,16 +265,19 @@ SPREAD: list[float] = []    # max/min - 1 of the repeats of every timing, in the
 def best_time(fn, arrays0: dict, ti) -> float:
     """Best of REPEATS wall times of fn(fresh copy of arrays0), ti.sync() on both sides; the
     repeats' spread (max / min - 1) is appended to SPREAD."""
-    ts = []
-    for _ in range(REPEATS):
-        arrays = {k: np.array(v, copy=True) for k, v in arrays0.items()}
-        ti.sync()
-        t = time.perf_counter()
-        fn(arrays)
-        ti.sync()
-        ts.append(time.perf_counter() - t)
+    ts = [_timed_once(fn, arrays0, ti) for _ in range(REPEATS)]
     SPREAD.append(max(ts) / min(ts) - 1.0)
     return min(ts)
+
+
+def _timed_once(fn, arrays0: dict, ti) -> float:
+    """Wall time of fn(fresh copy of arrays0), ti.sync() on both sides."""
+    arrays = {k: np.array(v, copy=True) for k, v in arrays0.items()}
+    ti.sync()
+    t = time.perf_counter()
+    fn(arrays)
+    ti.sync()
+    return time.perf_counter() - t
 
 
 def time_batched(b, bt, ti) -> tuple[float, float, float]:

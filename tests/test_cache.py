@@ -163,3 +163,20 @@ def test_cache_info_and_clear_on_the_command_line(cache_in):
     off = runner.invoke(app, ["cache", "clear"], env={cache.CACHE_ENV: "off"})
     assert off.exit_code == 0 and "cache off" in off.output
     assert len(list((cache_in / "stability").glob("*.json"))) == 1
+
+
+def test_the_cache_folder_is_chosen_as_documented(tmp_path, monkeypatch):
+    """workbench.cache's docstring and docs/performance.md: RAILBENCH_CACHE_DIR if set (with ~
+    expanded), else $XDG_CACHE_HOME/railbench, else ~/.cache/railbench; 'off', 'none' and '0'
+    turn it off."""
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.setenv(cache.CACHE_ENV, "~/mine")
+    assert cache.cache_dir() == tmp_path / "home" / "mine"
+    monkeypatch.delenv(cache.CACHE_ENV)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache.cache_dir() == tmp_path / "xdg" / "railbench"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    assert cache.cache_dir() == tmp_path / "home" / ".cache" / "railbench"
+    for off in ("off", "None", "0"):
+        monkeypatch.setenv(cache.CACHE_ENV, off)
+        assert cache.cache_dir() is None

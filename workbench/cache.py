@@ -1,5 +1,6 @@
-"""A content-addressed disk cache for costly, deterministic answers (today: the exact stability
-check of a linearised system, ~0.5 s of the README example's 1 s set-up).
+"""A content-addressed disk cache for costly, deterministic answers (today: the stability analysis
+of a linearised system, workbench.model.system.linear_stability: ~0.6 s of the README example's
+~0.9 s set-up).
 
 An entry's key is the SHA-256 of everything its answer depends on (the input arrays' bytes, dtype
 and shape, the scalars, and a version string of the algorithm), so an entry can never answer a

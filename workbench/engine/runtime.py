@@ -29,11 +29,6 @@ def cuda_available() -> bool:
         return False
 
 
-def current_arch() -> str | None:
-    """The arch Taichi was initialised with in this process ('cpu', 'cuda'), None before."""
-    return _STATE["arch"]
-
-
 def kernel_lanes() -> int:
     """Loop iterations per variant for the advance kernels (kernels.layout.CPU_TASK_ITERATIONS)
     on a CPU runtime with more than one thread, so that the variants of a batch spread over the

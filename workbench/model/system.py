@@ -429,7 +429,7 @@ def _analyse_stability(m_free: np.ndarray, Kt: np.ndarray, C: np.ndarray, psi: f
     lam, phi_modes = sla.eigh(Ks, driver="evd")     # divide and conquer: 0.83x the default evr here
     lam = np.maximum(lam, 0.0)
     w = np.sqrt(lam)
-    Cs_sparse = _sparse_if_sparse(Cs)                # damping couples neighbours only (FE rails)
+    Cs_sparse = _csr_if_sparse(Cs)                   # damping couples neighbours only (FE rails)
     cc = np.sum(phi_modes * (Cs_sparse @ phi_modes), axis=0)
     pos = w > 1e-9
     zeta = np.zeros_like(w)
@@ -461,7 +461,7 @@ def _analyse_stability(m_free: np.ndarray, Kt: np.ndarray, C: np.ndarray, psi: f
     return info
 
 
-def _sparse_if_sparse(A: np.ndarray, max_density: float = 0.05):
+def _csr_if_sparse(A: np.ndarray, max_density: float = 0.05):
     """A as CSR when at most max_density of it is non-zero (products then cost nnz, not n^2), else A."""
     nnz = np.count_nonzero(A)
     return sp.csr_matrix(A) if nnz <= max_density * A.size else A
@@ -471,9 +471,9 @@ def _largest_eigenvalue(A: np.ndarray, A_sparse=None, lanczos_above: int = 200) 
     """Largest eigenvalue of the symmetric positive semi-definite matrix A: Lanczos (ARPACK, one
     eigenvalue; a fixed pseudo-random start vector, so the same bits every run and no eigenvector
     it is orthogonal to, as a symmetric start would be to a mirror-symmetric track's antisymmetric
-    modes) on its sparse form above
-    ``lanczos_above`` rows (0.03 s against 0.66 s for LAPACK's subset solve on an FE surrogate's
-    2 650 DOFs, equal to 1e-15 there), dense LAPACK below, or when Lanczos does not converge."""
+    modes) on its sparse form above ``lanczos_above`` rows (0.03 s against 0.66 s for LAPACK's
+    subset solve on an FE surrogate's 2 650 DOFs, equal to 1e-15 there); dense LAPACK below, or
+    when ARPACK fails."""
     n = A.shape[0]
     if n > lanczos_above:
         try:
