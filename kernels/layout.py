@@ -77,11 +77,19 @@ SCR_LOAD_H = 9     # downward point load on the head at sleepers (discrete web),
 SCR_PROJ_P = 10    # projection of SCR_LOAD_P on the folded sine columns, N
 SCR_PROJ_H = 11    # same for SCR_LOAD_H
 SCR_PAD_F = 12     # pad force (compression positive), N
-SCR_EO_D = 13      # work row: folded displacement, even columns first then odd (kernels.modal_rail)
-SCR_EO_V = 14      # work row: the same for the velocity
-SCR_SUM = 15       # work row: load_i + load_(Ns-1-i), N
-SCR_DIFF = 16      # work row: load_i - load_(Ns-1-i), N
+SCR_EO_D = 13      # work row: folded displacement in the sleeper transform's level order (kernels.modal_rail),
+                   # then the load projection in that order
+SCR_EO_V = 14      # work row: the folded velocity in that order
+SCR_SUM = 15       # work row: load_i + load_(N-1-i) of the current level of the projection, N
+SCR_DIFF = 16      # work row: load_i - load_(N-1-i), the next level's input, N
 N_SCR = 17
+
+# sleeper transform plan (workbench.engine.sleeper_transform): st_lv [n_levels, N_LV] int32 columns
+LV_SIZE = 0        # size N_l of the level
+LV_EVEN = 1        # offset of its symmetric even block (ceil(N_l/2)^2 values) in st_tab
+LV_SEG = 2         # offset of its columns in the work rows (level order)
+LV_ODD = 3         # base level: offset of its odd block, then the block's transpose; -1 on the others
+N_LV = 4
 
 # wheel_scr [V, N_WS, 4]
 WS_P = 0           # contact force, N

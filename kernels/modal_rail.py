@@ -2,11 +2,12 @@
 
 Mode k of layer l: Z_k(x) = norm_l sin(k pi x / L). Sleeper sums use the fold tables described
 in workbench.model.rail_modal: mode k contributes sign_k * (column fold_idx_k) of the Ns x Ns table
-sl_sin[i, k'] = sin((k'+1) pi (i + 1/2) / Ns)."""
+sl_sin[i, k'] = sin((k'+1) pi (i + 1/2) / Ns), whose products run by the recursive split of
+workbench.engine.sleeper_transform (a sine transform in ~Ns^2/3 multiply-adds)."""
 
 import taichi as ti
 
-from .layout import (RP_CQ, RP_KQQ, RP_KQR, RP_KRR, RP_MINV, SC_NORM0, SC_NORM1, SC_W_CFF, SC_W_CHF, SC_W_CHH,
+from .layout import (LV_EVEN, LV_ODD, LV_SEG, LV_SIZE, RP_CQ, RP_KQQ, RP_KQR, RP_KRR, RP_MINV, SC_NORM0, SC_NORM1, SC_W_CFF, SC_W_CHF, SC_W_CHH,
                      SC_W_KFF, SC_W_KHF, SC_W_KHH, SCR_DIFF, SCR_EO_D, SCR_EO_V, SCR_SUM, STATE_A, STATE_V,
                      STATE_X, WS_FOOT_Z, WS_P, WS_RAIL_A, WS_X)
 
@@ -28,65 +29,113 @@ def fold_modes(v: ti.i32, rail: ti.template(), layer: ti.i32, fold_idx: ti.templ
 
 
 @ti.func
-def sleeper_values(v: ti.i32, sl_half: ti.template(), scratch: ti.template(), norm: ti.f64,
-                   row_gd: ti.i32, row_gv: ti.i32, row_w: ti.i32, row_wv: ti.i32):
-    """w(x_i) = norm sum_k' sl_sin[i, k'] g[k'] for displacement and velocity, by the table's
-    mirror symmetry sl_sin[Ns-1-i, k'] = (-1)^k' sl_sin[i, k'] (column k' holds sin((k'+1) ...)):
-    with E_i and O_i the sums over the even and the odd columns, w_i = E_i + O_i and
-    w_(Ns-1-i) = E_i - O_i, half the products of the full table. sl_half [ceil(Ns/2), Ns] holds
-    the first rows with the even columns first, then the odd ones; g is copied in that order."""
-    ns = scratch.shape[2]
-    ne = (ns + 1) // 2
-    for m in range(ns):
-        c = 2 * m
-        if m >= ne:
-            c = 2 * (m - ne) + 1
-        scratch[v, SCR_EO_D, m] = scratch[v, row_gd, c]
-        scratch[v, SCR_EO_V, m] = scratch[v, row_gv, c]
-    for i in range(sl_half.shape[0]):
-        ed = 0.0
-        ev = 0.0
-        for m in range(ne):
-            s = sl_half[i, m]
-            ed += s * scratch[v, SCR_EO_D, m]
-            ev += s * scratch[v, SCR_EO_V, m]
-        od = 0.0
-        ov = 0.0
-        for m in range(ne, ns):
-            s = sl_half[i, m]
-            od += s * scratch[v, SCR_EO_D, m]
-            ov += s * scratch[v, SCR_EO_V, m]
-        scratch[v, row_w, i] = norm * (ed + od)
-        scratch[v, row_wv, i] = norm * (ev + ov)
-        j = ns - 1 - i
-        if j != i:
-            scratch[v, row_w, j] = norm * (ed - od)
-            scratch[v, row_wv, j] = norm * (ev - ov)
+def level_dot(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: ti.i32, src: ti.i32, seg: ti.i32,
+              n: ti.i32) -> ti.f64:
+    """sum_m tab[row0 + m] scratch[v, src, seg + m], m < n (one row of a packed block)."""
+    acc = 0.0
+    for m in range(n):
+        acc += tab[row0 + m] * scratch[v, src, seg + m]
+    return acc
 
 
 @ti.func
-def project_loads(v: ti.i32, sl_half_t: ti.template(), scratch: ti.template(), row_load: ti.i32, row_proj: ti.i32):
-    """h[k'] = sum_i sl_sin[i, k'] load[i] by the same mirror symmetry: the even columns see
-    load_i + load_(Ns-1-i), the odd ones load_i - load_(Ns-1-i), over the first ceil(Ns/2) rows
-    only (sl_half_t [Ns, ceil(Ns/2)]: the transposed first rows, contiguous in i)."""
+def level_dot2(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: ti.i32, seg: ti.i32, n: ti.i32):
+    """level_dot of one table row with the displacement and the velocity work rows (SCR_EO_D,
+    SCR_EO_V) in one pass: each table value is loaded once for both."""
+    ad = 0.0
+    av = 0.0
+    for m in range(n):
+        t = tab[row0 + m]
+        ad += t * scratch[v, SCR_EO_D, seg + m]
+        av += t * scratch[v, SCR_EO_V, seg + m]
+    return ad, av
+
+
+@ti.func
+def sleeper_values(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
+                   scratch: ti.template(), norm: ti.f64, row_gd: ti.i32, row_gv: ti.i32, row_w: ti.i32,
+                   row_wv: ti.i32):
+    """w(x_i) = norm sum_k' sl_sin[i, k'] g[k'] for displacement and velocity by the recursive split
+    of workbench.engine.sleeper_transform (plan: st_tab packed blocks, st_lv [n_levels, 4] levels,
+    st_perm [Ns] work-row order): g is gathered into the work rows in level order; the base level's
+    mirror split (E_i +- O_i, direct odd block) fills w[0:N_b]; every level above doubles it in
+    place, w_i = E_i + O_i and w_(N-1-i) = E_i - O_i with O the level below's result (the odd
+    columns' half-size transform) and E the level's symmetric even block; the top applies norm."""
     ns = scratch.shape[2]
-    nr = sl_half_t.shape[1]
-    for i in range(nr):
-        j = ns - 1 - i
-        a = scratch[v, row_load, i]
-        b = 0.0
+    for p in range(ns):
+        scratch[v, SCR_EO_D, p] = scratch[v, row_gd, st_perm[p]]
+        scratch[v, SCR_EO_V, p] = scratch[v, row_gv, st_perm[p]]
+    nl = st_lv.shape[0]
+    base = nl - 1
+    size = st_lv[base, LV_SIZE]
+    seg = st_lv[base, LV_SEG]
+    n = (size + 1) // 2
+    no = size - n
+    scale = 1.0
+    if base == 0:
+        scale = norm
+    for i in range(n):
+        re = st_lv[base, LV_EVEN] + i * n
+        ro = st_lv[base, LV_ODD] + i * no
+        ed, ev = level_dot2(st_tab, re, scratch, v, seg, n)
+        od, ov = level_dot2(st_tab, ro, scratch, v, seg + n, no)
+        scratch[v, row_w, i] = scale * (ed + od)
+        scratch[v, row_wv, i] = scale * (ev + ov)
+        j = size - 1 - i
         if j != i:
-            b = scratch[v, row_load, j]
-        scratch[v, SCR_SUM, i] = a + b
-        scratch[v, SCR_DIFF, i] = a - b
-    for c in range(ns):
-        src = SCR_SUM
-        if c % 2 == 1:
-            src = SCR_DIFF
-        h = 0.0
-        for i in range(nr):
-            h += sl_half_t[c, i] * scratch[v, src, i]
-        scratch[v, row_proj, c] = h
+            scratch[v, row_w, j] = scale * (ed - od)
+            scratch[v, row_wv, j] = scale * (ev - ov)
+    for r in range(1, nl):
+        lvl = base - r
+        size = st_lv[lvl, LV_SIZE]
+        seg = st_lv[lvl, LV_SEG]
+        n = size // 2
+        scale = 1.0
+        if lvl == 0:
+            scale = norm
+        for i in range(n):
+            re = st_lv[lvl, LV_EVEN] + i * n
+            ed, ev = level_dot2(st_tab, re, scratch, v, seg, n)
+            od = scratch[v, row_w, i]
+            ov = scratch[v, row_wv, i]
+            scratch[v, row_w, i] = scale * (ed + od)
+            scratch[v, row_wv, i] = scale * (ev + ov)
+            scratch[v, row_w, size - 1 - i] = scale * (ed - od)
+            scratch[v, row_wv, size - 1 - i] = scale * (ev - ov)
+
+
+@ti.func
+def project_loads(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
+                  scratch: ti.template(), row_load: ti.i32, row_proj: ti.i32):
+    """h[k'] = sum_i sl_sin[i, k'] load[i], the transpose of sleeper_values: at every level the
+    even columns see E (load_i + load_(N-1-i)) (E symmetric: its rows), the odd ones the level
+    below applied to load_i - load_(N-1-i) (kept in place in the difference row), the base level's
+    odd columns its direct block's transpose; the result is scattered back from level order."""
+    ns = scratch.shape[2]
+    for i in range(ns):
+        scratch[v, SCR_DIFF, i] = scratch[v, row_load, i]
+    for lvl in range(st_lv.shape[0]):
+        size = st_lv[lvl, LV_SIZE]
+        seg = st_lv[lvl, LV_SEG]
+        n = (size + 1) // 2
+        for i in range(n):
+            j = size - 1 - i
+            a = scratch[v, SCR_DIFF, i]
+            b = 0.0
+            if j != i:
+                b = scratch[v, SCR_DIFF, j]
+            scratch[v, SCR_SUM, i] = a + b
+            scratch[v, SCR_DIFF, i] = a - b
+        for m in range(n):
+            scratch[v, SCR_EO_D, seg + m] = level_dot(st_tab, st_lv[lvl, LV_EVEN] + m * n, scratch, v, SCR_SUM, 0, n)
+        off_o = st_lv[lvl, LV_ODD]
+        if off_o >= 0:
+            no = size - n
+            for m in range(no):
+                scratch[v, SCR_EO_D, seg + n + m] = level_dot(st_tab, off_o + n * no + m * n, scratch, v,
+                                                              SCR_DIFF, 0, n)
+    for p in range(ns):
+        scratch[v, row_proj, st_perm[p]] = scratch[v, SCR_EO_D, p]
 
 
 @ti.func

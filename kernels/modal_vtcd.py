@@ -22,8 +22,9 @@ Array layouts (f64 unless noted; V variants, NM modes, Ns sleepers, see kernels.
     *_flat    [V, 4 n]              rail, supp, aug seen flat (views of the same memory, the predictor's)
     scal      [V, N_SC]             per-variant scalars (layout.SC_*)
     wheel_x0  [V, 4]                rail coordinate of each wheel at t = 0, m
-    sl_half   [ceil(Ns/2), Ns]      sin((k'+1) pi (i + 1/2) / Ns), first rows, even k' then odd (shared)
-    sl_half_t [Ns, ceil(Ns/2)]      the same rows transposed, natural k' order (kernels.modal_rail)
+    st_tab    [*]                   sleeper-table blocks of the recursive split, packed (shared;
+                                    workbench.engine.sleeper_transform, kernels.modal_rail)
+    st_lv     [n_levels, 4] int32   its levels (layout.LV_*), st_perm [Ns] int32 its work-row order
     fold_idx  [NM] int32, fold_sign [NM]   mode -> column k' of the sleeper table, sign
     obs_sin   [n_obs, NM]           sin(k pi x_o / L) at observation points, shared
     obs_sl    [n_obs_sl] int32      observation sleepers (pad force output)
@@ -138,7 +139,7 @@ def build_kernels(settings: KernelSettings):
     @ti.func
     def accelerations(v: ti.i32, t: ti.f64, veh: ti.template(), vpar: ti.template(), rail: ti.template(),
                       rpar: ti.template(), supp: ti.template(), scal: ti.template(), wheel_x0: ti.template(),
-                      sl_half: ti.template(), sl_half_t: ti.template(), fold_idx: ti.template(),
+                      st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(), fold_idx: ti.template(),
                       fold_sign: ti.template(), eta_r: ti.template(), eta_w: ti.template(),
                       scratch: ti.template(), wheel_scr: ti.template(), aug: ti.template(), apar: ti.template(),
                       atab: ti.template(), cres: ti.template(), crel: ti.template(), wpsi: ti.template(),
@@ -156,16 +157,16 @@ def build_kernels(settings: KernelSettings):
         fold_modes(v, rail, p, fold_idx, fold_sign, scratch, SCR_FOLD_D_P, SCR_FOLD_V_P)
         if ti.static(corr):
             fold_augmentation(v, aug, apar, sp, 1.0 / norm_p, scratch, SCR_FOLD_D_P, SCR_FOLD_V_P)
-        sleeper_values(v, sl_half, scratch, norm_p, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P)
+        sleeper_values(v, st_tab, st_lv, st_perm, scratch, norm_p, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P)
         if ti.static(discrete_web):
             fold_modes(v, rail, 0, fold_idx, fold_sign, scratch, SCR_FOLD_D_H, SCR_FOLD_V_H)
             if ti.static(corr):
                 fold_augmentation(v, aug, apar, 0, 1.0 / norm0, scratch, SCR_FOLD_D_H, SCR_FOLD_V_H)
-            sleeper_values(v, sl_half, scratch, norm0, SCR_FOLD_D_H, SCR_FOLD_V_H, SCR_W_H, SCR_WV_H)
+            sleeper_values(v, st_tab, st_lv, st_perm, scratch, norm0, SCR_FOLD_D_H, SCR_FOLD_V_H, SCR_W_H, SCR_WV_H)
         support_forces(v, supp, scal, scratch, discrete_web)
-        project_loads(v, sl_half_t, scratch, SCR_LOAD_P, SCR_PROJ_P)
+        project_loads(v, st_tab, st_lv, st_perm, scratch, SCR_LOAD_P, SCR_PROJ_P)
         if ti.static(discrete_web):
-            project_loads(v, sl_half_t, scratch, SCR_LOAD_H, SCR_PROJ_H)
+            project_loads(v, st_tab, st_lv, st_perm, scratch, SCR_LOAD_H, SCR_PROJ_H)
         # wheel-rail contact
         wr = rail_at_wheels(v, rail, 0, STATE_X, norm0, L, wheel_scr)
         if ti.static(corr):
@@ -269,7 +270,7 @@ def build_kernels(settings: KernelSettings):
     @ti.kernel
     def advance(n0: ti.i32, count: ti.i32, decim: ti.i32, out_mean: ti.i32, dt: ti.f64, psi: ti.f64, phi: ti.f64,
                 veh: F64_3, vpar: F64_3, rail: F64_4, rpar: F64_4, supp: F64_4, scal: F64_2, wheel_x0: F64_2,
-                sl_half: F64_2, sl_half_t: F64_2, fold_idx: I32_1, fold_sign: F64_1, obs_sin: F64_2, obs_sl: I32_1,
+                st_tab: F64_1, st_lv: I32_2, st_perm: I32_1, fold_idx: I32_1, fold_sign: F64_1, obs_sin: F64_2, obs_sl: I32_1,
                 eta_r: F64_2, eta_w: F64_3, scratch: F64_3, wheel_scr: F64_3, diag: I32_2,
                 o_force: F64_3, o_veh: F64_4, o_wr: F64_4, o_obs: F64_5, o_pad: F64_3,
                 aug: F64_4, apar: F64_4, atab: F64_4, cres: F64_2, crel: F64_2, wpsi: F64_3, obs_psi: F64_4,
@@ -285,7 +286,7 @@ def build_kernels(settings: KernelSettings):
                     if diag[v, DG_STATUS] < 0:
                         if n > 0:
                             predict(v, veh, rail_flat, supp_flat, aug_flat, dt, psi, phi)
-                        accelerations(v, n * dt, veh, vpar, rail, rpar, supp, scal, wheel_x0, sl_half, sl_half_t,
+                        accelerations(v, n * dt, veh, vpar, rail, rpar, supp, scal, wheel_x0, st_tab, st_lv, st_perm,
                                       fold_idx, fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, apar, atab, cres, crel,
                                       wpsi, L, dx)
                         if n == 0:

@@ -57,14 +57,16 @@ def test_kernel_equals_numpy_twin(taichi_cpu, rail, extra, layers):
     assert np.all(r.arrays["o_force"][:, :, 0].max(axis=1) > 1.2 * r.arrays["o_force"][:, 0, 0])  # harmonic felt
 
 
-@pytest.mark.parametrize("rail,extra", [("single", ""), ("double", DISCRETE)])
-def test_kernel_equals_numpy_twin_on_an_odd_sleeper_count(taichi_cpu, rail, extra):
-    """The kernel's sleeper products use the sine table's mirror symmetry (rows i and Ns-1-i), whose
-    middle row is alone when Ns is odd. Oracle: tests/numpy_twin.run_twin (full unfolded sines) on a
-    rail of 45 bays, within 1e-9 of each array's largest magnitude."""
-    cfgs = [with_override(c, "rail.length_m", 27.0) for c in random_batch(rail, extra, seed=7, n=2)]
+@pytest.mark.parametrize("rail,extra,length_m,levels", [("single", "", 27.0, 1), ("double", DISCRETE, 27.0, 1),
+                                                         ("single", "", 38.4, 4), ("double", DISCRETE, 38.4, 4)])
+def test_kernel_equals_numpy_twin_on_other_sleeper_counts(taichi_cpu, rail, extra, length_m, levels):
+    """The kernel's sleeper products run by the recursive split of workbench.engine.sleeper_transform:
+    45 bays (odd: no split, the mirror symmetry's middle row alone) and 64 bays (four levels down to
+    an even base of 8); the default batches have 44 (three levels, odd base of 11). Oracle:
+    tests/numpy_twin.run_twin (full unfolded sines), within 1e-9 of each array's largest magnitude."""
+    cfgs = [with_override(c, "rail.length_m", length_m) for c in random_batch(rail, extra, seed=7, n=2)]
     b = prepare(cfgs)
-    assert b.geom.n_sleepers % 2 == 1
+    assert len(b.arrays["st_lv"]) == levels
     assert_kernel_equals_twin(b)
 
 

@@ -13,6 +13,7 @@ from kernels import layout as LY
 from ..errors import RailbenchInputError
 from ..inputs.params import RunConfig
 from ..model.rail_modal import TrackGeometry, choose_n_modes, geometry, make_geometry, mode_sines
+from . import sleeper_transform
 from ..model.rail_residual import TABLE_POINTS
 from ..model.system import StabilityInfo, assemble_linear, build_variant_model, stability, static_equilibrium
 from ..model.vehicle import wheel_offsets_m
@@ -113,15 +114,14 @@ def kernel_arrays(b) -> dict:
         scal[v, LY.SC_WHEEL_DS] = b.tables.wheel_ds_m[v]
     n_out = b.n_out
     n_obs = len(b.obs_x_m)
-    nr = (ns + 1) // 2                     # mirror-symmetric sleeper table: first rows only
-    half = np.ascontiguousarray(np.concatenate([b.geom.sleeper_sin[:nr, 0::2], b.geom.sleeper_sin[:nr, 1::2]], axis=1))
+    st = sleeper_transform.plan(ns)        # the sleeper table's products by its recursive split
     n_foot_sets = n_sets if nl == 2 else 0
     diag = np.zeros((V, LY.N_DG), dtype=np.int32)
     diag[:, LY.DG_STATUS] = -1
     return dict(
         veh=veh, vpar=vpar, rail=rail, rpar=rpar, supp=supp, scal=scal,
         wheel_x0=np.array([m.wheel_x0_m for m in b.models]),
-        sl_half=half, sl_half_t=np.ascontiguousarray(b.geom.sleeper_sin[:nr].T),
+        st_tab=st.table, st_lv=st.levels, st_perm=st.perm,
         fold_idx=b.geom.fold_index.astype(np.int32), fold_sign=b.geom.fold_sign.astype(np.float64),
         obs_sin=mode_sines(b.geom.length_m, nm, b.obs_x_m), obs_sl=b.obs_sleepers.astype(np.int32),
         eta_r=np.ascontiguousarray(b.tables.rail_m), eta_w=np.ascontiguousarray(b.tables.wheel_m),
