@@ -52,6 +52,52 @@ def level_dot2(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: ti.i
 
 
 @ti.func
+def level_dot_rows(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: ti.i32, src: ti.i32, seg: ti.i32,
+                   n: ti.i32):
+    """level_dot of two consecutive rows of an n-wide block (row0, row0 + n) in one pass: two
+    independent sums sharing each work-row load (1.25-1.35x one row at a time, docs/performance.md)."""
+    a0 = 0.0
+    a1 = 0.0
+    for m in range(n):
+        x = scratch[v, src, seg + m]
+        a0 += tab[row0 + m] * x
+        a1 += tab[row0 + n + m] * x
+    return a0, a1
+
+
+@ti.func
+def level_dot2_rows(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: ti.i32, seg: ti.i32, n: ti.i32):
+    """level_dot2 of two consecutive rows of an n-wide block: (d_0, v_0, d_1, v_1)."""
+    d0 = 0.0
+    v0 = 0.0
+    d1 = 0.0
+    v1 = 0.0
+    for m in range(n):
+        t0 = tab[row0 + m]
+        t1 = tab[row0 + n + m]
+        gd = scratch[v, SCR_EO_D, seg + m]
+        gv = scratch[v, SCR_EO_V, seg + m]
+        d0 += t0 * gd
+        v0 += t0 * gv
+        d1 += t1 * gd
+        v1 += t1 * gv
+    return d0, v0, d1, v1
+
+
+@ti.func
+def butterfly(scratch: ti.template(), v: ti.i32, row_w: ti.i32, row_wv: ti.i32, i: ti.i32, size: ti.i32,
+              scale: ti.f64, ed: ti.f64, ev: ti.f64):
+    """w_i = E_i + O_i, w_(size-1-i) = E_i - O_i in place (O_i read from w_i: the level below's
+    result), displacement and velocity, times scale."""
+    od = scratch[v, row_w, i]
+    ov = scratch[v, row_wv, i]
+    scratch[v, row_w, i] = scale * (ed + od)
+    scratch[v, row_wv, i] = scale * (ev + ov)
+    scratch[v, row_w, size - 1 - i] = scale * (ed - od)
+    scratch[v, row_wv, size - 1 - i] = scale * (ev - ov)
+
+
+@ti.func
 def sleeper_values(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
                    scratch: ti.template(), norm: ti.f64, row_gd: ti.i32, row_gv: ti.i32, row_w: ti.i32,
                    row_wv: ti.i32):
@@ -93,15 +139,15 @@ def sleeper_values(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_pe
         scale = 1.0
         if lvl == 0:
             scale = norm
-        for i in range(n):
-            re = st_lv[lvl, LV_EVEN] + i * n
-            ed, ev = level_dot2(st_tab, re, scratch, v, seg, n)
-            od = scratch[v, row_w, i]
-            ov = scratch[v, row_wv, i]
-            scratch[v, row_w, i] = scale * (ed + od)
-            scratch[v, row_wv, i] = scale * (ev + ov)
-            scratch[v, row_w, size - 1 - i] = scale * (ed - od)
-            scratch[v, row_wv, size - 1 - i] = scale * (ev - ov)
+        off_e = st_lv[lvl, LV_EVEN]
+        for ip in range(n // 2):                # two rows of the even block per pass
+            i = 2 * ip
+            d0, v0, d1, v1 = level_dot2_rows(st_tab, off_e + i * n, scratch, v, seg, n)
+            butterfly(scratch, v, row_w, row_wv, i, size, scale, d0, v0)
+            butterfly(scratch, v, row_w, row_wv, i + 1, size, scale, d1, v1)
+        if n % 2 == 1:
+            ed, ev = level_dot2(st_tab, off_e + (n - 1) * n, scratch, v, seg, n)
+            butterfly(scratch, v, row_w, row_wv, n - 1, size, scale, ed, ev)
 
 
 @ti.func
@@ -126,8 +172,14 @@ def project_loads(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_per
                 b = scratch[v, SCR_DIFF, j]
             scratch[v, SCR_SUM, i] = a + b
             scratch[v, SCR_DIFF, i] = a - b
-        for m in range(n):
-            scratch[v, SCR_EO_D, seg + m] = level_dot(st_tab, st_lv[lvl, LV_EVEN] + m * n, scratch, v, SCR_SUM, 0, n)
+        off_e = st_lv[lvl, LV_EVEN]
+        for mp in range(n // 2):                # two rows of the even block per pass
+            m = 2 * mp
+            a0, a1 = level_dot_rows(st_tab, off_e + m * n, scratch, v, SCR_SUM, 0, n)
+            scratch[v, SCR_EO_D, seg + m] = a0
+            scratch[v, SCR_EO_D, seg + m + 1] = a1
+        if n % 2 == 1:
+            scratch[v, SCR_EO_D, seg + n - 1] = level_dot(st_tab, off_e + (n - 1) * n, scratch, v, SCR_SUM, 0, n)
         off_o = st_lv[lvl, LV_ODD]
         if off_o >= 0:
             no = size - n
