@@ -5,7 +5,10 @@ numbers behind docs/performance.md's "Why the kernel is not 4x faster".
    ndarray, over a flat [V, 4 C K] view, and with explicit variant lanes (elements that are
    vectors of W variants), in ns per variant-element; NumPy's whole-array update beside them.
 2. The sleeper product pair (displacement and velocity, N_s = 100) with the full table and with
-   the mirror-symmetric half table of kernels.modal_rail, in us per variant.
+   the mirror-symmetric half table (the kernel's method until 2026-12-25), in us per variant.
+3. The kernel's sleeper products today (kernels.modal_rail: the recursive split of
+   workbench.engine.sleeper_transform) against that mirror split, at N_s = 100, 200, 400: the
+   displacement-and-velocity pair and the load projection, us per variant and multiply-adds per ns.
 
 One thread, V = 8, best of 5 runs of every row, all in this one process.
 
@@ -87,19 +90,89 @@ def products_full(n: ti.i32, S: ti.types.ndarray(dtype=ti.f64, ndim=2), g: ti.ty
 
 @ti.kernel
 def products_half(n: ti.i32, H: ti.types.ndarray(dtype=ti.f64, ndim=2), g: ti.types.ndarray(dtype=ti.f64, ndim=3)):
-    # H [NS/2, NS]: first rows, even columns then odd; g rows 0, 1 already in that column order
+    # H [ns/2, ns] (ns even): first rows, even columns then odd; g rows 0, 1 already in that column order
+    ns = H.shape[1]
     for v in range(g.shape[0]):
         for _ in range(n):
-            for i in range(NS // 2):
+            for i in range(ns // 2):
                 ed, ev, od, ov = 0.0, 0.0, 0.0, 0.0
-                for m in range(NS // 2):
+                for m in range(ns // 2):
                     ed += H[i, m] * g[v, 0, m]
                     ev += H[i, m] * g[v, 1, m]
-                for m in range(NS // 2, NS):
+                for m in range(ns // 2, ns):
                     od += H[i, m] * g[v, 0, m]
                     ov += H[i, m] * g[v, 1, m]
-                g[v, 2, i], g[v, 2, NS - 1 - i] = ed + od, ed - od
-                g[v, 3, i], g[v, 3, NS - 1 - i] = ev + ov, ev - ov
+                g[v, 2, i], g[v, 2, ns - 1 - i] = ed + od, ed - od
+                g[v, 3, i], g[v, 3, ns - 1 - i] = ev + ov, ev - ov
+
+
+@ti.kernel
+def projection_half(n: ti.i32, Ht: ti.types.ndarray(dtype=ti.f64, ndim=2), g: ti.types.ndarray(dtype=ti.f64, ndim=3)):
+    # the mirror split's load projection: Ht [ns, ns/2] the half table transposed; g row 0 the loads
+    ns = Ht.shape[0]
+    nr = Ht.shape[1]
+    for v in range(g.shape[0]):
+        for _ in range(n):
+            for i in range(nr):
+                a, b = g[v, 0, i], g[v, 0, ns - 1 - i]
+                g[v, 1, i], g[v, 2, i] = a + b, a - b
+            for c in range(ns):
+                src = 1 + c % 2
+                h = 0.0
+                for i in range(nr):
+                    h += Ht[c, i] * g[v, src, i]
+                g[v, 3, c] = h
+
+
+def split_kernels():
+    """The kernel's own sleeper_values and project_loads in a bare time loop."""
+    from kernels.layout import SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_LOAD_P, SCR_PROJ_P, SCR_W_P, SCR_WV_P
+    from kernels.modal_rail import project_loads, sleeper_values
+    F1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
+    I1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
+    I2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
+    F3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
+
+    @ti.kernel
+    def synth(n: ti.i32, tab: F1, lv: I2, perm: I1, scr: F3):
+        for v in range(scr.shape[0]):
+            for _ in range(n):
+                sleeper_values(v, tab, lv, perm, scr, 1.0, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P)
+
+    @ti.kernel
+    def proj(n: ti.i32, tab: F1, lv: I2, perm: I1, scr: F3):
+        for v in range(scr.shape[0]):
+            for _ in range(n):
+                project_loads(v, tab, lv, perm, scr, SCR_LOAD_P, SCR_PROJ_P)
+    return synth, proj
+
+
+def split_rows() -> list[str]:
+    """Section 3: the recursive split against the mirror split, same process, in turn."""
+    from kernels.layout import N_SCR
+    from workbench.engine.sleeper_transform import plan
+    synth, proj = split_kernels()
+    rng = np.random.default_rng(1)
+    out = []
+    for ns in (100, 200, 400):
+        p = plan(ns)
+        S = np.sin(np.pi * np.outer(np.arange(ns) + 0.5, np.arange(1, ns + 1)) / ns)
+        H = np.ascontiguousarray(np.concatenate([S[:ns // 2, 0::2], S[:ns // 2, 1::2]], axis=1))
+        Ht = np.ascontiguousarray(S[:ns // 2].T)
+        g = rng.standard_normal((V, 4, ns))
+        scr = rng.standard_normal((V, N_SCR, ns))
+        steps = max(STEPS * 100 * 100 // (ns * ns), 50)
+        per = V * steps
+        t_half = best(lambda: products_half(steps, H, g)) / per * 1e6
+        t_split = best(lambda: synth(steps, p.table, p.levels, p.perm, scr)) / per * 1e6
+        t_phalf = best(lambda: projection_half(steps, Ht, g)) / per * 1e6
+        t_psplit = best(lambda: proj(steps, p.table, p.levels, p.perm, scr)) / per * 1e6
+        mirror = ns * ns // 2
+        out.append(f"N_s = {ns:3d}  pair: mirror {t_half:6.2f} us, split {t_split:6.2f} us ({t_half / t_split:4.2f}x; "
+                   f"{2 * mirror / t_half / 1e3:4.2f} / {2 * p.multiply_adds / t_split / 1e3:4.2f} multiply-adds per ns)   "
+                   f"projection: mirror {t_phalf:6.2f} us, split {t_psplit:6.2f} us ({t_phalf / t_psplit:4.2f}x)   "
+                   f"multiply-adds per product {mirror} -> {p.multiply_adds}")
+    return out
 
 
 def main() -> None:
@@ -140,6 +213,10 @@ def main() -> None:
     print()
     print(f"sleeper product pair, N_s = {NS}: full table {t_full:.2f} us per variant, mirror half table "
           f"{t_half:.2f} us ({t_full / t_half:.2f}x; results equal within {diff:.1e})")
+    print()
+    print(f"the kernel's sleeper products (recursive split) against the mirror split, V = {V}, one thread:")
+    for row in split_rows():
+        print(row)
 
 
 if __name__ == "__main__":
