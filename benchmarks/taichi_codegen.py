@@ -148,14 +148,15 @@ def split_kernels():
 
 
 def split_rows() -> list[str]:
-    """Section 3: the recursive split against the mirror split, same process, in turn."""
-    from kernels.layout import N_SCR
-    from workbench.engine.sleeper_transform import plan
+    """Section 3: the recursive split (even blocks direct, and by the FFT where the plan says so)
+    against the mirror split, same process, in turn; the kernel's results checked against the
+    plan's NumPy twin."""
+    from kernels.layout import N_SCR, SCR_FOLD_D_P, SCR_LOAD_P, SCR_PROJ_P, SCR_W_P
+    from workbench.engine.sleeper_transform import plan, projection, synthesis
     synth, proj = split_kernels()
     rng = np.random.default_rng(1)
     out = []
     for ns in (100, 200, 400):
-        p = plan(ns)
         S = np.sin(np.pi * np.outer(np.arange(ns) + 0.5, np.arange(1, ns + 1)) / ns)
         H = np.ascontiguousarray(np.concatenate([S[:ns // 2, 0::2], S[:ns // 2, 1::2]], axis=1))
         Ht = np.ascontiguousarray(S[:ns // 2].T)
@@ -164,14 +165,20 @@ def split_rows() -> list[str]:
         steps = max(STEPS * 100 * 100 // (ns * ns), 50)
         per = V * steps
         t_half = best(lambda: products_half(steps, H, g)) / per * 1e6
-        t_split = best(lambda: synth(steps, p.table, p.levels, p.perm, scr)) / per * 1e6
         t_phalf = best(lambda: projection_half(steps, Ht, g)) / per * 1e6
-        t_psplit = best(lambda: proj(steps, p.table, p.levels, p.perm, scr)) / per * 1e6
         mirror = ns * ns // 2
-        out.append(f"N_s = {ns:3d}  pair: mirror {t_half:6.2f} us, split {t_split:6.2f} us ({t_half / t_split:4.2f}x; "
-                   f"{2 * mirror / t_half / 1e3:4.2f} / {2 * p.multiply_adds / t_split / 1e3:4.2f} multiply-adds per ns)   "
-                   f"projection: mirror {t_phalf:6.2f} us, split {t_psplit:6.2f} us ({t_phalf / t_psplit:4.2f}x)   "
-                   f"multiply-adds per product {mirror} -> {p.multiply_adds}")
+        row = f"N_s = {ns:3d}  mirror: pair {t_half:6.2f} us, projection {t_phalf:6.2f} us, {mirror} multiply-adds"
+        for label, p in (("split", plan(ns, fft=False)), ("split + FFT", plan(ns))):
+            t_s = best(lambda: synth(steps, p.table, p.levels, p.perm, scr)) / per * 1e6
+            t_p = best(lambda: proj(steps, p.table, p.levels, p.perm, scr)) / per * 1e6
+            chk = scr.copy()
+            synth(1, p.table, p.levels, p.perm, chk)
+            proj(1, p.table, p.levels, p.perm, chk)
+            err = max(np.max(np.abs(chk[:, SCR_W_P] - synthesis(p, scr[:, SCR_FOLD_D_P]))),
+                      np.max(np.abs(chk[:, SCR_PROJ_P] - projection(p, scr[:, SCR_LOAD_P]))))
+            row += (f"   {label}: pair {t_s:6.2f} us ({t_half / t_s:4.2f}x), projection {t_p:6.2f} us "
+                    f"({t_phalf / t_p:4.2f}x), {p.multiply_adds} multiply-adds, |kernel - twin| {err:.0e}")
+        out.append(row)
     return out
 
 

@@ -82,14 +82,23 @@ SCR_EO_D = 13      # work row: folded displacement in the sleeper transform's le
 SCR_EO_V = 14      # work row: the folded velocity in that order
 SCR_SUM = 15       # work row: load_i + load_(N-1-i) of the current level of the projection, N
 SCR_DIFF = 16      # work row: load_i - load_(N-1-i), the next level's input, N
-N_SCR = 17
+SCR_FFT_RE = 17    # work rows of an even block run by the FFT (kernels.modal_rail.even_block_fft):
+SCR_FFT_IM = 18    #   real and imaginary parts after the pre-twiddles (input order),
+SCR_FFT_RE2 = 19   #   and after the base DFTs and the radix-2 stages
+SCR_FFT_IM2 = 20
+SCR_E_D = 21       # work row: an even block's result for the displacement (synthesis by the FFT), m
+SCR_E_V = 22       # ... for the velocity, m/s
+N_SCR = 23
 
 # sleeper transform plan (workbench.engine.sleeper_transform): st_lv [n_levels, N_LV] int32 columns
 LV_SIZE = 0        # size N_l of the level
 LV_EVEN = 1        # offset of its symmetric even block (ceil(N_l/2)^2 values) in st_tab
 LV_SEG = 2         # offset of its columns in the work rows (level order)
 LV_ODD = 3         # base level: offset of its odd block, then the block's transpose; -1 on the others
-N_LV = 4
+LV_FFT = 4         # even block by the FFT: offset of its tables in st_tab (-1: the block is direct)
+LV_FFT_ORDER = 5   # ... offset of its input order in st_perm
+LV_FFT_BASE = 6    # ... M_b, the odd part of M = N_l / 4 (size of the direct DFTs)
+N_LV = 7
 
 # wheel_scr [V, N_WS, 4]
 WS_P = 0           # contact force, N

@@ -3,12 +3,14 @@
 Mode k of layer l: Z_k(x) = norm_l sin(k pi x / L). Sleeper sums use the fold tables described
 in workbench.model.rail_modal: mode k contributes sign_k * (column fold_idx_k) of the Ns x Ns table
 sl_sin[i, k'] = sin((k'+1) pi (i + 1/2) / Ns), whose products run by the recursive split of
-workbench.engine.sleeper_transform (a sine transform in ~Ns^2/3 multiply-adds)."""
+workbench.engine.sleeper_transform (~Ns^2/3 multiply-adds per product with direct even blocks, the
+larger even blocks by a complex FFT)."""
 
 import taichi as ti
 
-from .layout import (LV_EVEN, LV_ODD, LV_SEG, LV_SIZE, RP_CQ, RP_KQQ, RP_KQR, RP_KRR, RP_MINV, SC_NORM0, SC_NORM1, SC_W_CFF, SC_W_CHF, SC_W_CHH,
-                     SC_W_KFF, SC_W_KHF, SC_W_KHH, SCR_DIFF, SCR_EO_D, SCR_EO_V, SCR_SUM, STATE_A, STATE_V,
+from .layout import (LV_EVEN, LV_FFT, LV_FFT_BASE, LV_FFT_ORDER, LV_ODD, LV_SEG, LV_SIZE, RP_CQ, RP_KQQ, RP_KQR, RP_KRR, RP_MINV, SC_NORM0, SC_NORM1, SC_W_CFF, SC_W_CHF, SC_W_CHH,
+                     SC_W_KFF, SC_W_KHF, SC_W_KHH, SCR_DIFF, SCR_E_D, SCR_E_V, SCR_EO_D, SCR_EO_V, SCR_FFT_IM,
+                     SCR_FFT_IM2, SCR_FFT_RE, SCR_FFT_RE2, SCR_SUM, STATE_A, STATE_V,
                      STATE_X, WS_FOOT_Z, WS_P, WS_RAIL_A, WS_X)
 
 
@@ -98,6 +100,75 @@ def butterfly(scratch: ti.template(), v: ti.i32, row_w: ti.i32, row_wv: ti.i32, 
 
 
 @ti.func
+def even_block_fft(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(), lvl: ti.i32,
+                   scratch: ti.template(), src: ti.i32, src_off: ti.i32, dst: ti.i32, dst_off: ti.i32):
+    """y = E x for the even block of level lvl (a DST-IV of size n = N_l/2) by a complex FFT of
+    size M = n/2 (workbench.engine.sleeper_transform: z_p = (x_(n-1-2p) + i x_(2p)) e^(-i pi p/n),
+    Z = DFT_M(z), Y_q = e^(-i pi (4q+1)/(4n)) Z_q, y_(2q) = Re Y_q, y_(n-1-2q) = Im Y_q); x at
+    scratch[v, src, src_off:], y to scratch[v, dst, dst_off:]. Every twiddle pair (c, s) of the
+    plan multiplies by c - i s. Radix-2 decimation in time: the pre-twiddled inputs in the plan's
+    input order, the direct DFTs of size M_b, then the stages of half-size M_b, 2 M_b, ..., M/2."""
+    size = st_lv[lvl, LV_SIZE]
+    n = size // 2
+    m = n // 2
+    off = st_lv[lvl, LV_FFT]
+    order = st_lv[lvl, LV_FFT_ORDER]
+    mb = st_lv[lvl, LV_FFT_BASE]
+    for k in range(m):
+        p = st_perm[order + k]
+        a = scratch[v, src, src_off + 2 * p]
+        b = scratch[v, src, src_off + n - 1 - 2 * p]
+        c = st_tab[off + p]
+        s = st_tab[off + m + p]
+        scratch[v, SCR_FFT_RE, k] = b * c + a * s
+        scratch[v, SCR_FFT_IM, k] = a * c - b * s
+    bc = off + 4 * m
+    bs = bc + mb * mb
+    for blk in range(m // mb):
+        o = blk * mb
+        for kk in range(mb):
+            xr = 0.0
+            xi = 0.0
+            for j in range(mb):
+                c = st_tab[bc + kk * mb + j]
+                s = st_tab[bs + kk * mb + j]
+                zr = scratch[v, SCR_FFT_RE, o + j]
+                zi = scratch[v, SCR_FFT_IM, o + j]
+                xr += zr * c + zi * s
+                xi += zi * c - zr * s
+            scratch[v, SCR_FFT_RE2, o + kk] = xr
+            scratch[v, SCR_FFT_IM2, o + kk] = xi
+    tw = bs + mb * mb
+    h = mb
+    while h < m:
+        t0 = tw + 2 * (h - mb)                  # this stage's cos [h], then sin [h]
+        for g in range(m // (2 * h)):
+            for k in range(h):
+                c = st_tab[t0 + k]
+                s = st_tab[t0 + h + k]
+                i0 = 2 * g * h + k
+                i1 = i0 + h
+                ur = scratch[v, SCR_FFT_RE2, i0]
+                ui = scratch[v, SCR_FFT_IM2, i0]
+                vr = scratch[v, SCR_FFT_RE2, i1]
+                vi = scratch[v, SCR_FFT_IM2, i1]
+                tr = vr * c + vi * s
+                ti_ = vi * c - vr * s
+                scratch[v, SCR_FFT_RE2, i0] = ur + tr
+                scratch[v, SCR_FFT_IM2, i0] = ui + ti_
+                scratch[v, SCR_FFT_RE2, i1] = ur - tr
+                scratch[v, SCR_FFT_IM2, i1] = ui - ti_
+        h = 2 * h
+    for q in range(m):
+        c = st_tab[off + 2 * m + q]
+        s = st_tab[off + 3 * m + q]
+        zr = scratch[v, SCR_FFT_RE2, q]
+        zi = scratch[v, SCR_FFT_IM2, q]
+        scratch[v, dst, dst_off + 2 * q] = zr * c + zi * s
+        scratch[v, dst, dst_off + n - 1 - 2 * q] = zi * c - zr * s
+
+
+@ti.func
 def sleeper_values(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
                    scratch: ti.template(), norm: ti.f64, row_gd: ti.i32, row_gv: ti.i32, row_w: ti.i32,
                    row_wv: ti.i32):
@@ -139,15 +210,21 @@ def sleeper_values(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_pe
         scale = 1.0
         if lvl == 0:
             scale = norm
-        off_e = st_lv[lvl, LV_EVEN]
-        for ip in range(n // 2):                # two rows of the even block per pass
-            i = 2 * ip
-            d0, v0, d1, v1 = level_dot2_rows(st_tab, off_e + i * n, scratch, v, seg, n)
-            butterfly(scratch, v, row_w, row_wv, i, size, scale, d0, v0)
-            butterfly(scratch, v, row_w, row_wv, i + 1, size, scale, d1, v1)
-        if n % 2 == 1:
-            ed, ev = level_dot2(st_tab, off_e + (n - 1) * n, scratch, v, seg, n)
-            butterfly(scratch, v, row_w, row_wv, n - 1, size, scale, ed, ev)
+        if st_lv[lvl, LV_FFT] >= 0:
+            even_block_fft(v, st_tab, st_lv, st_perm, lvl, scratch, SCR_EO_D, seg, SCR_E_D, 0)
+            even_block_fft(v, st_tab, st_lv, st_perm, lvl, scratch, SCR_EO_V, seg, SCR_E_V, 0)
+            for i in range(n):
+                butterfly(scratch, v, row_w, row_wv, i, size, scale, scratch[v, SCR_E_D, i], scratch[v, SCR_E_V, i])
+        else:
+            off_e = st_lv[lvl, LV_EVEN]
+            for ip in range(n // 2):            # two rows of the even block per pass
+                i = 2 * ip
+                d0, v0, d1, v1 = level_dot2_rows(st_tab, off_e + i * n, scratch, v, seg, n)
+                butterfly(scratch, v, row_w, row_wv, i, size, scale, d0, v0)
+                butterfly(scratch, v, row_w, row_wv, i + 1, size, scale, d1, v1)
+            if n % 2 == 1:
+                ed, ev = level_dot2(st_tab, off_e + (n - 1) * n, scratch, v, seg, n)
+                butterfly(scratch, v, row_w, row_wv, n - 1, size, scale, ed, ev)
 
 
 @ti.func
@@ -172,14 +249,18 @@ def project_loads(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_per
                 b = scratch[v, SCR_DIFF, j]
             scratch[v, SCR_SUM, i] = a + b
             scratch[v, SCR_DIFF, i] = a - b
-        off_e = st_lv[lvl, LV_EVEN]
-        for mp in range(n // 2):                # two rows of the even block per pass
-            m = 2 * mp
-            a0, a1 = level_dot_rows(st_tab, off_e + m * n, scratch, v, SCR_SUM, 0, n)
-            scratch[v, SCR_EO_D, seg + m] = a0
-            scratch[v, SCR_EO_D, seg + m + 1] = a1
-        if n % 2 == 1:
-            scratch[v, SCR_EO_D, seg + n - 1] = level_dot(st_tab, off_e + (n - 1) * n, scratch, v, SCR_SUM, 0, n)
+        if st_lv[lvl, LV_FFT] >= 0:             # E symmetric: the same transform as the synthesis
+            even_block_fft(v, st_tab, st_lv, st_perm, lvl, scratch, SCR_SUM, 0, SCR_EO_D, seg)
+        else:
+            off_e = st_lv[lvl, LV_EVEN]
+            for mp in range(n // 2):            # two rows of the even block per pass
+                m = 2 * mp
+                a0, a1 = level_dot_rows(st_tab, off_e + m * n, scratch, v, SCR_SUM, 0, n)
+                scratch[v, SCR_EO_D, seg + m] = a0
+                scratch[v, SCR_EO_D, seg + m + 1] = a1
+            if n % 2 == 1:
+                scratch[v, SCR_EO_D, seg + n - 1] = level_dot(st_tab, off_e + (n - 1) * n, scratch, v, SCR_SUM,
+                                                              0, n)
         off_o = st_lv[lvl, LV_ODD]
         if off_o >= 0:
             no = size - n
