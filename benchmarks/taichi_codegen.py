@@ -137,13 +137,13 @@ def split_kernels():
     def synth(n: ti.i32, tab: F1, lv: I2, perm: I1, scr: F3):
         for v in range(scr.shape[0]):
             for _ in range(n):
-                sleeper_values(v, tab, lv, perm, scr, 1.0, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P)
+                sleeper_values(v, tab, lv, perm, scr, 1.0, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P, True)
 
     @ti.kernel
     def proj(n: ti.i32, tab: F1, lv: I2, perm: I1, scr: F3):
         for v in range(scr.shape[0]):
             for _ in range(n):
-                project_loads(v, tab, lv, perm, scr, SCR_LOAD_P, SCR_PROJ_P)
+                project_loads(v, tab, lv, perm, scr, SCR_LOAD_P, SCR_PROJ_P, True)
     return synth, proj
 
 

@@ -79,7 +79,7 @@ SCR_PROJ_H = 11    # same for SCR_LOAD_H
 SCR_PAD_F = 12     # pad force (compression positive), N
 SCR_EO_D = 13      # work row: folded displacement in the sleeper transform's level order (kernels.modal_rail),
                    # then the load projection in that order
-SCR_EO_V = 14      # work row: the folded velocity in that order
+SCR_EO_V = 14      # work row: the folded velocity in that order (SCR_EO_D + 1: kernels.modal_rail loops over both)
 SCR_SUM = 15       # work row: load_i + load_(N-1-i) of the current level of the projection, N
 SCR_DIFF = 16      # work row: load_i - load_(N-1-i), the next level's input, N
 SCR_FFT_RE = 17    # work rows of an even block run by the FFT (kernels.modal_rail.even_block_fft):
@@ -87,7 +87,7 @@ SCR_FFT_IM = 18    #   real and imaginary parts after the pre-twiddles (input or
 SCR_FFT_RE2 = 19   #   and after the base DFTs and the radix-2 stages
 SCR_FFT_IM2 = 20
 SCR_E_D = 21       # work row: an even block's result for the displacement (synthesis by the FFT), m
-SCR_E_V = 22       # ... for the velocity, m/s
+SCR_E_V = 22       # ... for the velocity, m/s (SCR_E_D + 1)
 N_SCR = 23
 
 # sleeper transform plan (workbench.engine.sleeper_transform): st_lv [n_levels, N_LV] int32 columns

@@ -171,13 +171,15 @@ def even_block_fft(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_pe
 @ti.func
 def sleeper_values(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
                    scratch: ti.template(), norm: ti.f64, row_gd: ti.i32, row_gv: ti.i32, row_w: ti.i32,
-                   row_wv: ti.i32):
+                   row_wv: ti.i32, fft: ti.template()):
     """w(x_i) = norm sum_k' sl_sin[i, k'] g[k'] for displacement and velocity by the recursive split
-    of workbench.engine.sleeper_transform (plan: st_tab packed blocks, st_lv [n_levels, 4] levels,
-    st_perm [Ns] work-row order): g is gathered into the work rows in level order; the base level's
+    of workbench.engine.sleeper_transform (plan: st_tab packed blocks, st_lv [n_levels, N_LV] levels,
+    st_perm [Ns + ...] work-row order): g is gathered into the work rows in level order; the base level's
     mirror split (E_i +- O_i, direct odd block) fills w[0:N_b]; every level above doubles it in
     place, w_i = E_i + O_i and w_(N-1-i) = E_i - O_i with O the level below's result (the odd
-    columns' half-size transform) and E the level's symmetric even block; the top applies norm."""
+    columns' half-size transform) and E the level's symmetric even block; the top applies norm.
+    fft (static): compile the FFT path of the even blocks in (only batches whose plan has an FFT
+    level need it; each inlined copy costs Taichi's per-process AST build time)."""
     ns = scratch.shape[2]
     for p in range(ns):
         scratch[v, SCR_EO_D, p] = scratch[v, row_gd, st_perm[p]]
@@ -210,30 +212,39 @@ def sleeper_values(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_pe
         scale = 1.0
         if lvl == 0:
             scale = norm
-        if st_lv[lvl, LV_FFT] >= 0:
-            even_block_fft(v, st_tab, st_lv, st_perm, lvl, scratch, SCR_EO_D, seg, SCR_E_D, 0)
-            even_block_fft(v, st_tab, st_lv, st_perm, lvl, scratch, SCR_EO_V, seg, SCR_E_V, 0)
-            for i in range(n):
-                butterfly(scratch, v, row_w, row_wv, i, size, scale, scratch[v, SCR_E_D, i], scratch[v, SCR_E_V, i])
-        else:
+        # the even block's result for displacement and velocity into SCR_E_D, SCR_E_V
+        by_fft = 0
+        if ti.static(fft):                      # (a static if: the FFT's code is built only when asked)
+            if st_lv[lvl, LV_FFT] >= 0:
+                by_fft = 1
+                for part in range(2):           # one call site: Taichi inlines every call (compile time)
+                    even_block_fft(v, st_tab, st_lv, st_perm, lvl, scratch, SCR_EO_D + part, seg, SCR_E_D + part,
+                                   0)
+        if by_fft == 0:
             off_e = st_lv[lvl, LV_EVEN]
             for ip in range(n // 2):            # two rows of the even block per pass
                 i = 2 * ip
                 d0, v0, d1, v1 = level_dot2_rows(st_tab, off_e + i * n, scratch, v, seg, n)
-                butterfly(scratch, v, row_w, row_wv, i, size, scale, d0, v0)
-                butterfly(scratch, v, row_w, row_wv, i + 1, size, scale, d1, v1)
+                scratch[v, SCR_E_D, i] = d0
+                scratch[v, SCR_E_V, i] = v0
+                scratch[v, SCR_E_D, i + 1] = d1
+                scratch[v, SCR_E_V, i + 1] = v1
             if n % 2 == 1:
                 ed, ev = level_dot2(st_tab, off_e + (n - 1) * n, scratch, v, seg, n)
-                butterfly(scratch, v, row_w, row_wv, n - 1, size, scale, ed, ev)
+                scratch[v, SCR_E_D, n - 1] = ed
+                scratch[v, SCR_E_V, n - 1] = ev
+        for i in range(n):
+            butterfly(scratch, v, row_w, row_wv, i, size, scale, scratch[v, SCR_E_D, i], scratch[v, SCR_E_V, i])
 
 
 @ti.func
 def project_loads(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
-                  scratch: ti.template(), row_load: ti.i32, row_proj: ti.i32):
+                  scratch: ti.template(), row_load: ti.i32, row_proj: ti.i32, fft: ti.template()):
     """h[k'] = sum_i sl_sin[i, k'] load[i], the transpose of sleeper_values: at every level the
     even columns see E (load_i + load_(N-1-i)) (E symmetric: its rows), the odd ones the level
     below applied to load_i - load_(N-1-i) (kept in place in the difference row), the base level's
-    odd columns its direct block's transpose; the result is scattered back from level order."""
+    odd columns its direct block's transpose; the result is scattered back from level order.
+    fft (static): as in sleeper_values."""
     ns = scratch.shape[2]
     for i in range(ns):
         scratch[v, SCR_DIFF, i] = scratch[v, row_load, i]
@@ -249,9 +260,12 @@ def project_loads(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_per
                 b = scratch[v, SCR_DIFF, j]
             scratch[v, SCR_SUM, i] = a + b
             scratch[v, SCR_DIFF, i] = a - b
-        if st_lv[lvl, LV_FFT] >= 0:             # E symmetric: the same transform as the synthesis
-            even_block_fft(v, st_tab, st_lv, st_perm, lvl, scratch, SCR_SUM, 0, SCR_EO_D, seg)
-        else:
+        by_fft = 0
+        if ti.static(fft):                      # E symmetric: the same transform as the synthesis
+            if st_lv[lvl, LV_FFT] >= 0:
+                by_fft = 1
+                even_block_fft(v, st_tab, st_lv, st_perm, lvl, scratch, SCR_SUM, 0, SCR_EO_D, seg)
+        if by_fft == 0:
             off_e = st_lv[lvl, LV_EVEN]
             for mp in range(n // 2):            # two rows of the even block per pass
                 m = 2 * mp

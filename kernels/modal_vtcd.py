@@ -24,7 +24,8 @@ Array layouts (f64 unless noted; V variants, NM modes, Ns sleepers, see kernels.
     wheel_x0  [V, 4]                rail coordinate of each wheel at t = 0, m
     st_tab    [*]                   sleeper-table blocks of the recursive split, packed (shared;
                                     workbench.engine.sleeper_transform, kernels.modal_rail)
-    st_lv     [n_levels, 4] int32   its levels (layout.LV_*), st_perm [Ns] int32 its work-row order
+    st_lv     [n_levels, N_LV] int32  its levels (layout.LV_*), st_perm [Ns + ...] int32 its work-row
+                                    order, then the FFT levels' input orders
     fold_idx  [NM] int32, fold_sign [NM]   mode -> column k' of the sleeper table, sign
     obs_sin   [n_obs, NM]           sin(k pi x_o / L) at observation points, shared
     obs_sl    [n_obs_sl] int32      observation sleepers (pad force output)
@@ -71,6 +72,7 @@ class KernelSettings:
     web: str        # "none", "continuous", "discrete"
     static_correction: bool = True   # static-correction shapes + residual compliance (compiled out if False)
     lanes: int = 1  # loop iterations per variant, lane 0 working (kernels.layout.CPU_TASK_ITERATIONS on the CPU)
+    sleeper_fft: bool = False   # compile the sleeper transform's FFT path in (a plan level with LV_FFT >= 0)
 
 
 @ti.func
@@ -133,6 +135,7 @@ def build_kernels(settings: KernelSettings):
     sp = n_sets - 1
     corr = settings.static_correction
     lanes = settings.lanes
+    fft = settings.sleeper_fft
     n_sets_on = n_sets if corr else 0     # sets the outputs sum over (none when compiled out)
     n_foot_sets = n_sets_on if n_layers == 2 else 0   # sets whose foot shapes the outputs need
 
@@ -157,16 +160,18 @@ def build_kernels(settings: KernelSettings):
         fold_modes(v, rail, p, fold_idx, fold_sign, scratch, SCR_FOLD_D_P, SCR_FOLD_V_P)
         if ti.static(corr):
             fold_augmentation(v, aug, apar, sp, 1.0 / norm_p, scratch, SCR_FOLD_D_P, SCR_FOLD_V_P)
-        sleeper_values(v, st_tab, st_lv, st_perm, scratch, norm_p, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P)
+        sleeper_values(v, st_tab, st_lv, st_perm, scratch, norm_p, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P,
+                       fft)
         if ti.static(discrete_web):
             fold_modes(v, rail, 0, fold_idx, fold_sign, scratch, SCR_FOLD_D_H, SCR_FOLD_V_H)
             if ti.static(corr):
                 fold_augmentation(v, aug, apar, 0, 1.0 / norm0, scratch, SCR_FOLD_D_H, SCR_FOLD_V_H)
-            sleeper_values(v, st_tab, st_lv, st_perm, scratch, norm0, SCR_FOLD_D_H, SCR_FOLD_V_H, SCR_W_H, SCR_WV_H)
+            sleeper_values(v, st_tab, st_lv, st_perm, scratch, norm0, SCR_FOLD_D_H, SCR_FOLD_V_H, SCR_W_H, SCR_WV_H,
+                           fft)
         support_forces(v, supp, scal, scratch, discrete_web)
-        project_loads(v, st_tab, st_lv, st_perm, scratch, SCR_LOAD_P, SCR_PROJ_P)
+        project_loads(v, st_tab, st_lv, st_perm, scratch, SCR_LOAD_P, SCR_PROJ_P, fft)
         if ti.static(discrete_web):
-            project_loads(v, st_tab, st_lv, st_perm, scratch, SCR_LOAD_H, SCR_PROJ_H)
+            project_loads(v, st_tab, st_lv, st_perm, scratch, SCR_LOAD_H, SCR_PROJ_H, fft)
         # wheel-rail contact
         wr = rail_at_wheels(v, rail, 0, STATE_X, norm0, L, wheel_scr)
         if ti.static(corr):

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from helpers import configs
+from kernels.layout import LV_FFT
 from numpy_twin import run_assembled, run_twin
 from workbench.inputs.params import with_override
 from workbench.engine.runner import prepare, run_batch
@@ -62,11 +63,14 @@ def test_kernel_equals_numpy_twin(taichi_cpu, rail, extra, layers):
 def test_kernel_equals_numpy_twin_on_other_sleeper_counts(taichi_cpu, rail, extra, length_m, levels):
     """The kernel's sleeper products run by the recursive split of workbench.engine.sleeper_transform:
     45 bays (odd: no split, the mirror symmetry's middle row alone) and 64 bays (four levels down to
-    an even base of 8); the default batches have 44 (three levels, odd base of 11). Oracle:
+    an even base of 8, the two upper even blocks by the FFT); the default batches have 44 (three
+    levels, odd base of 11, no FFT). Oracle:
     tests/numpy_twin.run_twin (full unfolded sines), within 1e-9 of each array's largest magnitude."""
     cfgs = [with_override(c, "rail.length_m", length_m) for c in random_batch(rail, extra, seed=7, n=2)]
     b = prepare(cfgs)
     assert len(b.arrays["st_lv"]) == levels
+    # 64 bays: the blocks of 32 and 16 run by FFTs of 16 and 8 (the kernel's FFT path compiled in)
+    assert (b.arrays["st_lv"][:, LV_FFT] >= 0).sum() == (2 if levels == 4 else 0)
     assert_kernel_equals_twin(b)
 
 

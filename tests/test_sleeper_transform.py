@@ -103,8 +103,8 @@ def _kernels():
             perm: ti.types.ndarray(dtype=ti.i32, ndim=1), scr: ti.types.ndarray(dtype=ti.f64, ndim=3),
             norm: ti.f64):
         for v in range(scr.shape[0]):
-            sleeper_values(v, tab, lv, perm, scr, norm, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P)
-            project_loads(v, tab, lv, perm, scr, SCR_LOAD_P, SCR_PROJ_P)
+            sleeper_values(v, tab, lv, perm, scr, norm, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P, True)
+            project_loads(v, tab, lv, perm, scr, SCR_LOAD_P, SCR_PROJ_P, True)
     return run
 
 

@@ -154,7 +154,8 @@ def run_arrays(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, 
     from kernels.modal_vtcd import KernelSettings, build_kernels
     from .runtime import kernel_lanes
     advance = build_kernels(KernelSettings(n_layers=n_layers, web=web, static_correction=static_correction,
-                                           lanes=kernel_lanes()))
+                                           lanes=kernel_lanes(),
+                                           sleeper_fft=bool(np.any(arrays["st_lv"][:, LY.LV_FFT] >= 0))))
     return time_loop(advance, arrays, {"L": L, "dx": dx, **flat_views(arrays)}, n_steps, decim, dt, psi,
                      phi, chunk, progress, on_chunk, output_mean)
 
