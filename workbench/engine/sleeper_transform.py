@@ -20,7 +20,8 @@ At the bottom (an odd size, or a small one) the mirror split is done with the di
 Cost per product ~N^2/4 + N^2/16 + ... ~ N^2/3 multiply-adds against N^2/2 for the mirror split
 alone (N^2 for the full table), and the tables the kernel streams every step shrink from N^2 to
 ~N^2/3 values: at 400 sleepers 0.43 MB against 1.28 MB for the mirror split's two tables, which
-then fit in one core's L2 cache beside the rail's state (docs/performance.md).
+then fit in one core's L2 cache beside the rail's state (docs/performance.md); 55 kB with the
+FFT below.
 
 An even block of even size n (a DST-IV, y_i = sum_m x_m sin(pi (2m+1)(2i+1) / (4n))) whose half
 M = n/2 has a factor 2 runs as a complex FFT of size M instead (derived here): with
@@ -72,7 +73,7 @@ class SleeperTransformPlan:
     @property
     def multiply_adds(self) -> int:
         """Real multiply-adds of one product (w = T g or h = T^T f) for one vector: n^2 per direct
-        block; an FFT block 4 M (pre- and post-twiddles) + 4 M M_b (base DFTs) + 4 M per radix-2 stage."""
+        block; an FFT block 8 M (pre- and post-twiddles) + 4 M M_b (base DFTs) + 4 M per radix-2 stage."""
         out = 0
         for size, _, _, odd, fft, _, mb in self.levels:
             n = (size + 1) // 2
