@@ -201,20 +201,27 @@ def baseline_arrays(b) -> dict:
             "sl_sin": np.ascontiguousarray(b.geom.sleeper_sin), "sl_sin_t": np.ascontiguousarray(b.geom.sleeper_sin.T)}
 
 
-def time_baseline(b, ti, kernels) -> tuple[float, float]:
-    """(best run time of the baseline kernel, its largest force difference to today's kernel after
-    the same steps relative to the largest force), default output filter."""
+def time_baseline(b, ti, kernels) -> tuple[float, float, float]:
+    """(best run time of today's kernel, best run time of the baseline kernel, their largest force
+    difference after the same steps relative to the largest force), default output filter, the two
+    timed in turn (today, baseline, today, ...) for 2 REPEATS rounds: their ratio is then not the
+    drift of a shared machine between two blocks of repeats. The baseline's spread goes to SPREAD."""
     from workbench.engine.timeloop import time_loop
     scalars = {"L": b.geom.length_m, "dx": b.tables.dx_m}
     args = (scalars, b.n_steps, b.decim, b.dt_s, 0.5, 0.5, b.n_steps)
+    arrays0 = baseline_arrays(b)
     time_loop(kernels, baseline_arrays(b), scalars, b.decim, b.decim, b.dt_s, 0.5, 0.5, b.decim,
               output_mean=True)                                    # compile + warm-up, not timed
-    t = best_time(lambda arrays: time_loop(kernels, arrays, *args, output_mean=True), baseline_arrays(b), ti)
+    kw = _taichi_kw(b)
+    _warm_up(b, ti, kw)
+    t_new, t_old = [], []
+    for _ in range(2 * REPEATS):
+        t_new.append(_timed_once(lambda arrays: run_arrays(arrays, **kw), b.arrays, ti))
+        t_old.append(_timed_once(lambda arrays: time_loop(kernels, arrays, *args, output_mean=True), arrays0, ti))
+    SPREAD.append(max(t_old) / min(t_old) - 1.0)
     old = time_loop(kernels, baseline_arrays(b), *args, output_mean=True)
-    kw = dict(n_layers=b.models[0].n_layers, web=b.web, n_steps=b.n_steps, decim=b.decim, dt=b.dt_s, psi=0.5, phi=0.5,
-              L=b.geom.length_m, dx=b.tables.dx_m, chunk=b.n_steps, output_mean=True)
     new = run_arrays({k: np.array(v, copy=True) for k, v in b.arrays.items()}, **kw)
-    return t, float(np.max(np.abs(new["o_force"] - old["o_force"])) / np.max(np.abs(old["o_force"])))
+    return min(t_new), min(t_old), float(np.max(np.abs(new["o_force"] - old["o_force"])) / np.max(np.abs(old["o_force"])))
 
 
 REPEATS = 3   # best of REPEATS for every timing: this machine shares its cores (run-to-run spread ~2x)
@@ -446,15 +453,15 @@ def main() -> None:
         print(f"{'V=' + str(V):<8} {r_b:17.0f} {r_np:16.0f} {r_t:12.0f} {r_t / r_b:13.2f} {d_b:20.1e}")
     print()
     print(f"today's kernel against the kernel of commit {BASELINE_COMMIT} (before issue 13's kernel work), same batch, "
-          "same process, default output filter:")
+          f"same process, default output filter, timed in turn ({2 * REPEATS} rounds, best of each):")
     print(f"{'batch':<8} {'today vs/s':>12} {'baseline vs/s':>14} {'spread':>7} {'speed-up':>9} {'max |diff| / max|P|':>20}")
     for (name, a, *_), bl in zip(rows, base):
         if bl is None:
             print(f"{name:<8} {a:12.0f}   baseline skipped: no git history of commit {BASELINE_COMMIT}")
             continue
         n_v = int(name.split("=")[1])
-        r0 = n_v * bt_steps[name] / bl[0]
-        print(f"{name:<8} {a:12.0f} {r0:14.0f} {100 * bl_spread[name]:6.1f}% {a / r0:9.2f} {bl[1]:20.1e}")
+        r_new, r0 = n_v * bt_steps[name] / bl[0], n_v * bt_steps[name] / bl[1]
+        print(f"{name:<8} {r_new:12.0f} {r0:14.0f} {100 * bl_spread[name]:6.1f}% {r_new / r0:9.2f} {bl[2]:20.1e}")
     print(f"{'V=64':<8} {r_w:12.0f} {'':>12} {r_w / rows[-1][2]:7.1f}   taichi on {workers} spawned worker processes, "
           f"ratio vs numpy V=64")
     print(f"{'V=64':<8} {r_w1:12.0f} {'':>12} {r_w / r_w1:7.2f}   {workers} workers vs workers=1 (run_batch in this process), same method "
