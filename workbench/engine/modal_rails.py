@@ -13,10 +13,10 @@ from kernels import layout as LY
 from ..errors import RailbenchInputError
 from ..inputs.params import RunConfig
 from ..model.rail_modal import TrackGeometry, choose_n_modes, geometry, make_geometry, mode_sines
-from . import sleeper_transform
 from ..model.rail_residual import TABLE_POINTS
 from ..model.system import StabilityInfo, assemble_linear, build_variant_model, stability, static_equilibrium
 from ..model.vehicle import wheel_offsets_m
+from . import sleeper_transform
 from .timeloop import COMPILE_S, check_launch, time_loop
 
 SURROGATE_BAYS = 40

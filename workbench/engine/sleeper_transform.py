@@ -75,7 +75,7 @@ class SleeperTransformPlan:
         """Real multiply-adds of one product (w = T g or h = T^T f) for one vector: n^2 per direct
         block; an FFT block 8 M (pre- and post-twiddles) + 4 M M_b (base DFTs) + 4 M per radix-2 stage."""
         out = 0
-        for size, _, _, odd, fft, _, mb in self.levels:
+        for size, odd, fft, mb in self.levels[:, [LV_SIZE, LV_ODD, LV_FFT, LV_FFT_BASE]].tolist():
             n = (size + 1) // 2
             if fft >= 0:
                 m = n // 2
@@ -170,7 +170,7 @@ def _dst4_fft(p: SleeperTransformPlan, lvl: int, x: np.ndarray) -> np.ndarray:
     """The even block of an FFT level applied to x [..., n], step by step as the kernel runs it
     (kernels.modal_rail.even_block_fft): pre-twiddles in input order, base DFTs, radix-2 stages,
     post-twiddles."""
-    size, _, _, _, off, order, mb = (int(v) for v in p.levels[lvl])
+    size, off, order, mb = p.levels[lvl, [LV_SIZE, LV_FFT, LV_FFT_ORDER, LV_FFT_BASE]].tolist()
     n = size // 2
     m = n // 2
     t = p.table
