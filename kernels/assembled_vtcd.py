@@ -28,6 +28,7 @@ Array layouts (f64 unless noted)::
 """
 
 import functools
+import math
 
 import taichi as ti
 
@@ -56,18 +57,19 @@ def iie_w_shape(xi: ti.f64, le: ti.f64, phi: ti.f64):
 # GLL nodes of the order-4 spectral element on [0, 1] (workbench.model.fe_rail.gll_nodes(4))
 _G1 = 0.5 * (1.0 - (3.0 / 7.0) ** 0.5)
 GLL4 = (0.0, _G1, 0.5, 1.0 - _G1, 1.0)
+# barycentric weights 1 / prod_{k != j} (x_j - x_k) of the Lagrange basis on GLL4
+GLL4_W = tuple(1.0 / math.prod(GLL4[j] - GLL4[k] for k in range(5) if k != j) for j in range(5))
 N_SHAPE = 5            # shape values per element: 4 (two-node, the 5th is 0) or 5 (spectral)
 
 
 @ti.func
 def gll4_w_shape(xi: ti.f64):
-    """Lagrange basis on the 5 GLL nodes at xi in [0, 1] (workbench.model.fe_rail.lagrange_basis)."""
-    out = ti.Vector([1.0, 1.0, 1.0, 1.0, 1.0], dt=ti.f64)
-    for j in ti.static(range(5)):
-        for k in ti.static(range(5)):
-            if ti.static(k != j):
-                out[j] = out[j] * ((xi - GLL4[k]) / (GLL4[j] - GLL4[k]))
-    return out
+    """Lagrange basis on the 5 GLL nodes at xi in [0, 1] (workbench.model.fe_rail.lagrange_basis):
+    l_j(xi) = w_j prod_{k != j} (xi - x_k), w_j = GLL4_W[j]."""
+    d = ti.Vector([xi - GLL4[k] for k in ti.static(range(5))], dt=ti.f64)
+    return ti.Vector([GLL4_W[0] * d[1] * d[2] * d[3] * d[4], GLL4_W[1] * d[0] * d[2] * d[3] * d[4],
+                      GLL4_W[2] * d[0] * d[1] * d[3] * d[4], GLL4_W[3] * d[0] * d[1] * d[2] * d[4],
+                      GLL4_W[4] * d[0] * d[1] * d[2] * d[3]], dt=ti.f64)
 
 
 @ti.func
@@ -130,7 +132,7 @@ def build_kernels(n_layers: int, lanes: int = 1):
             st[v, STATE_A, i] = f
         speed = fsc[v, FS_SPEED]
         s = speed * t
-        for j in ti.static(range(4)):
+        for j in range(4):                # a runtime loop over the wheels: one copy of its code per kernel
             xw = wheel_x0[v, j] + speed * t
             wheel_scr[v, WS_X, j] = xw
             d0, stride, N, xi, e = head_element(v, xw, fsc, n_nodes)
@@ -161,7 +163,7 @@ def build_kernels(n_layers: int, lanes: int = 1):
             o_veh[v, idx, 0, i] = o_veh[v, idx, 0, i] + (w * (st[v, STATE_X, i]))
             o_veh[v, idx, 1, i] = o_veh[v, idx, 1, i] + (w * (st[v, STATE_V, i]))
             o_veh[v, idx, 2, i] = o_veh[v, idx, 2, i] + (w * (st[v, STATE_A, i]))
-        for j in ti.static(range(4)):
+        for j in range(4):                # a runtime loop over the wheels: one copy of its code per kernel
             d0, stride, N, _, _ = head_element(v, wheel_scr[v, WS_X, j], fsc, n_nodes)
             na = 5 if stride == 2 else 4
             wd = 0.0

@@ -21,7 +21,7 @@ def contact_force(delta: ti.f64, G: ti.f64, c_res: ti.f64) -> ti.f64:
     u = ti.sqrt(d / G)
     if c_res > 0.0:
         u = ti.min(u, ti.pow(d / c_res, 1.0 / 3.0))
-    for _ in ti.static(range(NEWTON_STEPS)):
+    for _ in range(NEWTON_STEPS):          # a runtime loop: one copy of the step in every kernel
         f = G * u * u + c_res * u * u * u - d
         fp = 2.0 * G * u + 3.0 * c_res * u * u
         u = u - f / ti.max(fp, 1e-300)

@@ -7,14 +7,16 @@ from .layout import (DG_LOSS_EVENTS, DG_LOSS_FLAGS, DG_LOSS_STEPS, DG_STATUS, DI
 
 
 @ti.func
-def check_state(v: ti.i32, n: ti.i32, wheel_z: ti.template(), wheel_scr: ti.template(), diag: ti.template()):
+def check_vehicle_state(v: ti.i32, n: ti.i32, state: ti.template(), wheel_scr: ti.template(), diag: ti.template()):
     """Divergence (non-finite or runaway contact force / wheel displacement) sets diag[v, DG_STATUS]
     to the step n; steps without contact and separate losses of contact are counted per wheel.
-    wheel_z: 4-vector of wheelset displacements [m]; wheel_scr[v, WS_P, j] the contact forces [N]."""
+    state[v, STATE_X, 6 + j]: the wheelset displacements [m] (the vehicle state of the modal kernel
+    and the full state of the assembled kernel share that layout); wheel_scr[v, WS_P, j] the
+    contact forces [N]. A runtime loop over the wheels (one copy of its code per kernel)."""
     ok = 1
-    for j in ti.static(range(4)):
+    for j in range(4):
         P = wheel_scr[v, WS_P, j]
-        if not (P < DIVERGENCE_FORCE_N and ti.abs(wheel_z[j]) < DIVERGENCE_DISP_M):
+        if not (P < DIVERGENCE_FORCE_N and ti.abs(state[v, STATE_X, 6 + j]) < DIVERGENCE_DISP_M):
             ok = 0
         bit = 1 << j
         if P <= 0.0:
@@ -27,13 +29,6 @@ def check_state(v: ti.i32, n: ti.i32, wheel_z: ti.template(), wheel_scr: ti.temp
     if ok == 0:
         diag[v, DG_STATUS] = n
 
-
-@ti.func
-def check_vehicle_state(v: ti.i32, n: ti.i32, state: ti.template(), wheel_scr: ti.template(), diag: ti.template()):
-    """check_state with the wheelset displacements read from state[v, STATE_X, 6..9] (the vehicle
-    state of the modal kernel and the full state of the assembled kernel share that layout)."""
-    z = ti.Vector([state[v, STATE_X, 6], state[v, STATE_X, 7], state[v, STATE_X, 8], state[v, STATE_X, 9]])
-    check_state(v, n, z, wheel_scr, diag)
 
 
 @ti.func

@@ -43,7 +43,7 @@ def shapes_at_wheels(v: ti.i32, atab: ti.template(), scal: ti.template(), wheel_
     (b n_layers + 1) 2, + 1); one bay position and one sine recurrence per wheel serve them all."""
     ns = wpsi.shape[2]
     n_tab = atab.shape[3] - 1
-    for j in ti.static(range(4)):
+    for j in range(4):                      # a runtime loop: one copy of its code per kernel
         x = wheel_scr[v, WS_X, j]
         i, fr = bay_position(x, scal[v, SC_LS], n_tab)
         th = 3.141592653589793 * x / L
@@ -59,15 +59,14 @@ def shapes_at_wheels(v: ti.i32, atab: ti.template(), scal: ti.template(), wheel_
 
 
 @ti.func
-def augmentation_at_wheels(v: ti.i32, wpsi: ti.template(), aug: ti.template(), row: ti.i32, s: ti.i32,
-                           shape_row0: ti.i32):
-    """[4] sum_c wpsi[v, shape_row0 + j, c] aug[v, row, s, c]: set s's displacement (row X) or
-    acceleration (row A) under each wheel, on the layer whose shapes start at wpsi row shape_row0
-    (0: set 0 on the head; 4 (1 + s): set s on the foot)."""
-    out = ti.Vector([0.0, 0.0, 0.0, 0.0])
-    for j in ti.static(range(4)):
-        for c in range(aug.shape[3]):
-            out[j] = out[j] + (wpsi[v, shape_row0 + j, c] * aug[v, row, s, c])
+def augmentation_at_wheel(v: ti.i32, wpsi: ti.template(), aug: ti.template(), row: ti.i32, s: ti.i32,
+                          shape_row: ti.i32) -> ti.f64:
+    """sum_c wpsi[v, shape_row, c] aug[v, row, s, c]: set s's displacement (row X) or acceleration
+    (row A) under one wheel j, on the layer whose shapes are wpsi row shape_row (j: set 0 on the
+    head; 4 (1 + s) + j: set s on the foot)."""
+    out = 0.0
+    for c in range(aug.shape[3]):
+        out += wpsi[v, shape_row, c] * aug[v, row, s, c]
     return out
 
 

@@ -287,10 +287,10 @@ def project_loads(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_per
 
 @ti.func
 def rail_at_wheels(v: ti.i32, rail: ti.template(), layer: ti.i32, row: ti.i32, norm: ti.f64, L: ti.f64,
-                   wheel_scr: ti.template()):
-    """sum_k Z_k(x_wj) y_k for the 4 wheels (y = rail[v, row, 2 layer, :]); sines by the
-    rotation recurrence (sin, cos)((k+1) t) = (sin kt cos t + cos kt sin t, cos kt cos t - sin kt sin t)."""
-    out = ti.Vector([0.0, 0.0, 0.0, 0.0])
+                   wheel_scr: ti.template(), ws_row: ti.i32):
+    """wheel_scr[v, ws_row, j] = sum_k Z_k(x_wj) y_k for the 4 wheels (y = rail[v, row, 2 layer, :]);
+    sines by the rotation recurrence (sin, cos)((k+1) t) = (sin kt cos t + cos kt sin t,
+    cos kt cos t - sin kt sin t)."""
     for j in ti.static(range(4)):
         th = 3.141592653589793 * wheel_scr[v, WS_X, j] / L
         s1 = ti.sin(th)
@@ -301,8 +301,7 @@ def rail_at_wheels(v: ti.i32, rail: ti.template(), layer: ti.i32, row: ti.i32, n
         for k in range(rail.shape[3]):
             acc += sk * rail[v, row, 2 * layer, k]
             sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
-        out[j] = norm * acc
-    return out
+        wheel_scr[v, ws_row, j] = norm * acc
 
 
 @ti.func

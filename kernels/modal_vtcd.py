@@ -51,7 +51,7 @@ from .layout import (DG_STATUS, SC_LS, SC_ETA_X0, SC_G, SC_NORM0, SC_NORM1, SC_S
                      SCR_PAD_F, SCR_PROJ_H, SCR_PROJ_P, SCR_W_H, SCR_W_P, SCR_WV_H, SCR_WV_P, STATE_A,
                      STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA, WS_FOOT_Z, WS_LOCAL, WS_LOCAL_REL, WS_P, WS_RAIL_A,
                      WS_RAIL_Z, WS_X)
-from .modal_augmentation import (augmentation_accelerations, augmentation_at_wheels,
+from .modal_augmentation import (augmentation_accelerations, augmentation_at_wheel,
                                  fold_augmentation, shapes_at_wheels)
 from .modal_rail import fold_modes, modal_accelerations, project_loads, rail_at_wheels, sleeper_values
 from .supports import support_forces
@@ -172,23 +172,24 @@ def build_kernels(settings: KernelSettings):
         project_loads(v, st_tab, st_lv, st_perm, scratch, SCR_LOAD_P, SCR_PROJ_P, fft)
         if ti.static(discrete_web):
             project_loads(v, st_tab, st_lv, st_perm, scratch, SCR_LOAD_H, SCR_PROJ_H, fft)
-        # wheel-rail contact
-        wr = rail_at_wheels(v, rail, 0, STATE_X, norm0, L, wheel_scr)
-        if ti.static(corr):
-            wr += augmentation_at_wheels(v, wpsi, aug, STATE_X, 0, 0)
+        # wheel-rail contact (a runtime loop over the wheels: one copy of its code per kernel)
+        rail_at_wheels(v, rail, 0, STATE_X, norm0, L, wheel_scr, WS_RAIL_Z)
         s = speed * t
         n_tab = atab.shape[3] - 1
-        for j in ti.static(range(4)):
+        for j in range(4):
+            wr = wheel_scr[v, WS_RAIL_Z, j]
+            if ti.static(corr):
+                wr += augmentation_at_wheel(v, wpsi, aug, STATE_X, 0, j)
             xw = wheel_scr[v, WS_X, j]
             eta = table_1d(eta_r, v, xw, scal[v, SC_ETA_X0], dx) + table_wheel(eta_w, v, j, s, scal[v, SC_WHEEL_DS])
-            delta = veh[v, STATE_X, 6 + j] - wr[j] - eta
+            delta = veh[v, STATE_X, 6 + j] - wr - eta
             c_rem = 0.0
             c_rel = 0.0
             if ti.static(corr):
                 c_rem = table_1d(cres, v, xw, 0.0, scal[v, SC_LS] / n_tab)
                 if ti.static(n_layers == 2):
                     c_rel = table_1d(crel, v, xw, 0.0, scal[v, SC_LS] / n_tab)
-            wheel_scr[v, WS_RAIL_Z, j] = wr[j]          # kept for the outputs (no second mode sum)
+            wheel_scr[v, WS_RAIL_Z, j] = wr             # kept for the outputs (no second mode sum)
             wheel_scr[v, WS_DELTA, j] = delta
             P = contact_force(delta, scal[v, SC_G], c_rem)
             wheel_scr[v, WS_P, j] = P
@@ -236,21 +237,20 @@ def build_kernels(settings: KernelSettings):
             o_veh[v, idx, 0, i] = o_veh[v, idx, 0, i] + (w * (veh[v, STATE_X, i]))
             o_veh[v, idx, 1, i] = o_veh[v, idx, 1, i] + (w * (veh[v, STATE_V, i]))
             o_veh[v, idx, 2, i] = o_veh[v, idx, 2, i] + (w * (veh[v, STATE_A, i]))
-        wd = ti.Vector([wheel_scr[v, WS_RAIL_Z, j] for j in ti.static(range(4))])
-        wa = ti.Vector([wheel_scr[v, WS_RAIL_A, j] for j in ti.static(range(4))])   # modal_accelerations
-        if ti.static(corr):
-            wa += augmentation_at_wheels(v, wpsi, aug, STATE_A, 0, 0)
-        rel = ti.Vector([0.0, 0.0, 0.0, 0.0])
-        if ti.static(n_layers == 2):
-            rel = wd - ti.Vector([wheel_scr[v, WS_FOOT_Z, j] - wheel_scr[v, WS_LOCAL_REL, j]
-                                  for j in ti.static(range(4))])
-            for b in ti.static(range(n_foot_sets)):
-                rel -= augmentation_at_wheels(v, wpsi, aug, STATE_X, b, 4 * (1 + b))
-        for j in ti.static(range(4)):
+        for j in range(4):                              # a runtime loop: one copy per kernel
+            wd = wheel_scr[v, WS_RAIL_Z, j]
+            wa = wheel_scr[v, WS_RAIL_A, j]             # modal_accelerations
+            if ti.static(corr):
+                wa += augmentation_at_wheel(v, wpsi, aug, STATE_A, 0, j)
+            rel = 0.0
+            if ti.static(n_layers == 2):
+                rel = wd - (wheel_scr[v, WS_FOOT_Z, j] - wheel_scr[v, WS_LOCAL_REL, j])
+                for b in ti.static(range(n_foot_sets)):
+                    rel -= augmentation_at_wheel(v, wpsi, aug, STATE_X, b, 4 * (1 + b) + j)
             o_force[v, idx, j] = o_force[v, idx, j] + (w * (wheel_scr[v, WS_P, j]))
-            o_wr[v, idx, WR_DISP, j] = o_wr[v, idx, WR_DISP, j] + (w * (wd[j] + wheel_scr[v, WS_LOCAL, j]))   # the whole deflection
-            o_wr[v, idx, WR_ACC, j] = o_wr[v, idx, WR_ACC, j] + (w * (wa[j]))
-            o_wr[v, idx, WR_REL, j] = o_wr[v, idx, WR_REL, j] + (w * (rel[j]))
+            o_wr[v, idx, WR_DISP, j] = o_wr[v, idx, WR_DISP, j] + (w * (wd + wheel_scr[v, WS_LOCAL, j]))   # the whole deflection
+            o_wr[v, idx, WR_ACC, j] = o_wr[v, idx, WR_ACC, j] + (w * wa)
+            o_wr[v, idx, WR_REL, j] = o_wr[v, idx, WR_REL, j] + (w * rel)
         for l in ti.static(range(n_layers)):
             norm = scal[v, SC_NORM0]
             if ti.static(l == 1):
