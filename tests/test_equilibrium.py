@@ -37,3 +37,31 @@ def test_moving_vehicle_on_smooth_track_only_feels_sleeper_passing(taichi_cpu):
     freqs = np.fft.rfftfreq(len(seg), 1 / fs)
     f_sleeper = v_kmh / 3.6 / b.geom.sleeper_spacing_m
     assert abs(freqs[np.argmax(spec[1:]) + 1] - f_sleeper) <= freqs[1] + 1e-9
+
+
+def test_cholesky_solver_matches_lapack_solve_and_refuses_indefinite():
+    """Oracle: LAPACK's LU solve (np.linalg.solve), an independent factorisation. The static
+    solve's NumPy-only Cholesky solver (workbench.model.system.CholeskySolver: blocked forward and
+    back substitution) agrees with it to round-off, ~cond(A) eps, on badly scaled SPD matrices
+    (diagonal over 8 decades, as the modal track's stiffness) at sizes around its block edges, for
+    one and several right-hand sides; an indefinite matrix is refused (LinAlgError), as
+    scipy.linalg.cho_factor refused it."""
+    import pytest
+
+    from workbench.model.system import CholeskySolver
+    rng = np.random.default_rng(7)
+    for n, block in ((1, 128), (7, 4), (128, 128), (129, 128), (300, 64), (513, 128)):
+        Q = rng.standard_normal((n, n))
+        scale = np.logspace(0, 4, n)
+        A = (Q @ Q.T + n * np.eye(n)) * np.outer(scale, scale)
+        R = rng.standard_normal((n, 3))
+        ref = np.linalg.solve(A, R)
+        solver = CholeskySolver(A, block=block)
+        tol = 1e3 * np.finfo(float).eps * np.linalg.cond(A)
+        for r, x_ref in ((R, ref), (R[:, 0], ref[:, 0])):
+            x = solver.solve(r)
+            assert x.shape == x_ref.shape
+            assert np.max(np.abs(x - x_ref)) <= tol * np.max(np.abs(x_ref))
+    A = np.diag([1.0, -1.0, 2.0])
+    with pytest.raises(np.linalg.LinAlgError):
+        CholeskySolver(A)

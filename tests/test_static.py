@@ -172,3 +172,25 @@ def test_static_equilibrium_on_a_rough_start_and_a_stiff_contact(G):
     B = m.contact_vectors()
     P = contact_force(B @ st.x - eta, m.G_m_per_N2_3, m.contact_compliance_m_per_N())
     np.testing.assert_allclose(P, st.wheel_load_N, rtol=1e-9)      # k eps |x|: 3e-11 at G = 1e-11
+
+
+def test_grid_shapes_equal_the_interpolated_shapes_on_the_table_grid():
+    """Oracle: Augmentation.shapes_at (the kernel's interpolation, sines evaluated). On the table
+    grid x_i = i l_s / n the integer-phase lookup of workbench.model.rail_residual.grid_shapes
+    (used for the wheel residual c_rem and c_rel) gives the same shapes to round-off (1e-12 of
+    their largest value), for both layers of a double rail and an odd and an even bay count; a grid
+    that is not the bays times the table intervals is refused."""
+    from workbench.model.rail_residual import TABLE_POINTS, build_augmentation, grid_shapes
+    rail = configs(rail="double")[0].rail
+    assert rail.n_layers == 2
+    for ns, nm in ((35, 70), (40, 90)):
+        aug = build_augmentation(rail, ns * 0.6, 0.6, nm)
+        n_grid = TABLE_POINTS * ns
+        x = np.arange(n_grid + 1) * (0.6 / TABLE_POINTS)
+        for si, st in enumerate(aug.sets):
+            for layer in range(2):
+                ref = aug.shapes_at(si, layer, x)
+                got = grid_shapes(st.tables[layer], n_grid)
+                assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref))
+    with pytest.raises(ValueError, match="n_grid"):
+        grid_shapes(aug.sets[0].tables[0], n_grid + 1)

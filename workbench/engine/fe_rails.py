@@ -11,7 +11,6 @@ import numpy as np
 from kernels import layout as LY
 
 from ..inputs.params import RunConfig
-from ..model.fe_system import build_fe_model, fe_assemble_linear
 from ..model.rail_modal import TrackGeometry, geometry
 from ..model.system import StabilityInfo, stability, static_equilibrium
 from ..model.vehicle import wheel_offsets_m
@@ -24,6 +23,13 @@ SURROGATE_BAYS = 40
 # (layers x elements per bay)^2.5 (an FE double rail at 16: ~30 s; spectral4 at 8: ~3.4 s).
 RATE_FE = 4.0e7
 SPECTRAL_FE_COST = 2.0
+
+
+def build_fe_model(cfg: RunConfig, geom: TrackGeometry, wheel_x0_m):
+    """workbench.model.fe_system.build_fe_model, imported on first use: the FE model needs
+    scipy.sparse, whose import (~0.3 s) a modal run does not pay (workbench.model.system._issparse)."""
+    from ..model.fe_system import build_fe_model as build
+    return build(cfg, geom, wheel_x0_m)
 
 
 def fe_dof(n_sleepers: int, rail) -> int:
@@ -42,6 +48,7 @@ def surrogate_stability(cfg: RunConfig, geom: TrackGeometry, psi: float, phi: fl
                         verify_dt: float | None = None) -> StabilityInfo:
     """Time-step limit from a 40-bay rail with the same mesh: the limit is set by the shortest
     elements and the local support and contact dynamics, not by the rail length."""
+    from ..model.fe_system import fe_assemble_linear
     Ls = SURROGATE_BAYS * geom.sleeper_spacing_m
     g = geometry(Ls, geom.sleeper_spacing_m, 0)
     m = build_fe_model(cfg, g, 0.5 * Ls + wheel_offsets_m(cfg.vehicle))

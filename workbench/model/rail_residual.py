@@ -172,6 +172,23 @@ def shapes_from_tables(tab: np.ndarray, L: float, ls: float, x_m: np.ndarray) ->
     return np.sin(ph) * A + np.cos(ph) * B
 
 
+def grid_shapes(tab: np.ndarray, n_grid: int) -> np.ndarray:
+    """shapes_from_tables on the table grid x_i = i L / n_grid, i = 0..n_grid (n_grid = Ns n, the
+    tables' n = tab.shape[2] - 1 intervals per bay): xi = (i mod n) / n falls on a table node and
+    c' pi x_i / L = pi (i c' mod 2 n_grid) / n_grid, so the sines and cosines are 2 n_grid values
+    looked up by an integer phase instead of (n_grid + 1) Ns evaluated (the wheel residual's set-up,
+    ~6 ms per call at 70 bays against 30 ms)."""
+    n = tab.shape[2] - 1
+    ns = tab.shape[1]
+    if n_grid != ns * n:
+        raise ValueError(f"n_grid = {n_grid}: must be the {ns} bays times the tables' {n} intervals")
+    i = np.arange(n_grid + 1)
+    node = np.mod(i, n)
+    m = np.mod(np.outer(i, np.arange(1, ns + 1)), 2 * n_grid)          # [n_grid + 1, Ns] integer phases
+    ang = np.pi * np.arange(2 * n_grid) / n_grid
+    return np.sin(ang)[m] * tab[0][:, node].T + np.cos(ang)[m] * tab[1][:, node].T
+
+
 def _cos_series_1_over_n2(t: np.ndarray) -> np.ndarray:
     """sum_{n>=1} cos(n t) / n^2 = pi^2/6 - pi t/2 + t^2/4 for t in [0, 2 pi] (t reduced mod 2 pi)."""
     t = np.mod(t, 2 * np.pi)
@@ -245,9 +262,8 @@ def build_augmentation(rail: RailParams, length_m: float, sleeper_spacing_m: flo
     rest = _sin2_series(F00 - C0 / k_rest**2, k_rest, n_grid)
     full = (2 / L) * (C0 * shear + rest)
     carried = np.zeros_like(x)
-    aug0 = Augmentation(sets=tuple(sets), length_m=L, sleeper_spacing_m=ls, cres_m_per_N=np.zeros(1))
-    for si, st in enumerate(sets):
-        psi = aug0.shapes_at(si, 0, x)
+    head = [grid_shapes(st.tables[0], n_grid) for st in sets]       # shapes_at(si, 0, x) on x's grid
+    for psi, st in zip(head, sets):
         carried += np.sum(psi**2 / st.omega2[None, :], axis=1)
     cres = full - carried
     if np.min(cres) < -1e-3 * np.max(full):
@@ -257,7 +273,7 @@ def build_augmentation(rail: RailParams, length_m: float, sleeper_spacing_m: flo
     if nl == 2:                                           # the foot's share of the same wheel load
         F10 = static_flexibility(rail, k_rest * np.pi / L)[1, 0]
         foot = (2 / L) * _sin2_series(F10, k_rest, n_grid)
-        for si, st in enumerate(sets):
-            foot -= np.sum(aug0.shapes_at(si, 1, x) * aug0.shapes_at(si, 0, x) / st.omega2[None, :], axis=1)
+        for psi, st in zip(head, sets):
+            foot -= np.sum(grid_shapes(st.tables[1], n_grid) * psi / st.omega2[None, :], axis=1)
         crel = cres - foot
     return Augmentation(sets=tuple(sets), length_m=L, sleeper_spacing_m=ls, cres_m_per_N=cres, crel_m_per_N=crel)

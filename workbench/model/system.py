@@ -26,12 +26,10 @@ equilibrium; track displacements are measured from the unloaded track.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, replace
 
 import numpy as np
-import scipy.linalg as sla
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from .contact import contact_force, contact_stiffness
 from ..errors import RailbenchInputError
@@ -40,6 +38,39 @@ from ..inputs.params import RunConfig
 from .rail_modal import LayerModal, TrackGeometry, layer_modal, mode_sines
 from .rail_residual import Augmentation, build_augmentation
 from .vehicle import N_DOF, VehicleMatrices, vehicle_matrices
+
+
+class CholeskySolver:
+    """x = A^-1 r for a symmetric positive definite A by its Cholesky factor A = L L^T, in NumPy
+    alone (scipy.linalg.cho_factor / cho_solve without importing SciPy, see _issparse): NumPy has
+    no triangular solve, so L is cut into diagonal blocks of ``block`` rows whose (well-conditioned,
+    cond(L_ii) <= cond(A)^(1/2)) inverses are formed once, and each solve is a blocked forward and
+    back substitution, O(n^2) per right-hand side. np.linalg.LinAlgError unless A is positive
+    definite. A 900 x 900 factorisation: ~8 ms, against 30 ms for np.linalg.inv."""
+
+    def __init__(self, A: np.ndarray, block: int = 128):
+        self.L = np.linalg.cholesky(np.asarray(A, dtype=float))
+        n = self.L.shape[0]
+        self.cuts = list(range(0, n, block)) + [n]
+        self.inv_diag = [np.linalg.inv(self.L[a:b, a:b]) for a, b in zip(self.cuts[:-1], self.cuts[1:])]
+
+    def solve(self, r: np.ndarray) -> np.ndarray:
+        L = self.L
+        y = np.array(r, dtype=float, copy=True)
+        spans = list(zip(self.cuts[:-1], self.cuts[1:]))
+        for (a, b), Di in zip(spans, self.inv_diag):           # L y = r
+            y[a:b] = Di @ (y[a:b] - L[a:b, :a] @ y[:a])
+        for (a, b), Di in zip(reversed(spans), reversed(self.inv_diag)):   # L^T x = y
+            y[a:b] = Di.T @ (y[a:b] - L[b:, a:b].T @ y[b:])
+        return y
+
+
+def _issparse(A) -> bool:
+    """scipy.sparse.issparse(A) without importing SciPy: a sparse matrix exists only once
+    scipy.sparse is imported. The modal rails' set-up (the README example) runs on NumPy alone and
+    with the stability check cached never imports SciPy (~0.3 s of a process's start here)."""
+    sp = sys.modules.get("scipy.sparse")
+    return sp is not None and bool(sp.issparse(A))
 
 
 @dataclass(frozen=True)
@@ -285,7 +316,7 @@ def static_equilibrium(model: VariantModel, eta_at_wheels_m: np.ndarray, K: np.n
     if K is None:
         _, K, _ = assemble_linear(model)
     free = model.free_mask()
-    sparse = sp.issparse(K)
+    sparse = _issparse(K)
     Kf = K.tocsc()[free][:, free] if sparse else K[np.ix_(free, free)]
     F = np.zeros(model.n_dof)
     F[:N_DOF] = model.veh.gravity
@@ -296,13 +327,12 @@ def static_equilibrium(model: VariantModel, eta_at_wheels_m: np.ndarray, K: np.n
     P0 = static_wheel_load_N(model.cfg.vehicle)
     k0 = float(contact_stiffness(np.array([P0]), G, float(np.mean(c_res)))[0])
     if sparse:                       # FE tracks: a sparse LU of the banded tangent (no dense matrix)
+        import scipy.sparse as sp
+        import scipy.sparse.linalg as spla
         Bs = sp.csc_matrix(B)
         solve = spla.splu((Kf + k0 * (Bs.T @ Bs)).tocsc()).solve
-    else:
-        cho = sla.cho_factor(Kf + k0 * B.T @ B)
-
-        def solve(r):
-            return sla.cho_solve(cho, r)
+    else:                            # modal tracks (~10^3 DOFs): NumPy alone, see _issparse
+        solve = CholeskySolver(Kf + k0 * B.T @ B).solve
     # Newton on the true tangent K + B^T diag(k_t) B by Woodbury on the frozen factorisation:
     # T^-1 r = S r - S B^T (I + D B S B^T)^-1 D B S r, D = diag(k_t - k0), S = (K + k0 B^T B)^-1
     # (a 4 x 4 solve per iteration; quadratic convergence where the frozen tangent crawled, e.g. a
@@ -358,7 +388,7 @@ def stability(model: VariantModel, static: StaticState, M: np.ndarray, K: np.nda
               psi: float, phi: float, verify_dt: float | None = None, verify_max_dof: int = 800) -> StabilityInfo:
     """Time-step limit of the linearised system (contact tangent at the static state): the free
     DOFs' mass, tangent stiffness and damping, analysed by :func:`linear_stability`."""
-    if sp.issparse(K):               # only small systems come here (larger ones use a surrogate)
+    if _issparse(K):                 # only small systems come here (larger ones use a surrogate)
         K, C = K.toarray(), C.toarray()
     free = model.free_mask()
     B = model.contact_vectors()[:, free]
@@ -423,6 +453,7 @@ def _analyse_stability(m_free: np.ndarray, Kt: np.ndarray, C: np.ndarray, psi: f
     spectral radius of the linearised scheme (3n x 3n amplification matrix) and the limit bisected
     below it if needed; skipped above ``verify_max_dof`` free DOFs (FE double-rail surrogates),
     where the automatic step's 20 % margin and the kernel's divergence check remain."""
+    import scipy.linalg as sla
     s = 1.0 / np.sqrt(m_free)
     Ks = Kt * np.outer(s, s)
     Cs = C * np.outer(s, s)
@@ -463,6 +494,7 @@ def _analyse_stability(m_free: np.ndarray, Kt: np.ndarray, C: np.ndarray, psi: f
 
 def _csr_if_sparse(A: np.ndarray, max_density: float = 0.05):
     """A as CSR when at most max_density of it is non-zero (products then cost nnz, not n^2), else A."""
+    import scipy.sparse as sp
     nnz = np.count_nonzero(A)
     return sp.csr_matrix(A) if nnz <= max_density * A.size else A
 
@@ -474,6 +506,8 @@ def _largest_eigenvalue(A: np.ndarray, A_sparse=None, lanczos_above: int = 200) 
     modes) on its sparse form above ``lanczos_above`` rows (0.03 s against 0.66 s for LAPACK's
     subset solve on an FE surrogate's 2 650 DOFs, equal to 1e-15 there); dense LAPACK below, or
     when ARPACK fails."""
+    import scipy.linalg as sla
+    import scipy.sparse.linalg as spla
     n = A.shape[0]
     if n > lanczos_above:
         try:
@@ -492,6 +526,7 @@ def amplification_radius(Ax: np.ndarray, Av: np.ndarray, psi: float, phi: float,
     A = np.block([[I + (0.5 + psi) * h * h * Ax, h * I + (0.5 + psi) * h * h * Av, -psi * h * h * I],
                   [(1 + phi) * h * Ax, I + (1 + phi) * h * Av, -phi * h * I],
                   [Ax, Av, np.zeros((n, n))]])
+    import scipy.linalg as sla
     return float(np.max(np.abs(sla.eigvals(A, check_finite=False))))
 
 
