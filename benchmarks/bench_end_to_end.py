@@ -3,6 +3,9 @@
 Rows (each the best of REPEATS runs, with the spread max/min - 1 of the repeats):
 
 * process start-up: a fresh interpreter importing the engine, then also initialising Taichi;
+* the README example's kernel, first launch in a fresh process: with an empty Taichi offline cache
+  (the full compile) and with the cache (Taichi's Python AST transform, whose cost grows with each
+  inlined copy of a ti.func, and the machine code from the cached IR), and its AST node count;
 * the README's ``railbench simulate`` example end to end (one process, and the default workers),
   with an empty disk cache (workbench.cache: every run a fresh folder) and with the cache holding
   its stability check (the second run of the same model);
@@ -62,6 +65,42 @@ def row(name: str, best: float, spread: float, unit: str = "s", note: str = "") 
     print(f"{name:<58} {best:10.3f} {unit:<9} spread {100 * spread:5.1f} %  {note}")
 
 
+FIRST_LAUNCH = """
+import os, sys, time
+sys.path.insert(0, {root!r})
+from workbench.inputs.config import load_config
+from workbench.engine.runner import prepare
+from workbench.engine.runtime import init_taichi, import_taichi
+from workbench.engine.modal_rails import run_arrays
+variants, _ = load_config(os.path.join({root!r}, "data/configs/seed_harmonic_double.toml"))
+b = prepare(variants)
+init_taichi("cpu"); ti = import_taichi()
+count = [0]
+try:                                  # Taichi's AST builder (private API): count the nodes it builds
+    from taichi.lang.ast import ast_transformer_utils as U
+    orig = U.Builder.__call__
+    def counted(self, ctx, node):
+        count[0] += 1
+        return orig(self, ctx, node)
+    U.Builder.__call__ = counted
+except (ImportError, AttributeError):
+    count[0] = -1
+kw = dict(n_layers=b.models[0].n_layers, web=b.web, n_steps=b.decim, decim=b.decim, dt=b.dt_s, psi=0.5,
+          phi=0.5, L=b.geom.length_m, dx=b.tables.dx_m, chunk=b.decim)
+t = time.perf_counter(); run_arrays(b.arrays, **kw); ti.sync()
+print(time.perf_counter() - t, count[0])
+"""
+
+
+def first_launch(taichi_cache: str) -> tuple[float, int]:
+    """(seconds, AST nodes) of the README example kernel's first launch (one output interval) in a
+    fresh process whose Taichi offline cache is ``taichi_cache``."""
+    out = subprocess.run([sys.executable, "-c", FIRST_LAUNCH.format(root=str(ROOT))], capture_output=True,
+                         text=True, check=True, env={**os.environ, "TI_OFFLINE_CACHE_FILE_PATH": taichi_cache})
+    t, n = out.stdout.split()[-2:]
+    return float(t), int(n)
+
+
 def cuda_row(quick: bool) -> str:
     """Runs in a child process (one Taichi arch per process): V = 4096 on CUDA, V = 64 on CPU."""
     code = f"""
@@ -98,6 +137,15 @@ def main() -> None:
         *timed(lambda: run([py, "-c", "import workbench.engine.runner"]), reps))
     row("start-up: ... + Taichi init (cpu)",
         *timed(lambda: run([py, "-c", "from workbench.engine.runtime import init_taichi; init_taichi('cpu')"]), reps))
+    with tempfile.TemporaryDirectory() as tmp:          # the kernel's compile, in its own processes
+        fresh = iter(range(1000))
+        cold_runs = [first_launch(str(Path(tmp) / f"ti{next(fresh)}")) for _ in range(reps)]
+        cached_runs = [first_launch(str(Path(tmp) / "ti0")) for _ in range(reps)]
+        n_ast = cold_runs[0][1]
+        for label, ts in (("empty Taichi cache (cold compile)", cold_runs), ("cached compile", cached_runs)):
+            best = min(t for t, _ in ts)
+            row(f"kernel first launch, README example, {label}", best, max(t for t, _ in ts) / best - 1.0,
+                note=f"Python AST transform of {n_ast} nodes + machine code" if n_ast > 0 else "")
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "r.h5"
         warm = {"RAILBENCH_CACHE_DIR": str(Path(tmp) / "warm")}
