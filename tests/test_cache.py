@@ -180,3 +180,24 @@ def test_the_cache_folder_is_chosen_as_documented(tmp_path, monkeypatch):
     for off in ("off", "None", "0"):
         monkeypatch.setenv(cache.CACHE_ENV, off)
         assert cache.cache_dir() is None
+
+
+def test_a_cached_modal_set_up_runs_without_scipy(tmp_path):
+    """SciPy's import (~0.3 s of a process's start here, docs/performance.md) is paid where it is
+    needed: the README example's set-up analyses its stability with SciPy on the first run, and a
+    second process, whose stability check comes from the cache, sets up on NumPy alone
+    (workbench.model.system.CholeskySolver for the static solve; the FE family imports its sparse
+    model on first use)."""
+    import os
+    import subprocess
+    import sys
+    root = Path(__file__).resolve().parent.parent
+    code = ("import sys; from workbench.inputs.config import load_config; "
+            "from workbench.engine.runner import prepare; "
+            "prepare(load_config('data/configs/seed_harmonic_double.toml')[0]); "
+            "print(sorted(m for m in sys.modules if m == 'scipy' or m.startswith('scipy.'))[:3])")
+    env = {**os.environ, cache.CACHE_ENV: str(tmp_path / "cache")}
+    runs = [subprocess.run([sys.executable, "-c", code], cwd=root, env=env, capture_output=True, text=True,
+                           check=True).stdout.strip().splitlines()[-1] for _ in range(2)]
+    assert runs[0] != "[]", "the first set-up analyses the stability with SciPy"
+    assert runs[1] == "[]", f"a cached modal set-up imported SciPy: {runs[1]}"
