@@ -30,7 +30,6 @@ def check_vehicle_state(v: ti.i32, n: ti.i32, state: ti.template(), wheel_scr: t
         diag[v, DG_STATUS] = n
 
 
-
 @ti.func
 def output_weights(n: ti.i32, decim: ti.i32):
     """Centred box average of the outputs over one output interval (decim steps): step n adds

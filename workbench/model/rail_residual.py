@@ -177,7 +177,7 @@ def grid_shapes(tab: np.ndarray, n_grid: int) -> np.ndarray:
     tables' n = tab.shape[2] - 1 intervals per bay): xi = (i mod n) / n falls on a table node and
     c' pi x_i / L = pi (i c' mod 2 n_grid) / n_grid, so the sines and cosines are 2 n_grid values
     looked up by an integer phase instead of (n_grid + 1) Ns evaluated (the wheel residual's set-up,
-    ~6 ms per call at 70 bays against 30 ms)."""
+    4 ms per call at 70 bays against 12 ms)."""
     n = tab.shape[2] - 1
     ns = tab.shape[1]
     if n_grid != ns * n:
