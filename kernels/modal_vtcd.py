@@ -57,6 +57,12 @@ from .modal_rail import fold_modes, modal_accelerations, project_loads, rail_at_
 from .supports import support_forces
 from .vehicle import vehicle_accelerations
 
+# a discrete web's head sheet: its scratch rows sit at fixed offsets from the pad layer's
+# (build_kernels' sheet_at_sleepers and the projection loop index them as rows + 2 and + 1)
+if ((SCR_FOLD_D_H, SCR_FOLD_V_H, SCR_W_H, SCR_WV_H) != (SCR_FOLD_D_P + 2, SCR_FOLD_V_P + 2, SCR_W_P + 2, SCR_WV_P + 2)
+        or (SCR_LOAD_H, SCR_PROJ_H) != (SCR_LOAD_P + 1, SCR_PROJ_P + 1)):
+    raise RuntimeError("kernels.layout: the head sheet's scratch rows must follow the pad layer's (+2, +1)")
+
 F64_1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 F64_2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 F64_3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
@@ -140,6 +146,24 @@ def build_kernels(settings: KernelSettings):
     n_foot_sets = n_sets_on if n_layers == 2 else 0   # sets whose foot shapes the outputs need
 
     @ti.func
+    def sheet_at_sleepers(v: ti.i32, sheet: ti.i32, norm0: ti.f64, norm_p: ti.f64, rail: ti.template(),
+                          fold_idx: ti.template(), fold_sign: ti.template(), aug: ti.template(),
+                          apar: ti.template(), st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
+                          scratch: ti.template()):
+        """Displacement and velocity at the sleepers of one sheet: 0, the layer on the pads (its modes
+        and its static-correction set sp); 1, the head of a discrete web (layer 0, set 0). The head's
+        scratch rows are the pad layer's + 2 (folds, values) and + 1 (loads, projections), kernels.layout."""
+        layer, s_set, norm = p, sp, norm_p
+        if sheet == 1:
+            layer, s_set, norm = 0, 0, norm0
+        row = 2 * sheet
+        fold_modes(v, rail, layer, fold_idx, fold_sign, scratch, SCR_FOLD_D_P + row, SCR_FOLD_V_P + row)
+        if ti.static(corr):
+            fold_augmentation(v, aug, apar, s_set, 1.0 / norm, scratch, SCR_FOLD_D_P + row, SCR_FOLD_V_P + row)
+        sleeper_values(v, st_tab, st_lv, st_perm, scratch, norm, SCR_FOLD_D_P + row, SCR_FOLD_V_P + row,
+                       SCR_W_P + row, SCR_WV_P + row, fft)
+
+    @ti.func
     def accelerations(v: ti.i32, t: ti.f64, veh: ti.template(), vpar: ti.template(), rail: ti.template(),
                       rpar: ti.template(), supp: ti.template(), scal: ti.template(), wheel_x0: ti.template(),
                       st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(), fold_idx: ti.template(),
@@ -156,22 +180,21 @@ def build_kernels(settings: KernelSettings):
         norm_p = norm0
         if ti.static(n_layers == 2):
             norm_p = scal[v, SC_NORM1]
-        # rail at the sleepers (modes + static corrections) -> support forces -> loads projected back
-        fold_modes(v, rail, p, fold_idx, fold_sign, scratch, SCR_FOLD_D_P, SCR_FOLD_V_P)
-        if ti.static(corr):
-            fold_augmentation(v, aug, apar, sp, 1.0 / norm_p, scratch, SCR_FOLD_D_P, SCR_FOLD_V_P)
-        sleeper_values(v, st_tab, st_lv, st_perm, scratch, norm_p, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P,
-                       fft)
+        # rail at the sleepers (modes + static corrections) -> support forces -> loads projected back;
+        # a discrete web's head is a second sheet, looped at run time (one copy of the products' code)
         if ti.static(discrete_web):
-            fold_modes(v, rail, 0, fold_idx, fold_sign, scratch, SCR_FOLD_D_H, SCR_FOLD_V_H)
-            if ti.static(corr):
-                fold_augmentation(v, aug, apar, 0, 1.0 / norm0, scratch, SCR_FOLD_D_H, SCR_FOLD_V_H)
-            sleeper_values(v, st_tab, st_lv, st_perm, scratch, norm0, SCR_FOLD_D_H, SCR_FOLD_V_H, SCR_W_H, SCR_WV_H,
-                           fft)
+            for sheet in range(2):
+                sheet_at_sleepers(v, sheet, norm0, norm_p, rail, fold_idx, fold_sign, aug, apar, st_tab, st_lv,
+                                  st_perm, scratch)
+        else:
+            sheet_at_sleepers(v, 0, norm0, norm_p, rail, fold_idx, fold_sign, aug, apar, st_tab, st_lv, st_perm,
+                              scratch)
         support_forces(v, supp, scal, scratch, discrete_web)
-        project_loads(v, st_tab, st_lv, st_perm, scratch, SCR_LOAD_P, SCR_PROJ_P, fft)
         if ti.static(discrete_web):
-            project_loads(v, st_tab, st_lv, st_perm, scratch, SCR_LOAD_H, SCR_PROJ_H, fft)
+            for sheet in range(2):
+                project_loads(v, st_tab, st_lv, st_perm, scratch, SCR_LOAD_P + sheet, SCR_PROJ_P + sheet, fft)
+        else:
+            project_loads(v, st_tab, st_lv, st_perm, scratch, SCR_LOAD_P, SCR_PROJ_P, fft)
         # wheel-rail contact (a runtime loop over the wheels: one copy of its code per kernel)
         rail_at_wheels(v, rail, 0, STATE_X, norm0, L, wheel_scr, WS_RAIL_Z)
         s = speed * t
