@@ -290,18 +290,23 @@ def rail_at_wheels(v: ti.i32, rail: ti.template(), layer: ti.i32, row: ti.i32, n
                    wheel_scr: ti.template(), ws_row: ti.i32):
     """wheel_scr[v, ws_row, j] = sum_k Z_k(x_wj) y_k for the 4 wheels (y = rail[v, row, 2 layer, :]);
     sines by the rotation recurrence (sin, cos)((k+1) t) = (sin kt cos t + cos kt sin t,
-    cos kt cos t - sin kt sin t)."""
+    cos kt cos t - sin kt sin t), the four wheels' recurrences side by side in one pass over the
+    modes (4-vectors, as in modal_accelerations): each wheel's recurrence is a chain of dependent
+    multiply-adds, so one wheel at a time waits on its latency."""
+    s1 = ti.Vector([0.0, 0.0, 0.0, 0.0])
+    c1 = ti.Vector([0.0, 0.0, 0.0, 0.0])
     for j in ti.static(range(4)):
         th = 3.141592653589793 * wheel_scr[v, WS_X, j] / L
-        s1 = ti.sin(th)
-        c1 = ti.cos(th)
-        sk = s1
-        ck = c1
-        acc = 0.0
-        for k in range(rail.shape[3]):
-            acc += sk * rail[v, row, 2 * layer, k]
-            sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
-        wheel_scr[v, ws_row, j] = norm * acc
+        s1[j] = ti.sin(th)
+        c1[j] = ti.cos(th)
+    sk = s1
+    ck = c1
+    acc = ti.Vector([0.0, 0.0, 0.0, 0.0])
+    for k in range(rail.shape[3]):
+        acc += sk * rail[v, row, 2 * layer, k]
+        sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
+    for j in ti.static(range(4)):
+        wheel_scr[v, ws_row, j] = norm * acc[j]
 
 
 @ti.func
