@@ -111,7 +111,9 @@ WS_LOCAL = 6       # c P: the rail's local deflection under the wheel that its D
                    # compliance of the modal rail, interior compliance of the FE element, m/N, times the force), m
 WS_LOCAL_REL = 7   # the head-minus-foot part of WS_LOCAL (double beam: c_rel P of the modal rail; the FE
                    # element's interior compliance is the head's alone, so there it equals WS_LOCAL), m
-N_WS = 8
+WS_SIN = 8         # sin(pi x_w / L), the first mode's shape under the wheel, this step (modal kernel: computed
+WS_COS = 9         # once per step with cos(pi x_w / L) and read by every sine recurrence over the wheels)
+N_WS = 10
 
 # diag [V, 10] int32
 DG_STATUS = 0      # -1 running, else the step at which divergence was detected

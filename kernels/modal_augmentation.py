@@ -14,7 +14,7 @@ head at the four wheels (1/sqrt(kg)), recomputed every step.
 
 import taichi as ti
 
-from .layout import AP_C, AP_SL, AP_W2, SC_LS, STATE_V, STATE_X, WS_P, WS_X
+from .layout import AP_C, AP_SL, AP_W2, SC_LS, STATE_V, STATE_X, WS_COS, WS_P, WS_SIN, WS_X
 
 
 @ti.func
@@ -37,7 +37,7 @@ def bay_position(x: ti.f64, ls: ti.f64, n_tab: ti.i32):
 
 @ti.func
 def shapes_at_wheels(v: ti.i32, atab: ti.template(), scal: ti.template(), wheel_scr: ti.template(),
-                     wpsi: ti.template(), L: ti.f64, n_layers: ti.template(), n_foot_sets: ti.template()):
+                     wpsi: ti.template(), n_layers: ti.template(), n_foot_sets: ti.template()):
     """wpsi[v, j, c] = psi_c(x_wj) of set 0 on the head (table rows 0, 1) and, for the outputs of a
     double beam, wpsi[v, 4 (1 + b) + j, c] the shapes of set b < n_foot_sets on the foot (rows
     (b n_layers + 1) 2, + 1); one bay position and one sine recurrence per wheel serve them all."""
@@ -46,9 +46,8 @@ def shapes_at_wheels(v: ti.i32, atab: ti.template(), scal: ti.template(), wheel_
     for j in range(4):                      # a runtime loop: one copy of its code per kernel
         x = wheel_scr[v, WS_X, j]
         i, fr = bay_position(x, scal[v, SC_LS], n_tab)
-        th = 3.141592653589793 * x / L
-        s1 = ti.sin(th)
-        c1 = ti.cos(th)
+        s1 = wheel_scr[v, WS_SIN, j]        # sin / cos(pi x / L): kernels.modal_rail.wheel_sines
+        c1 = wheel_scr[v, WS_COS, j]
         sk = s1
         ck = c1
         for c in range(ns):

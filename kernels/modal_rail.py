@@ -11,7 +11,7 @@ import taichi as ti
 from .layout import (LV_EVEN, LV_FFT, LV_FFT_BASE, LV_FFT_ORDER, LV_ODD, LV_SEG, LV_SIZE, RP_CQ, RP_KQQ, RP_KQR, RP_KRR, RP_MINV, SC_NORM0, SC_NORM1, SC_W_CFF, SC_W_CHF, SC_W_CHH,
                      SC_W_KFF, SC_W_KHF, SC_W_KHH, SCR_DIFF, SCR_E_D, SCR_E_V, SCR_EO_D, SCR_EO_V, SCR_FFT_IM,
                      SCR_FFT_IM2, SCR_FFT_RE, SCR_FFT_RE2, SCR_SUM, STATE_A, STATE_V,
-                     STATE_X, WS_FOOT_Z, WS_P, WS_RAIL_A, WS_X)
+                     STATE_X, WS_COS, WS_FOOT_Z, WS_P, WS_RAIL_A, WS_SIN, WS_X)
 
 
 @ti.func
@@ -286,19 +286,26 @@ def project_loads(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_per
 
 
 @ti.func
-def rail_at_wheels(v: ti.i32, rail: ti.template(), layer: ti.i32, row: ti.i32, norm: ti.f64, L: ti.f64,
+def wheel_sines(v: ti.i32, wheel_scr: ti.template(), L: ti.f64):
+    """wheel_scr[v, WS_SIN / WS_COS, j] = sin / cos(pi x_wj / L) at this step's wheel positions
+    (WS_X): the start of every sine recurrence over the wheels (rail_at_wheels, modal_accelerations,
+    kernels.modal_augmentation.shapes_at_wheels), evaluated once per step."""
+    for j in ti.static(range(4)):
+        th = 3.141592653589793 * wheel_scr[v, WS_X, j] / L
+        wheel_scr[v, WS_SIN, j] = ti.sin(th)
+        wheel_scr[v, WS_COS, j] = ti.cos(th)
+
+
+@ti.func
+def rail_at_wheels(v: ti.i32, rail: ti.template(), layer: ti.i32, row: ti.i32, norm: ti.f64,
                    wheel_scr: ti.template(), ws_row: ti.i32):
     """wheel_scr[v, ws_row, j] = sum_k Z_k(x_wj) y_k for the 4 wheels (y = rail[v, row, 2 layer, :]);
     sines by the rotation recurrence (sin, cos)((k+1) t) = (sin kt cos t + cos kt sin t,
     cos kt cos t - sin kt sin t), the four wheels' recurrences side by side in one pass over the
     modes (4-vectors, as in modal_accelerations): each wheel's recurrence is a chain of dependent
-    multiply-adds, so one wheel at a time waits on its latency."""
-    s1 = ti.Vector([0.0, 0.0, 0.0, 0.0])
-    c1 = ti.Vector([0.0, 0.0, 0.0, 0.0])
-    for j in ti.static(range(4)):
-        th = 3.141592653589793 * wheel_scr[v, WS_X, j] / L
-        s1[j] = ti.sin(th)
-        c1[j] = ti.cos(th)
+    multiply-adds, so one wheel at a time waits on its latency. The first sines: wheel_sines."""
+    s1 = ti.Vector([wheel_scr[v, WS_SIN, j] for j in ti.static(range(4))])
+    c1 = ti.Vector([wheel_scr[v, WS_COS, j] for j in ti.static(range(4))])
     sk = s1
     ck = c1
     acc = ti.Vector([0.0, 0.0, 0.0, 0.0])
@@ -312,7 +319,7 @@ def rail_at_wheels(v: ti.i32, rail: ti.template(), layer: ti.i32, row: ti.i32, n
 @ti.func
 def modal_accelerations(v: ti.i32, rail: ti.template(), rpar: ti.template(), scal: ti.template(),
                         scratch: ti.template(), fold_idx: ti.template(), fold_sign: ti.template(),
-                        wheel_scr: ti.template(), L: ti.f64, n_layers: ti.template(), continuous_web: ti.template(),
+                        wheel_scr: ti.template(), n_layers: ti.template(), continuous_web: ti.template(),
                         discrete_web: ti.template(), row_proj_p: ti.i32, row_proj_h: ti.i32):
     """q_k'' = (Q_k - K_qq q_k - K_qr r_k - c_q q_k' (+ web)) / m_k, r_k'' = -K_qr q_k - K_rr r_k, with
     m_k = 1 (or 1 + (K_qr/K_rr)^2 for Guyan-condensed modes, RP_MINV = 1/m_k) and
@@ -321,12 +328,8 @@ def modal_accelerations(v: ti.i32, rail: ti.template(), rpar: ti.template(), sca
     (wheel_scr WS_RAIL_A) and, on a double beam, sum_k Z_k(x_wj) q_k of the foot (WS_FOOT_Z)."""
     nm = rail.shape[3]
     # wheel sine recurrences for the contact load on layer 0
-    s1 = ti.Vector([0.0, 0.0, 0.0, 0.0])
-    c1 = ti.Vector([0.0, 0.0, 0.0, 0.0])
-    for j in ti.static(range(4)):
-        th = 3.141592653589793 * wheel_scr[v, WS_X, j] / L
-        s1[j] = ti.sin(th)
-        c1[j] = ti.cos(th)
+    s1 = ti.Vector([wheel_scr[v, WS_SIN, j] for j in ti.static(range(4))])     # wheel_sines
+    c1 = ti.Vector([wheel_scr[v, WS_COS, j] for j in ti.static(range(4))])
     sk = s1
     ck = c1
     pw = ti.Vector([wheel_scr[v, WS_P, 0], wheel_scr[v, WS_P, 1], wheel_scr[v, WS_P, 2], wheel_scr[v, WS_P, 3]])

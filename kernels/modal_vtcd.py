@@ -53,7 +53,8 @@ from .layout import (DG_STATUS, SC_LS, SC_ETA_X0, SC_G, SC_NORM0, SC_NORM1, SC_S
                      WS_RAIL_Z, WS_X)
 from .modal_augmentation import (augmentation_accelerations, augmentation_at_wheel,
                                  fold_augmentation, shapes_at_wheels)
-from .modal_rail import fold_modes, modal_accelerations, project_loads, rail_at_wheels, sleeper_values
+from .modal_rail import (fold_modes, modal_accelerations, project_loads, rail_at_wheels, sleeper_values,
+                         wheel_sines)
 from .supports import support_forces
 from .vehicle import vehicle_accelerations
 
@@ -174,8 +175,9 @@ def build_kernels(settings: KernelSettings):
         speed = scal[v, SC_SPEED]
         for j in ti.static(range(4)):
             wheel_scr[v, WS_X, j] = wheel_x0[v, j] + speed * t
+        wheel_sines(v, wheel_scr, L)
         if ti.static(corr):
-            shapes_at_wheels(v, atab, scal, wheel_scr, wpsi, L, n_layers, n_foot_sets)
+            shapes_at_wheels(v, atab, scal, wheel_scr, wpsi, n_layers, n_foot_sets)
         norm0 = scal[v, SC_NORM0]
         norm_p = norm0
         if ti.static(n_layers == 2):
@@ -196,7 +198,7 @@ def build_kernels(settings: KernelSettings):
         else:
             project_loads(v, st_tab, st_lv, st_perm, scratch, SCR_LOAD_P, SCR_PROJ_P, fft)
         # wheel-rail contact (a runtime loop over the wheels: one copy of its code per kernel)
-        rail_at_wheels(v, rail, 0, STATE_X, norm0, L, wheel_scr, WS_RAIL_Z)
+        rail_at_wheels(v, rail, 0, STATE_X, norm0, wheel_scr, WS_RAIL_Z)
         s = speed * t
         n_tab = atab.shape[3] - 1
         for j in range(4):
@@ -218,7 +220,7 @@ def build_kernels(settings: KernelSettings):
             wheel_scr[v, WS_P, j] = P
             wheel_scr[v, WS_LOCAL, j] = c_rem * P       # the rail's deflection the modes and shapes miss
             wheel_scr[v, WS_LOCAL_REL, j] = c_rel * P   # ... and its head-minus-foot part
-        modal_accelerations(v, rail, rpar, scal, scratch, fold_idx, fold_sign, wheel_scr, L, n_layers,
+        modal_accelerations(v, rail, rpar, scal, scratch, fold_idx, fold_sign, wheel_scr, n_layers,
                             continuous_web, discrete_web, SCR_PROJ_P, SCR_PROJ_H)
         if ti.static(corr):
             augmentation_accelerations(v, aug, apar, sp, scratch, SCR_PROJ_P, wpsi, wheel_scr, sp == 0, STATE_A)
