@@ -66,14 +66,12 @@ def row(name: str, best: float, spread: float, unit: str = "s", note: str = "") 
 
 
 FIRST_LAUNCH = """
-import os, sys, time
-sys.path.insert(0, {root!r})
+import os, sys
+sys.path.insert(0, {root!r}); sys.path.insert(0, os.path.join({root!r}, "benchmarks"))
+import bench_modal as B
 from workbench.inputs.config import load_config
-from workbench.engine.runner import prepare
 from workbench.engine.runtime import init_taichi, import_taichi
-from workbench.engine.modal_rails import run_arrays
-variants, _ = load_config(os.path.join({root!r}, "data/configs/seed_harmonic_double.toml"))
-b = prepare(variants)
+b = B.prepare(load_config(os.path.join({root!r}, "data/configs/seed_harmonic_double.toml"))[0])
 init_taichi("cpu"); ti = import_taichi()
 count = [0]
 try:                                  # Taichi's AST builder (private API): count the nodes it builds
@@ -85,10 +83,7 @@ try:                                  # Taichi's AST builder (private API): coun
     U.Builder.__call__ = counted
 except (ImportError, AttributeError):
     count[0] = -1
-kw = dict(n_layers=b.models[0].n_layers, web=b.web, n_steps=b.decim, decim=b.decim, dt=b.dt_s, psi=0.5,
-          phi=0.5, L=b.geom.length_m, dx=b.tables.dx_m, chunk=b.decim)
-t = time.perf_counter(); run_arrays(b.arrays, **kw); ti.sync()
-print(time.perf_counter() - t, count[0])
+print(B._warm_up(b, ti, B._taichi_kw(b)), count[0])    # one output interval, the default filter
 """
 
 

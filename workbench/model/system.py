@@ -46,7 +46,8 @@ class CholeskySolver:
     no triangular solve, so L is cut into diagonal blocks of ``block`` rows whose (well-conditioned,
     cond(L_ii) <= cond(A)^(1/2)) inverses are formed once, and each solve is a blocked forward and
     back substitution, O(n^2) per right-hand side. np.linalg.LinAlgError unless A is positive
-    definite. A 900 x 900 factorisation: ~8 ms, against 30 ms for np.linalg.inv."""
+    definite. A 900 x 900 factorisation: 12-19 ms here, against 30-40 ms for np.linalg.inv (measured
+    in turn)."""
 
     def __init__(self, A: np.ndarray, block: int = 128):
         self.L = np.linalg.cholesky(np.asarray(A, dtype=float))
