@@ -95,6 +95,64 @@ def test_report_pdf_pages(smoke_report):
     assert _pdf_pages(pdf) >= len(smoke_report["figures"]) + 1
 
 
+def test_report_draws_each_figure_once_and_shows_that_raster_everywhere(smoke_h5, tmp_path, monkeypatch):
+    """Oracle: matplotlib's own PNG writer (``Figure.savefig(format="png", dpi=FIG_DPI)``, decoded by
+    PIL) for the raster of a figure drawn with constrained layout, mathtext-free non-ASCII labels
+    and a log axis; and counting: every figure of the report is drawn exactly once (the PNG file,
+    the HTML image and the PDF page share that one raster), its PNG file states FIG_DPI and the
+    HTML shows it at HTML_DPI's size."""
+    import base64
+    import io
+
+    import matplotlib.figure
+    from PIL import Image
+
+    from workbench.report import report as R
+
+    def fig():
+        f = matplotlib.figure.Figure(figsize=(6.0, 3.0), layout="constrained")
+        a, b = f.subplots(1, 2)
+        x = np.linspace(0.0, 1.0, 500)
+        a.plot(x, np.sin(20 * x))
+        a.set_title("force – ≥ µ")
+        b.semilogy(x, 1 + x ** 2)
+        b.set_xlabel("frequency [Hz]")
+        return f
+    buf = io.BytesIO()
+    fig().savefig(buf, format="png", dpi=R.FIG_DPI)
+    ref = np.asarray(Image.open(io.BytesIO(buf.getvalue())))
+    ours = R.render_rgba(fig(), R.FIG_DPI)
+    assert ours.dtype == np.uint8 and ours.shape == ref.shape == (3 * R.FIG_DPI, 6 * R.FIG_DPI, 4)
+    assert np.array_equal(ours, ref)
+    png = Image.open(io.BytesIO(R.png_bytes(ours, R.FIG_DPI)))
+    assert np.array_equal(np.asarray(png), ours) and round(png.info["dpi"][0]) == R.FIG_DPI
+
+    draws: dict[int, int] = {}
+    built: list = []
+    real_draw, real_build = matplotlib.figure.Figure.draw, R.build_sections
+
+    def counting_draw(self, renderer):
+        draws[id(self)] = draws.get(id(self), 0) + 1
+        return real_draw(self, renderer)
+
+    def keeping_build(*a, **k):
+        sections = real_build(*a, **k)
+        built.extend(b.figure for s in sections for b in s.blocks if isinstance(b, R.Fig))
+        return sections
+    monkeypatch.setattr(matplotlib.figure.Figure, "draw", counting_draw)
+    monkeypatch.setattr(R, "build_sections", keeping_build)
+    out = R.write_report(smoke_h5, tmp_path / "rep")
+    assert len(built) == len(out["figures"]) == 9
+    assert [draws.get(id(f), 0) for f in built] == [1] * len(built)
+    html_text = out["html"].read_text(encoding="utf-8")
+    for p in out["figures"]:
+        im = Image.open(p)
+        assert round(im.info["dpi"][0]) == R.FIG_DPI
+        width = round(im.size[0] * R.HTML_DPI / R.FIG_DPI)
+        data = base64.b64encode(p.read_bytes()).decode("ascii")
+        assert f'src="data:image/png;base64,{data}" width="{width}"' in html_text
+
+
 def test_report_refuses_to_overwrite(smoke_h5, smoke_report):
     """Oracle: the brief's error (field --out, names the existing file, says --overwrite)."""
     from workbench.report.report import write_report

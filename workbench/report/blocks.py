@@ -53,6 +53,8 @@ class Fig:
     caption: str
     png: bytes = b""
     number: int = 0
+    rgba: object = None            # [H, W, 4] uint8: the figure's one raster (workbench.report.report.FIG_DPI)
+    width_px: int = 0              # its width on the HTML page [CSS px]
 
 
 @dataclass

@@ -3,7 +3,6 @@ figure on an A4 landscape page with its wrapped caption."""
 
 from __future__ import annotations
 
-import io
 import textwrap
 from pathlib import Path
 
@@ -81,19 +80,12 @@ class _PdfText:
             self.gap()
 
 
-PDF_FIG_DPI = 150
-
-
 def _figure_page(pdf, b: Fig) -> None:
-    """One figure on an A4 landscape page (every page of the PDF is A4): the figure rendered at
-    PDF_FIG_DPI, scaled to fit inside the margins with its aspect kept, its number and caption
-    wrapped below."""
+    """One figure on an A4 landscape page (every page of the PDF is A4): the figure's raster (drawn
+    once for the report, workbench.report.report.FIG_DPI), scaled to fit inside the margins with its
+    aspect kept, its number and caption wrapped below."""
     from matplotlib.figure import Figure
-    from matplotlib.image import imread
-    buf = io.BytesIO()
-    b.figure.savefig(buf, format="png", dpi=PDF_FIG_DPI)
-    buf.seek(0)
-    img = imread(buf, format="png")
+    img = b.rgba
     W, H = PAGE_H, PAGE_W                          # landscape
     cap = textwrap.wrap(f"Figure {b.number}: {b.caption}", 150)
     cap_h = (len(cap) * 9 * 1.4 / 72.0) + 0.15

@@ -22,7 +22,27 @@ from .html import render_html
 from .pdf import write_pdf
 
 
-DPI = 110
+HTML_DPI = 110       # the size a figure takes on the HTML page [CSS px per inch of figure]
+FIG_DPI = 150        # the one raster of each figure [px per inch]: PNG file, HTML image and PDF page
+
+
+def render_rgba(figure, dpi: float):
+    """The figure drawn by Agg at ``dpi`` (its layout engine run in this draw): [H, W, 4] uint8 RGBA,
+    the pixels ``figure.savefig(format="png", dpi=dpi)`` writes."""
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    canvas = FigureCanvasAgg(figure)
+    figure.set_dpi(dpi)
+    canvas.draw()
+    return np.array(canvas.buffer_rgba(), copy=True)
+
+
+def png_bytes(rgba, dpi: float) -> bytes:
+    """PNG file of an [H, W, 4] uint8 raster with its resolution (``dpi``) in the pHYs chunk."""
+    from PIL import Image
+    buf = io.BytesIO()
+    Image.fromarray(rgba, "RGBA").save(buf, format="png", dpi=(dpi, dpi))
+    return buf.getvalue()
 
 
 def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = False,
@@ -67,12 +87,12 @@ def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = Fal
                  if d and (not d.get("study", "").startswith("joint-") or (d.get("fit") and study in joint_studies_of(d)))]
     sections = build_sections(rf, load_fit_doc(own), joints, study, plausible)
     figs = [b for s in sections for b in s.blocks if isinstance(b, Fig)]
-    for i, f in enumerate(figs):
+    for i, f in enumerate(figs):             # each figure drawn once (Agg), its raster used three times
         f.number = i + 1
-        buf = io.BytesIO()
-        f.figure.savefig(buf, format="png", dpi=DPI)
-        f.png = buf.getvalue()
-        f.figure.set_layout_engine("none")      # keep the computed layout for the PDF (saves a re-layout)
+        f.rgba = render_rgba(f.figure, FIG_DPI)
+        f.png = png_bytes(f.rgba, FIG_DPI)
+        f.width_px = round(f.rgba.shape[1] * HTML_DPI / FIG_DPI)
+        f.figure = None                          # drawn: the raster is all the HTML and the PDF need
     fig_paths = []
     with staged_files("--out", out_dir) as written:    # all renamed together, data on disk first
         out_dir.mkdir(parents=True, exist_ok=True)
