@@ -9,6 +9,10 @@ Rows (each the best of REPEATS runs, with the spread max/min - 1 of the repeats)
 * the README's ``railbench simulate`` example end to end (one process, and the default workers),
   with an empty disk cache (workbench.cache: every run a fresh folder) and with the cache holding
   its stability check (the second run of the same model);
+* the report of the README example's result file: its figures drawn once each (one Agg raster
+  for the PNG file, the HTML image and the PDF page) beside the previous path (a 110-dpi PNG for
+  the HTML, then a second draw at 150 dpi encoded as PNG and read back for the PDF), and the whole
+  ``write_report`` (HTML + PDF);
 * set-up (``runner.prepare``: model, static solve, stability check, kernel arrays) of the seed's
   modal double rail and FE double rail;
 * receptance: milliseconds per frequency point per rail model on a 120-bay track (issue 13
@@ -87,6 +91,49 @@ print(B._warm_up(b, ti, B._taichi_kw(b)), count[0])    # one output interval, th
 """
 
 
+def report_rows(h5: Path, out_dir: Path, reps: int) -> None:
+    """The report rows (module docstring): the figure pipeline on fresh figures each time (built
+    outside the clock), the two paths alternating, best of max(reps, 3) each."""
+    import io
+
+    from matplotlib.image import imread
+
+    from workbench.report import report as R
+    from workbench.schema.results import load
+    rf = load(h5)
+
+    def figures():
+        return [b for s in R.build_sections(rf, None, [], h5.stem, []) for b in s.blocks if isinstance(b, R.Fig)]
+
+    def one_draw(figs):
+        for f in figs:
+            R.png_bytes(R.render_rgba(f.figure, R.FIG_DPI), R.FIG_DPI)
+
+    def two_draws(figs):                      # the path before 2026-12-25 (report.py and pdf.py)
+        for f in figs:
+            f.figure.savefig(io.BytesIO(), format="png", dpi=R.HTML_DPI)
+            f.figure.set_layout_engine("none")
+            buf = io.BytesIO()
+            f.figure.savefig(buf, format="png", dpi=R.FIG_DPI)
+            buf.seek(0)
+            imread(buf, format="png")
+    ts: dict = {one_draw: [], two_draws: []}
+    for _ in range(max(reps, 3)):
+        for fn in ts:
+            figs = figures()
+            t = time.perf_counter()
+            fn(figs)
+            ts[fn].append(time.perf_counter() - t)
+    new, old = min(ts[one_draw]), min(ts[two_draws])
+    n = len(figures())
+    row(f"report figures of the README example ({n}): one draw each", new, max(ts[one_draw]) / new - 1.0,
+        note="one raster: PNG file, HTML image, PDF page")
+    row("  ... vs the previous two draws (110 and 150 dpi)", old / new, 0.0, "x",
+        f"two draws: {old:.3f} s")
+    row("report (write_report: HTML + PDF) of the README example", *timed(
+        lambda: R.write_report(h5, out_dir, overwrite=True), reps))
+
+
 def first_launch(taichi_cache: str) -> tuple[float, int]:
     """(seconds, AST nodes) of the README example kernel's first launch (one output interval) in a
     fresh process whose Taichi offline cache is ``taichi_cache``."""
@@ -154,6 +201,7 @@ def main() -> None:
             run(cmd, warm)
             row(f"README simulate example, {label}, warm cache", *timed(lambda: run(cmd, warm), reps),
                 note="target <= 2 s")
+        report_rows(out, Path(tmp) / "report", reps)
     from workbench.analysis.receptance import track_receptance
     from workbench.engine.runner import prepare
     from workbench.inputs.config import load_config
