@@ -28,11 +28,17 @@ class WorkerLostError(RuntimeError):
 _PROGRESS: dict = {"queue": None}
 
 
-def init_worker(queue) -> None:
-    """Spawned worker start-up: the progress queue (passed at creation, no manager process) and
-    a watchdog that ends the worker when its parent is gone."""
+def init_worker(queue, nice: int = 0) -> None:
+    """Spawned worker start-up: the progress queue (passed at creation, no manager process), a
+    watchdog that ends the worker when its parent is gone, and ``nice`` added to its CPU niceness
+    (:func:`background_tasks`; where the OS has none, nothing)."""
     from .runtime import exit_with_parent
     _PROGRESS["queue"] = queue
+    if nice:
+        try:
+            os.nice(nice)
+        except (AttributeError, OSError):
+            pass
     exit_with_parent()
 
 
@@ -241,6 +247,87 @@ def run_tasks(tasks: list[Task], arch: str = "cpu", workers: int = 0, scheduler:
             for f in done:
                 t = tasks[futs[f]]
                 t.done(_result(f, t.name))
+
+
+BACKGROUND_NICE = 19     # the lowest CPU priority: a background task takes only the cycles others leave
+
+
+@contextlib.contextmanager
+def background_tasks(workers: int = 0):
+    """Tasks that run while the caller goes on: spawned processes (``workers``, 0 = one per core)
+    at the lowest CPU priority (nice BACKGROUND_NICE), so that they use only the cores the
+    caller's own work leaves idle (the main job's reports while the next study's kernels step and
+    its parent prepares). Yields ``submit(task)``. Leaving the block waits for every task and calls
+    its ``done`` in the parent, in submit order; a failed task's error is raised (WorkerLostError
+    for a dead worker) after the others have finished. An error inside the block cancels the tasks
+    not yet started and waits for the running ones (a task killed while writing would leave its
+    temporary files), then propagates; Ctrl-C ends the workers at once (they get it too)."""
+    import threading
+    from concurrent.futures import Future
+    n = max(1, workers or (os.cpu_count() or 1))
+    ctx = mp.get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=init_worker,
+                               initargs=(None, BACKGROUND_NICE))
+    submitted: list[tuple[Task, Future]] = []
+    queued: list[tuple[Task, Future]] = []       # not handed to the pool yet: at most n tasks are
+    lock = threading.Lock()                      # (the pool queues what it is given beyond reach of cancel)
+    state = {"running": 0, "closed": False}
+
+    def feed(_done=None) -> None:
+        with lock:
+            if _done is not None:
+                state["running"] -= 1
+            while queued and state["running"] < n and not state["closed"]:
+                task, outer = queued.pop(0)
+                try:
+                    with single_thread_blas():  # the pool spawns a worker on submit, with this environment
+                        inner = pool.submit(_task_call, (task.fn, task.args, None, 1))
+                except Exception as exc:  # noqa: BLE001 - a broken pool: the task's own error
+                    outer.set_exception(exc)
+                    continue
+                state["running"] += 1
+                inner.add_done_callback(lambda f, outer=outer: _copy_outcome(f, outer))
+                inner.add_done_callback(feed)
+
+    def submit(task: Task) -> None:
+        outer: Future = Future()
+        submitted.append((task, outer))
+        with lock:
+            queued.append((task, outer))
+        feed()
+    try:
+        yield submit
+    except KeyboardInterrupt:
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in list((getattr(pool, "_processes", None) or {}).values()):
+            p.terminate()
+        raise
+    except BaseException:
+        with lock:
+            state["closed"] = True              # nothing more starts; the running tasks finish
+            queued.clear()
+        pool.shutdown(wait=True)
+        raise
+    try:
+        first_error = None
+        for task, fut in submitted:
+            try:
+                task.done(_result(fut, task.name))
+            except Exception as exc:  # noqa: BLE001 - raised below, once every task has finished
+                first_error = first_error or exc
+        if first_error is not None:
+            raise first_error
+    finally:
+        pool.shutdown(wait=True)
+
+
+def _copy_outcome(src, dst) -> None:
+    """The result or error of future ``src`` into future ``dst``."""
+    exc = src.exception()
+    if exc is not None:
+        dst.set_exception(exc)
+    else:
+        dst.set_result(src.result())
 
 
 def _run_dask(tasks: list[Task], workers: int, scheduler: str) -> None:
