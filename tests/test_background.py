@@ -83,3 +83,21 @@ def test_a_dead_background_worker_is_worker_lost_and_ends_nothing_else_hanging(t
         with background_tasks(1) as submit:
             submit(Task("dies", _die, (), lambda r: None))
             submit(Task("after", _write_after, (str(tmp_path / "x"), 0.0, "x"), lambda r: None))
+
+
+def test_wait_inside_the_block_raises_there_and_later_tasks_still_run(tmp_path):
+    """``submit.wait()`` inside the block: every task submitted so far has finished and its
+    ``done`` was called, a failure is raised there (the caller turns it into its own message);
+    tasks submitted after a successful wait are waited for at the block's end."""
+    got: list = []
+    with background_tasks(2) as submit:
+        submit(Task("one", _write_after, (str(tmp_path / "1"), 0.2, "1"), got.append))
+        submit.wait()
+        assert got == ["1"]
+        submit(Task("two", _write_after, (str(tmp_path / "2"), 0.2, "2"), got.append))
+    assert got == ["1", "2"]
+    with pytest.raises(ValueError, match="broke"):
+        with background_tasks(1) as submit:
+            submit(Task("bad", _fail, ("broke",), got.append))
+            submit.wait()
+            raise AssertionError("not reached: wait raises")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 from enum import Enum
@@ -597,32 +596,30 @@ def paper(
     if index.exists() and not overwrite:
         _fail(f"--out = {str(out)!r}: the report {index} exists; pass --overwrite to replace the reports "
               "(finished study results are reused either way)")
-    from .engine.executor import Task, background_tasks, run_tasks
+    from .engine.executor import Task, background_tasks
     from .studies.fit_run import JOINT_PAPER_STUDIES, current_joint_doc, run_fit_study, run_joint_fit
     from .studies.study import load_study
     try:
         joint = [load_study(n, size) for n in JOINT_PAPER_STUDIES]
     except RailbenchInputError as exc:
         _fail(str(exc))
-    # A study's report needs its result file, its fit document and the joint fits it is in. At the
-    # quick size without --plausible nothing after the study's own fit changes them (the joint fit
-    # is only shown where `railbench fit ... --quick` left a current one), so each report is drawn
-    # in the background (lowest CPU priority: on the cycles the next study's kernels leave idle)
-    # while the next study runs; otherwise the reports wait for the joint fits, one spawned process
-    # per core (matplotlib's drawing is single-threaded and took 47 s of the quick job one after another).
-    early = not full and not plausible
+    # A study's report needs its result file, its fit documents and the joint fits it is in. Only
+    # the joint fits (at the full size, and with --plausible) run after the studies, so every other
+    # report is drawn in the background (lowest CPU priority: on the cycles the next study's kernels
+    # and set-up leave idle) as soon as its study's fits are written; the reports of the joint fits'
+    # studies follow those fits. (Before: all four after the last study, ~28 s of the quick job.)
     joints: list = []
     plausible_joints: list = []
-    if early and (p := current_joint_doc(joint, out)) is not None:
+    if not full and (p := current_joint_doc(joint, out)) is not None:     # shown where one is current
         joints.append(p)
+    joint_names = set(JOINT_PAPER_STUDIES) if (full or plausible) else set()
     written: dict = {}
 
     def report_task(name: str, path) -> Task:
         return Task(f"report of {name}", write_report, (path, out / "report", overwrite, joints),
                     lambda r, name=name: written.__setitem__(name, r))
     done = []
-    with contextlib.ExitStack() as stack:
-        submit = stack.enter_context(background_tasks(workers)) if early else None
+    with background_tasks(workers) as submit:
         for name in PAPER_STUDIES:
             typer.echo(f"== {name} ({size})", err=True)
             path = _run_study_cli(name, out, "cpu", workers, None, None, not full, overwrite, quiet)
@@ -637,31 +634,29 @@ def paper(
             except RailbenchInputError as exc:
                 _fail(str(exc))
             done.append((name, path))
-            if submit is not None:
+            if name not in joint_names:
                 submit(report_task(name, path))
-        if submit is None:
-            try:
-                # one track for the harmonic and random claims (docs/fit.md): run at the full size (~25 min)
-                if full:
-                    typer.echo(f"== joint fit: {' + '.join(JOINT_PAPER_STUDIES)} (full)", err=True)
-                    joints.append(run_joint_fit(joint, out, overwrite=overwrite, progress=None if quiet else (
-                        lambda m: typer.echo(f"fit: {m}", err=True)))[0])
-                elif (p := current_joint_doc(joint, out)) is not None:
-                    joints.append(p)
-                if plausible:
-                    typer.echo(f"== joint fit inside the plausible ranges: {' + '.join(JOINT_PAPER_STUDIES)} ({size})",
-                               err=True)
-                    plausible_joints.append(run_joint_fit(joint, out, overwrite=overwrite, plausible=True,
-                                                          progress=None if quiet else (
-                                                              lambda m: typer.echo(f"plausible fit: {m}", err=True)))[0])
-                run_tasks([report_task(name, path) for name, path in done], workers=workers)
-            except RailbenchInputError as exc:
-                _fail(str(exc))
-        else:
-            try:
-                stack.close()                          # waits for the background reports
-            except RailbenchInputError as exc:
-                _fail(str(exc))
+        try:
+            # one track for the harmonic and random claims (docs/fit.md): run at the full size (~25 min)
+            if full:
+                typer.echo(f"== joint fit: {' + '.join(JOINT_PAPER_STUDIES)} (full)", err=True)
+                joints.append(run_joint_fit(joint, out, overwrite=overwrite, progress=None if quiet else (
+                    lambda m: typer.echo(f"fit: {m}", err=True)))[0])
+            if plausible:
+                typer.echo(f"== joint fit inside the plausible ranges: {' + '.join(JOINT_PAPER_STUDIES)} ({size})",
+                           err=True)
+                plausible_joints.append(run_joint_fit(joint, out, overwrite=overwrite, plausible=True,
+                                                      progress=None if quiet else (
+                                                          lambda m: typer.echo(f"plausible fit: {m}", err=True)))[0])
+        except RailbenchInputError as exc:
+            _fail(str(exc))
+        for name, path in done:
+            if name in joint_names:
+                submit(report_task(name, path))
+        try:
+            submit.wait()                             # every report written (or the first failure raised)
+        except RailbenchInputError as exc:
+            _fail(str(exc))
     reports = [(name, path, written[name]) for name, path in done]
     write_index(index, reports, joints, plausible_joints)
     typer.echo(f"report: {index}")

@@ -259,9 +259,11 @@ def background_tasks(workers: int = 0):
     caller's own work leaves idle (the main job's reports while the next study's kernels step and
     its parent prepares). Yields ``submit(task)``. Leaving the block waits for every task and calls
     its ``done`` in the parent, in submit order; a failed task's error is raised (WorkerLostError
-    for a dead worker) after the others have finished. An error inside the block cancels the tasks
-    not yet started and waits for the running ones (a task killed while writing would leave its
-    temporary files), then propagates; Ctrl-C ends the workers at once (they get it too)."""
+    for a dead worker) after the others have finished. ``submit.wait()`` does the same inside the
+    block (tasks submitted after it are waited for at the block's end). An error inside the block
+    cancels the tasks not yet started and waits for the running ones (a task killed while writing
+    would leave its temporary files), then propagates; Ctrl-C ends the workers at once (they get
+    it too)."""
     import threading
     from concurrent.futures import Future
     n = max(1, workers or (os.cpu_count() or 1))
@@ -295,6 +297,18 @@ def background_tasks(workers: int = 0):
         with lock:
             queued.append((task, outer))
         feed()
+
+    def wait() -> None:
+        first_error = None
+        while submitted:
+            task, fut = submitted.pop(0)
+            try:
+                task.done(_result(fut, task.name))
+            except Exception as exc:  # noqa: BLE001 - raised below, once every task has finished
+                first_error = first_error or exc
+        if first_error is not None:
+            raise first_error
+    submit.wait = wait
     try:
         yield submit
     except KeyboardInterrupt:
@@ -309,14 +323,7 @@ def background_tasks(workers: int = 0):
         pool.shutdown(wait=True)
         raise
     try:
-        first_error = None
-        for task, fut in submitted:
-            try:
-                task.done(_result(fut, task.name))
-            except Exception as exc:  # noqa: BLE001 - raised below, once every task has finished
-                first_error = first_error or exc
-        if first_error is not None:
-            raise first_error
+        wait()
     finally:
         pool.shutdown(wait=True)
 
