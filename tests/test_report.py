@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import re
 import shutil
 from pathlib import Path
@@ -151,6 +152,29 @@ def test_report_draws_each_figure_once_and_shows_that_raster_everywhere(smoke_h5
         width = round(im.size[0] * R.HTML_DPI / R.FIG_DPI)
         data = base64.b64encode(p.read_bytes()).decode("ascii")
         assert f'src="data:image/png;base64,{data}" width="{width}"' in html_text
+
+
+def test_a_report_removes_the_temporary_files_of_a_killed_report(smoke_h5, tmp_path):
+    """A report killed while writing (the main job's background reports under Ctrl-C) leaves
+    ``.<name>.tmp-<pid>`` files; the next report into the same folders removes those whose
+    process is gone (oracle: a child process that has exited) and keeps a live process's."""
+    import subprocess
+    import sys
+
+    from workbench.report.report import write_report
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    out = tmp_path / "rep"
+    figs = out / "smoke_figures"
+    figs.mkdir(parents=True)
+    dead = [out / f".smoke.html.tmp-{child.pid}", figs / f".spectra-01.png.tmp-{child.pid}",
+            figs / f".x.png.tmp-{child.pid}.png"]          # the last: workbench.report.figures.save_figure's name
+    live = out / f".other.pdf.tmp-{os.getpid()}"           # a live process (this one), not its own name
+    for p in dead + [live]:
+        p.write_bytes(b"partial")
+    write_report(smoke_h5, out)
+    assert [p.exists() for p in dead] == [False] * len(dead)
+    assert live.read_bytes() == b"partial"
 
 
 def test_report_refuses_to_overwrite(smoke_h5, smoke_report):

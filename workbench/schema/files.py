@@ -86,8 +86,21 @@ def durable_replace(tmp: str | Path, path: str | Path) -> None:
 
 def temp_name(path: Path) -> Path:
     """The temporary name a file is written under before its rename (``.<name>.tmp-<pid>``; stale
-    ones of dead processes are removed by workbench.studies.study_run._remove_stale_temps)."""
+    ones of dead processes are removed by :func:`remove_stale_temps`)."""
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+
+
+def remove_stale_temps(folder: Path) -> None:
+    """Temporary files of a killed run in ``folder`` (``.<name>.tmp-<pid>`` whose process is gone);
+    those of live processes are kept."""
+    for tmp in folder.glob(".*.tmp-*") if folder.is_dir() else []:
+        try:
+            pid = int(tmp.name.rsplit("-", 1)[1].split(".")[0])
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            tmp.unlink(missing_ok=True)
+        except (ValueError, PermissionError, OSError):
+            pass
 
 
 def atomic_write_bytes(path: str | Path, data: bytes, field: str = "--out") -> None:

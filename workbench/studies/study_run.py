@@ -16,6 +16,7 @@ import h5py
 import numpy as np
 
 from ..engine.executor import Task, run_tasks
+from ..schema.files import remove_stale_temps as _remove_stale_temps
 from ..errors import DivergenceError, RailbenchInputError
 from ..inputs.params import to_dict
 from .study import REPO_ROOT, Batch, Study, batches, variant_columns
@@ -485,18 +486,6 @@ def _run_locked(study, out_dir, out, arch, workers, scheduler, rep, max_batches,
         return StudyRun(out, computed, reused, failed, time.perf_counter() - t0)
     _assemble(study, bl, out, rec_path, overwrite=True)
     return StudyRun(out, computed, reused, failed, time.perf_counter() - t0)
-
-
-def _remove_stale_temps(folder: Path) -> None:
-    """Temporary files of a killed run (``.<name>.tmp-<pid>`` whose process is gone)."""
-    for tmp in folder.glob(".*.tmp-*") if folder.is_dir() else []:
-        try:
-            pid = int(tmp.name.rsplit("-", 1)[1])
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            tmp.unlink(missing_ok=True)
-        except (ValueError, PermissionError, OSError):
-            pass
 
 
 def _up_to_date(out: Path, study: Study) -> bool:
