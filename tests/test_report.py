@@ -580,6 +580,9 @@ def test_railbench_paper_writes_every_report_in_parallel_with_its_joint_fit_and_
     jp.write_text(json.dumps(doc))
     r = CliRunner().invoke(cli_mod.app, ["paper", "--out", str(out), "--quiet", "--workers", "2"])
     assert r.exit_code == 0, r.output
+    took = re.search(r"done in (\d+) s: studies (\d+) s, fits (\d+) s, reports after the last fit (\d+) s", r.output)
+    assert took is not None, r.output                   # where the main job's time went
+    assert int(took[1]) + 2 >= int(took[2]) + int(took[3]) + int(took[4])      # parts of the whole (rounded)
     index = (out / "report" / "index-quick.html").read_text(encoding="utf-8")
     assert "joint fit: tiny-a + tiny-b" in index
     for name, other in (("tiny-a", "tiny-b"), ("tiny-b", "tiny-a")):

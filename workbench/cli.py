@@ -619,10 +619,16 @@ def paper(
         return Task(f"report of {name}", write_report, (path, out / "report", overwrite, joints),
                     lambda r, name=name: written.__setitem__(name, r))
     done = []
+    import time
+    t_start = time.perf_counter()
+    spent = {"studies": 0.0, "fits": 0.0, "joint fits": 0.0, "reports after the last fit": 0.0}
     with background_tasks(workers) as submit:
         for name in PAPER_STUDIES:
             typer.echo(f"== {name} ({size})", err=True)
+            t = time.perf_counter()
             path = _run_study_cli(name, out, "cpu", workers, None, None, not full, overwrite, quiet)
+            spent["studies"] += time.perf_counter() - t
+            t = time.perf_counter()
             try:
                 st = load_study(name, size)
                 if st.fit is not None:                # quick: sensitivity and web scans; full: the fit as well
@@ -633,9 +639,11 @@ def paper(
                                       progress=None if quiet else (lambda m: typer.echo(f"plausible fit: {m}", err=True)))
             except RailbenchInputError as exc:
                 _fail(str(exc))
+            spent["fits"] += time.perf_counter() - t
             done.append((name, path))
             if name not in joint_names:
                 submit(report_task(name, path))
+        t = time.perf_counter()
         try:
             # one track for the harmonic and random claims (docs/fit.md): run at the full size (~25 min)
             if full:
@@ -650,13 +658,18 @@ def paper(
                                                           lambda m: typer.echo(f"plausible fit: {m}", err=True)))[0])
         except RailbenchInputError as exc:
             _fail(str(exc))
+        spent["joint fits"] = time.perf_counter() - t
         for name, path in done:
             if name in joint_names:
                 submit(report_task(name, path))
+        t = time.perf_counter()
         try:
             submit.wait()                             # every report written (or the first failure raised)
         except RailbenchInputError as exc:
             _fail(str(exc))
+        spent["reports after the last fit"] = time.perf_counter() - t
+    typer.echo(f"done in {time.perf_counter() - t_start:.0f} s: " + ", ".join(
+        f"{k} {v:.0f} s" for k, v in spent.items() if k != "joint fits" or full or plausible), err=True)
     reports = [(name, path, written[name]) for name, path in done]
     write_index(index, reports, joints, plausible_joints)
     typer.echo(f"report: {index}")
