@@ -329,7 +329,10 @@ def background_tasks(workers: int = 0):
 
 
 def _copy_outcome(src, dst) -> None:
-    """The result or error of future ``src`` into future ``dst``."""
+    """The result or error of future ``src`` into future ``dst`` (cancelled: cancelled)."""
+    if src.cancelled():
+        dst.cancel()
+        return
     exc = src.exception()
     if exc is not None:
         dst.set_exception(exc)
