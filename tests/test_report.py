@@ -650,3 +650,51 @@ def test_export_keeps_every_variant_and_leaves_no_stale_files(taichi_cpu, tmp_pa
     export(h5b, "csv", tmp_path / "csv", overwrite=True)
     left = sorted(p.name for p in (tmp_path / "csv" / "sim").iterdir() if not p.name.startswith("."))
     assert left == ["notes.txt", "pads-.csv", "stiff.csv", "variants.csv"]
+
+
+def test_railbench_paper_full_draws_reports_before_the_joint_fit_where_they_do_not_show_it(taichi_cpu, tmp_path,
+                                                                                          monkeypatch):
+    """``railbench paper --full`` on three tiny studies, two of them in the joint fit: the third
+    study's report is handed to the background workers before the joint fit exists (oracle: the
+    joint fit document's file at the moment of each submit), the joint studies' reports after it;
+    the joint fit appears in their reports and not in the third's; every report and the index are
+    written."""
+    import contextlib
+
+    from typer.testing import CliRunner
+
+    import workbench.cli as cli_mod
+    import workbench.engine.executor as executor
+    import workbench.studies.fit_run as fit_run
+    from helpers import tiny_study_head
+    from workbench.studies.study import load_study
+    paths = []
+    for name in ("tiny-a", "tiny-b", "tiny-c"):
+        p = tmp_path / f"{name}.toml"
+        p.write_text(tiny_study_head(name) + PAPER_TINY)
+        paths.append(str(p))
+    monkeypatch.setattr(cli_mod, "PAPER_STUDIES", tuple(paths))
+    monkeypatch.setattr(fit_run, "JOINT_PAPER_STUDIES", tuple(paths[:2]))
+    out = tmp_path / "out"
+    joint_doc = fit_run.joint_fit_path([load_study(p, "full") for p in paths[:2]], out)
+    seen: list[tuple[str, bool]] = []
+    real = executor.background_tasks
+
+    @contextlib.contextmanager
+    def watched(workers=0):
+        with real(workers) as submit:
+            def spy(task):
+                seen.append((task.name, joint_doc.is_file()))
+                submit(task)
+            spy.wait = submit.wait
+            yield spy
+    monkeypatch.setattr(executor, "background_tasks", watched)
+    r = CliRunner().invoke(cli_mod.app, ["paper", "--out", str(out), "--quiet", "--full"])
+    assert r.exit_code == 0, r.output
+    assert seen == [(f"report of {paths[2]}", False), (f"report of {paths[0]}", True), (f"report of {paths[1]}", True)]
+    assert "joint fits" in r.output.split("done in", 1)[1]
+    for name, shown in (("tiny-a", True), ("tiny-b", True), ("tiny-c", False)):
+        html = (out / "report" / f"{name}.html").read_text(encoding="utf-8")
+        assert ("this study and of" in html) == shown, name
+        assert (out / "report" / f"{name}.pdf").stat().st_size > 0
+    assert (out / "report" / "index.html").is_file()
