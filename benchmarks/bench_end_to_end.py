@@ -99,6 +99,7 @@ def report_rows(h5: Path, out_dir: Path, reps: int) -> None:
     from matplotlib.image import imread
 
     from workbench.report import report as R
+    from workbench.report.blocks import HTML_DPI
     from workbench.schema.results import load
     rf = load(h5)
 
@@ -111,7 +112,7 @@ def report_rows(h5: Path, out_dir: Path, reps: int) -> None:
 
     def two_draws(figs):                      # the path before 2026-12-25 (report.py and pdf.py)
         for f in figs:
-            f.figure.savefig(io.BytesIO(), format="png", dpi=R.HTML_DPI)
+            f.figure.savefig(io.BytesIO(), format="png", dpi=HTML_DPI)
             f.figure.set_layout_engine("none")
             buf = io.BytesIO()
             f.figure.savefig(buf, format="png", dpi=R.FIG_DPI)

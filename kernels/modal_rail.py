@@ -18,6 +18,7 @@ from .layout import (LV_EVEN, LV_FFT, LV_FFT_BASE, LV_FFT_ORDER, LV_ODD, LV_SEG,
 if (SCR_EO_V, SCR_E_V) != (SCR_EO_D + 1, SCR_E_D + 1):
     raise RuntimeError("kernels.layout: SCR_EO_V and SCR_E_V must follow SCR_EO_D and SCR_E_D")
 
+
 @ti.func
 def fold_modes(v: ti.i32, rail: ti.template(), layer: ti.i32, fold_idx: ti.template(), fold_sign: ti.template(),
                scratch: ti.template(), row_d: ti.i32, row_v: ti.i32):

@@ -109,6 +109,7 @@ def test_report_draws_each_figure_once_and_shows_that_raster_everywhere(smoke_h5
     from PIL import Image
 
     from workbench.report import report as R
+    from workbench.report.blocks import HTML_DPI
 
     def fig():
         f = matplotlib.figure.Figure(figsize=(6.0, 3.0), layout="constrained")
@@ -149,7 +150,7 @@ def test_report_draws_each_figure_once_and_shows_that_raster_everywhere(smoke_h5
     for p in out["figures"]:
         im = Image.open(p)
         assert round(im.info["dpi"][0]) == R.FIG_DPI
-        width = round(im.size[0] * R.HTML_DPI / R.FIG_DPI)
+        width = round(im.size[0] * HTML_DPI / R.FIG_DPI)
         data = base64.b64encode(p.read_bytes()).decode("ascii")
         assert f'src="data:image/png;base64,{data}" width="{width}"' in html_text
 

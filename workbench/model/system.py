@@ -522,12 +522,12 @@ def _largest_eigenvalue(A: np.ndarray, A_sparse=None, lanczos_above: int = 200) 
 
 def amplification_radius(Ax: np.ndarray, Av: np.ndarray, psi: float, phi: float, h: float) -> float:
     """Spectral radius of one Zhai step of x'' = Ax x + Av x' on the state (x, v, a_prev)."""
+    import scipy.linalg as sla
     n = Ax.shape[0]
     I = np.eye(n)
     A = np.block([[I + (0.5 + psi) * h * h * Ax, h * I + (0.5 + psi) * h * h * Av, -psi * h * h * I],
                   [(1 + phi) * h * Ax, I + (1 + phi) * h * Av, -phi * h * I],
                   [Ax, Av, np.zeros((n, n))]])
-    import scipy.linalg as sla
     return float(np.max(np.abs(sla.eigvals(A, check_finite=False))))
 
 

@@ -46,6 +46,10 @@ class Pre:
     caption: str = ""
 
 
+HTML_DPI = 110       # the size a figure takes on the HTML page [CSS px per inch of figure]
+FIG_DPI = 150        # the one raster of each figure [px per inch]: PNG file, HTML image and PDF page
+
+
 @dataclass
 class Fig:
     name: str                      # file stem of the PNG
@@ -53,8 +57,12 @@ class Fig:
     caption: str
     png: bytes = b""
     number: int = 0
-    rgba: object = None            # [H, W, 4] uint8: the figure's one raster (workbench.report.report.FIG_DPI)
-    width_px: int = 0              # its width on the HTML page [CSS px]
+    rgba: object = None            # [H, W, 4] uint8: the figure's one raster, drawn at FIG_DPI
+
+    def html_width_px(self) -> int | None:
+        """The raster's width on the HTML page [CSS px]: the figure's width at HTML_DPI (None
+        before it is drawn)."""
+        return None if self.rgba is None else round(self.rgba.shape[1] * HTML_DPI / FIG_DPI)
 
 
 @dataclass

@@ -44,7 +44,7 @@ def _template_block(b) -> dict:
         return {"kind": "pre", "text": b.text, "caption": b.caption}
     if isinstance(b, Fig):
         return {"kind": "figure", "name": b.name, "caption": b.caption, "number": b.number,
-                "width": b.width_px, "data": base64.b64encode(b.png).decode("ascii")}
+                "width": b.html_width_px(), "data": base64.b64encode(b.png).decode("ascii")}
     raise TypeError(type(b))
 
 

@@ -16,14 +16,10 @@ from pathlib import Path
 
 
 from ..errors import RailbenchInputError
-from .blocks import Fig
+from .blocks import FIG_DPI, Fig
 from .content import build_sections
 from .html import render_html
 from .pdf import write_pdf
-
-
-HTML_DPI = 110       # the size a figure takes on the HTML page [CSS px per inch of figure]
-FIG_DPI = 150        # the one raster of each figure [px per inch]: PNG file, HTML image and PDF page
 
 
 def render_rgba(figure, dpi: float):
@@ -93,7 +89,6 @@ def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = Fal
         f.number = i + 1
         f.rgba = render_rgba(f.figure, FIG_DPI)
         f.png = png_bytes(f.rgba, FIG_DPI)
-        f.width_px = round(f.rgba.shape[1] * HTML_DPI / FIG_DPI)
         f.figure = None                          # drawn: the raster is all the HTML and the PDF need
     fig_paths = []
     with staged_files("--out", out_dir) as written:    # all renamed together, data on disk first
