@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from bounds_cases import CASES, batch_of
+from kernels.layout import LV_FFT
 from workbench.engine.runner import prepare, run_batch
 
 HERE = Path(__file__).resolve().parent
@@ -32,7 +33,10 @@ def test_every_kernel_layout_runs_clean_under_bounds_checks(taichi_cpu, tmp_path
     got = np.load(out)
     assert bool(got["probe"]), "the child's Taichi did not catch an out-of-bounds index: debug mode off"
     for name in CASES:
-        r = run_batch(prepare(batch_of(name)), workers=1)
+        b = prepare(batch_of(name))
+        if name.endswith("-fft"):
+            assert np.any(b.arrays["st_lv"][:, LV_FFT] >= 0), "the FFT case's plan has no FFT"
+        r = run_batch(b, workers=1)
         for key in ("o_force", "o_wr", "o_obs"):
             ref, dbg = r.arrays[key], got[f"{name}/{key}"]
             assert dbg.shape == ref.shape, (name, key)
