@@ -211,6 +211,30 @@ def test_surrogate_stability_limit_matches_the_full_model():
         assert abs(sur.dt_limit_s / full.dt_limit_s - 1) < 0.05, (rail, sur, full)
 
 
+@pytest.mark.parametrize("rail,web", [("single", None), ("double", 1.714e10)])
+def test_surrogate_keeps_the_stiffest_static_correction_columns(rail, web):
+    """With NM = 2 N_s q + r retained modes, the static-correction columns c' <= r have their first
+    omitted wavenumber near 2 N_s (q + 1) pi / L, and the system's highest frequency sits there
+    (the seed's rails have NM = 2 N_s + 1). Oracle: the full model's own estimate, 89 bays with
+    NM = 2 N_s + 1 = 179 at a stiff pad (1.5e9 N/m) and, for the double rail, the stiffest web of
+    the fits' box (1.714e10 N/m^2); the 40-bay surrogate must agree within 2 % (measured 1e-4).
+    A surrogate rounded to 80 modes (r = 0) lost those columns: 5.82 against 4.39 us."""
+    from workbench.engine.modal_rails import surrogate_stability
+    from workbench.model.system import stability, static_equilibrium
+    cfg = with_override(configs(rail=rail, kind="smooth", duration=0.1)[0], "rail.length_m", 89 * 0.6)
+    cfg = with_override(with_override(cfg, "rail.n_modes", 179), "track.pad_stiffness_N_per_m", 1.5e9)
+    if web is not None:
+        cfg = with_override(cfg, "rail.web.stiffness_N_per_m2", web)
+    b = prepare([cfg])
+    m = b.models[0]
+    assert (b.geom.n_sleepers, b.geom.n_modes) == (89, 179)
+    M, K, C = assemble_linear(m)
+    full = stability(m, static_equilibrium(m, np.zeros(4), K), M, K, C, 0.5, 0.5)
+    sur = surrogate_stability(cfg, b.geom, 0.5, 0.5)
+    assert abs(sur.dt_limit_s / full.dt_limit_s - 1) < 0.02, (rail, sur, full)
+    assert abs(sur.max_frequency_Hz / full.max_frequency_Hz - 1) < 0.02, (rail, sur, full)
+
+
 def test_a_system_too_large_for_the_exact_check_is_analysed_once(monkeypatch):
     """The automatic step asks for the controlling variant's limit verified by the exact spectral
     radius (3n x 3n amplification matrix), which is skipped above ``verify_max_dof`` free DOFs:

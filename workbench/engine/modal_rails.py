@@ -4,6 +4,7 @@ settings and cost. The engine reaches them only through workbench.engine.familie
 
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import numpy as np
@@ -32,10 +33,16 @@ def surrogate_stability(cfg: RunConfig, geom: TrackGeometry, psi: float, phi: fl
     """Time-step limit from a short rail (40 bays) with the same sleeper spacing and the same
     highest modal wavenumber NM pi / L: the limit is set by the shortest waves and the local
     support/web/contact dynamics, not by the rail length (checked against the full model in
-    tests/test_integrator.py). Keeps the eigen-analysis O(1) in the rail length."""
+    tests/test_integrator.py). Keeps the eigen-analysis O(1) in the rail length.
+
+    The surrogate's mode count is rounded up, never down: with NM = 2 N_s q + r retained modes,
+    the static-correction columns c' <= r have their first omitted wavenumber near 2 N_s (q + 1)
+    pi / L, far above the rest, and the stiffest of the system's modes lives there. A surrogate
+    rounded down to r = 0 had none of them (the seed's rails have NM = 2 N_s + 1: at a stiff pad
+    and web its limit read 5.82 us against the full model's 4.39 us, and those runs diverged)."""
     ls = geom.sleeper_spacing_m
     Ls = SURROGATE_BAYS * ls
-    nm = max(1, int(round(geom.n_modes * Ls / geom.length_m)))
+    nm = max(1, int(math.ceil(geom.n_modes * SURROGATE_BAYS / geom.n_sleepers - 1e-9)))
     g = geometry(Ls, ls, nm)
     m = build_variant_model(cfg, g, 0.5 * Ls + wheel_offsets_m(cfg.vehicle))
     M, K, C = assemble_linear(m)

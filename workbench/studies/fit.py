@@ -899,9 +899,9 @@ def fix_time_steps(spec: FitSpec, models: Mapping[str, RunConfig]) -> dict[str, 
     above, 64 corners drawn with the fit's seed besides the 2N one-at-a-time extremes and the
     centre: the extremes alone missed the stiffest corners, whose members were then refused), found by workbench.engine.runner.prepare (static
     solves and stability estimates, no time integration). A fixed step makes each member's
-    metrics independent of the rest of its generation. ``fit.time_step_share`` lowers the share of
-    the smallest limit the step takes (default 0.8): the exact amplification check is skipped above
-    800 free DOFs, and one step serves the whole box."""
+    metrics independent of the rest of its generation. The controlling corner is checked exactly
+    (amplification matrix, on the 40-bay surrogate for long rails); ``fit.time_step_share`` lowers
+    the share of the smallest limit the step takes (default 0.8) where a box needs more margin."""
     import warnings
 
     from ..engine.runner import prepare
@@ -920,7 +920,7 @@ def fix_time_steps(spec: FitSpec, models: Mapping[str, RunConfig]) -> dict[str, 
         if models[key].run.time_step_s > 0:
             continue
         cfgs = [member_config(spec, models, key, x) for x in X]
-        if spec.time_step_share is not None:     # a smaller share where the exact check is skipped
+        if spec.time_step_share is not None:     # a smaller share, where a box needs a margin of its own
             cfgs = [with_override(c, "run.stability_safety", spec.time_step_share) for c in cfgs]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
