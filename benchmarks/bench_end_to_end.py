@@ -20,7 +20,11 @@ Rows (each the best of REPEATS runs, with the spread max/min - 1 of the repeats)
   sizes (the model's set-up, paid once per model, in the note), each beside the previous path;
   and the semi-analytical reference (161 supports) beside its 3N x 3N support solve;
 * CUDA: the modal kernel on the reference problem of bench_modal.py at V = 4096 against the CPU
-  at V = 64, where a CUDA device is present (skipped otherwise, and said so).
+  at V = 64, where a CUDA device is present (skipped otherwise, and said so);
+* the main job, ``railbench paper`` (quick, default workers, a fresh output folder each run): with
+  empty railbench and Taichi caches (a fresh clone's first run, install excluded), then with the
+  caches that run left (issue 13 target: <= 90 s on 2 cores), its own account of where the time
+  went in the note. Last, because it takes minutes; ``--no-main-job`` leaves it out.
 
     python benchmarks/bench_end_to_end.py            # full
     python benchmarks/bench_end_to_end.py --quick    # fewer repeats and points
@@ -144,6 +148,28 @@ def first_launch(taichi_cache: str) -> tuple[float, int]:
     return float(t), int(n)
 
 
+def main_job_rows(warm_runs: int) -> None:
+    """The main job's rows (module docstring): one run with empty caches, then warm_runs with them."""
+    import re
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {"RAILBENCH_CACHE_DIR": str(Path(tmp) / "cache"), "TI_OFFLINE_CACHE_FILE_PATH": str(Path(tmp) / "ti")}
+        fresh = iter(range(1000))
+
+        def once() -> tuple[float, str]:
+            t = time.perf_counter()
+            out = subprocess.run(railbench() + ["paper", "--out", str(Path(tmp) / f"out{next(fresh)}"), "--quiet"],
+                                 cwd=ROOT, check=True, capture_output=True, text=True, env={**os.environ, **env})
+            wall = time.perf_counter() - t
+            m = re.search(r"done in .*", out.stdout)
+            return wall, m.group(0) if m else ""
+        wall, said = once()
+        row("railbench paper (quick), empty railbench and Taichi caches", wall, 0.0, note=said)
+        runs = [once() for _ in range(warm_runs)]
+        best = min(runs)
+        row("railbench paper (quick), warm caches", best[0], max(runs)[0] / best[0] - 1.0,
+            note=f"target <= 90 s; {best[1]}")
+
+
 def cuda_row(quick: bool) -> str:
     """Runs in a child process (one Taichi arch per process): V = 4096 on CUDA, V = 64 on CPU."""
     code = f"""
@@ -168,6 +194,7 @@ print(4096 * n / t)
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--no-main-job", action="store_true", help="leave out the railbench paper rows (minutes)")
     args = ap.parse_args()
     reps = 2 if args.quick else REPEATS
     import taichi
@@ -266,6 +293,8 @@ def main() -> None:
         print(f"{'CUDA: modal kernel, reference problem, V = 4096':<58} skipped: no CUDA device on this machine")
     else:
         print(f"{'CUDA: modal kernel, reference problem, V = 4096':<58} {cu} variant-steps/s")
+    if not args.no_main_job:
+        main_job_rows(1 if args.quick else 2)
 
 
 if __name__ == "__main__":
