@@ -160,7 +160,7 @@ def main_job_rows(warm_runs: int) -> None:
             out = subprocess.run(railbench() + ["paper", "--out", str(Path(tmp) / f"out{next(fresh)}"), "--quiet"],
                                  cwd=ROOT, check=True, capture_output=True, text=True, env={**os.environ, **env})
             wall = time.perf_counter() - t
-            m = re.search(r"done in .*", out.stdout)
+            m = re.search(r"done in .*", out.stdout + out.stderr)          # the job says it on stderr
             return wall, m.group(0) if m else ""
         wall, said = once()
         row("railbench paper (quick), empty railbench and Taichi caches", wall, 0.0, note=said)
