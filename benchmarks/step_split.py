@@ -22,11 +22,10 @@ estimates of the split limit (the present estimate, criteria (1) and (2) of _ana
 the full damping; 1 / lambda_max of the damping left explicit). A second table integrates the seed
 harmonic double rail (the assembled equations with Hertz contact, in NumPy) by both schemes and
 compares the contact force with Zhai's at a fine step. Run: python benchmarks/step_split.py
-(about 4 minutes on 2 cores).
+(about 2 minutes on 2 cores).
 """
 
 import math
-import os
 import sys
 import time
 import warnings
@@ -196,7 +195,6 @@ def exact_limit(Ax, Av, d, lo=1e-6, hi=1e-4, steps=12) -> float:
 
 
 def main() -> None:
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     t0 = time.perf_counter()
     print(f"{'case':54s} {'DOFs':>5s} {'split':>5s} {'Zhai us':>8s} {'split us':>9s} {'ratio':>6s} "
           f"{'estimate now us':>16s} {'1/lam(C-D) us':>14s}")

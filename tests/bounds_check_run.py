@@ -1,5 +1,6 @@
-"""Child process of tests/test_kernel_bounds.py: Taichi in debug mode (every ndarray access
-bounds-checked), one small batch of each kernel layout, the outputs saved to an .npz file.
+"""Child process of tests/test_kernel_bounds.py: Taichi in debug mode through RAILBENCH_TI_DEBUG=1
+(every ndarray access bounds-checked), one small batch of each kernel layout, the outputs saved
+to an .npz file.
 
 Usage: python tests/bounds_check_run.py OUT.npz
 """
@@ -34,7 +35,7 @@ def probe_catches_out_of_bounds() -> bool:
 def main(out: str) -> None:
     from workbench.engine.runner import prepare, run_batch
     from workbench.engine.runtime import init_taichi
-    init_taichi("cpu", debug=True)
+    init_taichi("cpu")          # debug mode from RAILBENCH_TI_DEBUG=1, as a user turns it on
     arrays = {"probe": np.array(probe_catches_out_of_bounds())}
     for name in CASES:
         r = run_batch(prepare(batch_of(name)), workers=1)

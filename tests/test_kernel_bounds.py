@@ -21,7 +21,8 @@ HERE = Path(__file__).resolve().parent
 
 def test_every_kernel_layout_runs_clean_under_bounds_checks(taichi_cpu, tmp_path):
     """Oracle: Taichi's own bounds checks (ti.init(debug=True)) in a child process, controlled by a
-    probe kernel that indexes past an ndarray's end and must raise there; the child's outputs
+    probe kernel that indexes past an ndarray's end and must raise there (so the switch users are
+    told about, RAILBENCH_TI_DEBUG=1, is what turns the checks on); the child's outputs
     equal this process's (no checks) within 1e-10 of each array's largest magnitude, so the
     checked kernels are the same computation (measured: at most 5e-12, the FE double rail's
     accelerations; the code generated with checks rounds differently)."""

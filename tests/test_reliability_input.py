@@ -304,14 +304,14 @@ def test_a_killed_worker_gives_the_interrupted_message():
 def test_stale_temporary_files_of_dead_processes_are_removed(tmp_path):
     """Item 14: ``.<study>.h5.tmp-<pid>`` of a process that is gone is removed at the next run;
     one of a live process is kept."""
-    from workbench.studies.study_run import _remove_stale_temps
+    from workbench.schema.files import remove_stale_temps
     child = subprocess.Popen([sys.executable, "-c", "pass"])
     child.wait()
     dead = tmp_path / f".s1.h5.tmp-{child.pid}"
     live = tmp_path / f".s1.h5.tmp-{os.getpid()}"
     dead.write_bytes(b"x")
     live.write_bytes(b"x")
-    _remove_stale_temps(tmp_path)
+    remove_stale_temps(tmp_path)
     assert not dead.exists() and live.exists()
 
 

@@ -82,7 +82,7 @@ class _PdfText:
 
 def _figure_page(pdf, b: Fig) -> None:
     """One figure on an A4 landscape page (every page of the PDF is A4): the figure's raster (drawn
-    once for the report, workbench.report.report.FIG_DPI), scaled to fit inside the margins with its
+    once for the report at workbench.report.blocks.FIG_DPI), scaled to fit inside the margins with its
     aspect kept, its number and caption wrapped below."""
     from matplotlib.figure import Figure
     img = b.rgba

@@ -51,7 +51,7 @@ def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = Fal
     that include the study (None: those beside the file, workbench.studies.fit_run.joint_docs_beside),
     and the ``--plausible`` variant of each where one lies beside it (``<name>.plausible.fit.json``)."""
     from ..schema.results import load
-    from ..schema.files import check_writable_folder, remove_stale_temps, staged_files, temp_name
+    from ..schema.files import check_writable_folder, is_temp_name, remove_stale_temps, staged_files, temp_name
     h5_path = Path(h5_path)
     out_dir = Path(out_dir)
     stem = h5_path.stem
@@ -66,7 +66,7 @@ def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = Fal
             raise RailbenchInputError("--out", str(p), "file exists; pass --overwrite to replace it")
     if fig_dir.exists() and not fig_dir.is_dir():
         raise RailbenchInputError("--out", str(fig_dir), "must be a folder")
-    if fig_dir.is_dir() and any(not p.name.startswith(".") for p in fig_dir.glob("*.png")) and not overwrite:
+    if fig_dir.is_dir() and any(not is_temp_name(p) for p in fig_dir.glob("*.png")) and not overwrite:
         raise RailbenchInputError("--out", str(fig_dir), "file exists; pass --overwrite to replace it")
     check_writable_folder(out_dir, "--out", out_dir)              # before reading or drawing anything
     if fig_dir.is_dir():
@@ -108,6 +108,6 @@ def write_report(h5_path: str | Path, out_dir: str | Path, overwrite: bool = Fal
         write_pdf(rf, sections, t)
     keep = set(fig_paths)
     for old in fig_dir.glob("*.png"):            # stale figures of an earlier report (overwrite only)
-        if old not in keep and not old.name.startswith("."):      # not another process's temporary
+        if old not in keep and not is_temp_name(old):          # not another process's temporary
             old.unlink()
     return {"html": html_path, "pdf": pdf_path, "figures": fig_paths}

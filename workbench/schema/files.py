@@ -90,6 +90,12 @@ def temp_name(path: Path) -> Path:
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
+def is_temp_name(path: Path) -> bool:
+    """True for a name :func:`temp_name` (or a writer keeping the suffix after it, such as
+    ``.<name>.tmp-<pid>.png``) gives: a file under way, not a result."""
+    return path.name.startswith(".") and ".tmp-" in path.name
+
+
 def remove_stale_temps(folder: Path) -> None:
     """Temporary files of a killed run in ``folder`` (``.<name>.tmp-<pid>`` whose process is gone);
     those of live processes are kept."""

@@ -16,7 +16,7 @@ import h5py
 import numpy as np
 
 from ..engine.executor import Task, run_tasks
-from ..schema.files import remove_stale_temps as _remove_stale_temps
+from ..schema.files import remove_stale_temps
 from ..errors import DivergenceError, RailbenchInputError
 from ..inputs.params import to_dict
 from .study import REPO_ROOT, Batch, Study, batches, variant_columns
@@ -426,8 +426,8 @@ def _alive(pid: int) -> bool:
 
 
 def _run_locked(study, out_dir, out, arch, workers, scheduler, rep, max_batches, allow_large, t0) -> StudyRun:
-    _remove_stale_temps(out_dir)
-    _remove_stale_temps(parts_dir(study, out_dir))
+    remove_stale_temps(out_dir)
+    remove_stale_temps(parts_dir(study, out_dir))
     bl = plan(study, out_dir)
     todo = [b for b in bl if b.rows is None and not b.part.is_file()]
     reused = [b.name for b in bl if b not in todo]
