@@ -196,8 +196,10 @@ def one_kernel(start, advance):
 
 def baseline_arrays(b) -> dict:
     """The batch's arrays plus what the baseline kernel reads under other names (the full sleeper
-    table and its transpose); the larger work arrays of today's layout hold the old ones."""
+    table and its transpose) and in its own layout (the static-correction tables with the bay's
+    table points innermost); the larger work arrays of today's layout hold the old ones."""
     return {**{k: np.array(v, copy=True) for k, v in b.arrays.items()},
+            "atab": np.ascontiguousarray(np.swapaxes(b.arrays["atab"], 2, 3)),
             "sl_sin": np.ascontiguousarray(b.geom.sleeper_sin), "sl_sin_t": np.ascontiguousarray(b.geom.sleeper_sin.T)}
 
 

@@ -61,11 +61,11 @@ def run_batched(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int,
                                         ("chf", LY.SC_W_CHF), ("cff", LY.SC_W_CFF))}
     G, speed = scal[:, [LY.SC_G]], scal[:, [LY.SC_SPEED]]
     ls = scal[0, LY.SC_LS]
-    n_tab = atab.shape[3] - 1
+    n_tab = atab.shape[2] - 1
     sp_set = aug.shape[2] - 1                      # the pad layer's static-correction set
     vi = np.arange(V)[:, None, None]
     v2 = np.arange(V)[:, None]
-    atab_t = np.ascontiguousarray(np.swapaxes(atab, 2, 3))          # [V, rows, n_tab + 1, Ns]
+    atab_t = atab                                 # [V, rows, n_tab + 1, Ns] (kernels.modal_vtcd)
     eta_r, eta_w = a["eta_r"], a["eta_w"]
     n_x, n_w = eta_r.shape[1], eta_w.shape[2]
     obs_sin, obs_sl, obs_psi = a["obs_sin"], a["obs_sl"], a["obs_psi"]

@@ -8,7 +8,7 @@ At the sleepers the shapes add a_c u_c to the folded sine columns, so the sleepe
 shared with the modes.
 
 aug [V, 4, n_sets, Ns] (STATE_* rows, m kg^1/2); apar [V, N_AP, n_sets, Ns];
-atab [V, n_sets * n_layers * 2, Ns, n_tab + 1] (1/sqrt(kg)); wpsi [V, 4, Ns] shapes of set 0 on the
+atab [V, n_sets * n_layers * 2, n_tab + 1, Ns] (1/sqrt(kg); atab_flat its [V, -1] view); wpsi [V, 4, Ns] shapes of set 0 on the
 head at the four wheels (1/sqrt(kg)), recomputed every step.
 """
 
@@ -18,11 +18,12 @@ from .layout import AP_C, AP_SL, AP_W2, SC_LS, STATE_V, STATE_X, WS_COS, WS_P, W
 
 
 @ti.func
-def shape_row(v: ti.i32, atab: ti.template(), row: ti.i32, c: ti.i32, i: ti.i32, fr: ti.f64,
+def shape_row(atab_flat: ti.template(), v: ti.i32, o: ti.i32, ns: ti.i32, rs: ti.i32, c: ti.i32, fr: ti.f64,
               sk: ti.f64, ck: ti.f64) -> ti.f64:
-    """sin A_c(xi) + cos B_c(xi) with the bay table rows (row: A, row + 1: B) at index i + fr."""
-    a = atab[v, row, c, i] * (1.0 - fr) + atab[v, row, c, i + 1] * fr
-    b = atab[v, row + 1, c, i] * (1.0 - fr) + atab[v, row + 1, c, i + 1] * fr
+    """sin A_c(xi) + cos B_c(xi) from the bay tables seen flat: A at table point i from atab_flat[v, o + c],
+    point i + 1 one row of Ns further, B one table (rs = (n_tab + 1) Ns) further; xi at i + fr."""
+    a = atab_flat[v, o + c] * (1.0 - fr) + atab_flat[v, o + ns + c] * fr
+    b = atab_flat[v, o + rs + c] * (1.0 - fr) + atab_flat[v, o + rs + ns + c] * fr
     return sk * a + ck * b
 
 
@@ -36,60 +37,90 @@ def bay_position(x: ti.f64, ls: ti.f64, n_tab: ti.i32):
 
 
 @ti.func
-def shapes_at_wheels(v: ti.i32, atab: ti.template(), scal: ti.template(), wheel_scr: ti.template(),
-                     wpsi: ti.template(), n_layers: ti.template(), n_foot_sets: ti.template()):
+def shapes_at_wheels(v: ti.i32, atab: ti.template(), atab_flat: ti.template(), scal: ti.template(),
+                     wheel_scr: ti.template(), wpsi: ti.template(), n_layers: ti.template(),
+                     n_foot_sets: ti.template()):
     """wpsi[v, j, c] = psi_c(x_wj) of set 0 on the head (table rows 0, 1) and, for the outputs of a
     double beam, wpsi[v, 4 (1 + b) + j, c] the shapes of set b < n_foot_sets on the foot (rows
-    (b n_layers + 1) 2, + 1); one bay position and one sine recurrence per wheel serve them all."""
+    (b n_layers + 1) 2, + 1); one bay position per wheel, the four wheels' sine recurrences side by
+    side (4-vectors, as in kernels.modal_rail.rail_at_wheels), the tables read through their flat
+    view (atab_flat [V, -1], the same memory as atab: two indices per load instead of four; the
+    address arithmetic of the four-index loads was most of this function's time)."""
     ns = wpsi.shape[2]
-    n_tab = atab.shape[3] - 1
-    for j in range(4):                      # a runtime loop: one copy of its code per kernel
-        x = wheel_scr[v, WS_X, j]
-        i, fr = bay_position(x, scal[v, SC_LS], n_tab)
-        s1 = wheel_scr[v, WS_SIN, j]        # sin / cos(pi x / L): kernels.modal_rail.wheel_sines
-        c1 = wheel_scr[v, WS_COS, j]
-        sk = s1
-        ck = c1
-        for c in range(ns):
-            wpsi[v, j, c] = shape_row(v, atab, 0, c, i, fr, sk, ck)
-            for b in ti.static(range(n_foot_sets)):
-                wpsi[v, 4 * (1 + b) + j, c] = shape_row(v, atab, (b * n_layers + 1) * 2, c, i, fr, sk, ck)
-            sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
+    n_tab = atab.shape[2] - 1
+    rs = (n_tab + 1) * ns                   # one table (A or B of one layer and set), flat
+    ls = scal[v, SC_LS]
+    it = ti.Vector([0, 0, 0, 0])
+    fr = ti.Vector([0.0, 0.0, 0.0, 0.0])
+    for j in ti.static(range(4)):
+        i, f = bay_position(wheel_scr[v, WS_X, j], ls, n_tab)
+        it[j] = i * ns
+        fr[j] = f
+    s1 = ti.Vector([wheel_scr[v, WS_SIN, j] for j in ti.static(range(4))])   # kernels.modal_rail.wheel_sines
+    c1 = ti.Vector([wheel_scr[v, WS_COS, j] for j in ti.static(range(4))])
+    sk = s1
+    ck = c1
+    for c in range(ns):
+        for j in ti.static(range(4)):
+            for g in range(1 + n_foot_sets):    # a runtime loop: one copy per wheel
+                row = 0                         # g = 0: set 0 on the head; g = 1 + b: set b on the foot
+                if g > 0:
+                    row = ((g - 1) * n_layers + 1) * 2
+                wpsi[v, 4 * g + j, c] = shape_row(atab_flat, v, row * rs + it[j], ns, rs, c, fr[j], sk[j], ck[j])
+        sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
 
 
 @ti.func
-def augmentation_at_wheel(v: ti.i32, wpsi: ti.template(), aug: ti.template(), row: ti.i32, s: ti.i32,
-                          shape_row: ti.i32) -> ti.f64:
+def aug_offset(aug: ti.template(), row: ti.i32, s: ti.i32) -> ti.i32:
+    """Offset of set s's row (STATE_* of aug, or AP_* of apar) in the array's flat [V, -1] view."""
+    return (row * aug.shape[2] + s) * aug.shape[3]
+
+
+@ti.func
+def augmentation_at_wheel(v: ti.i32, wpsi: ti.template(), aug: ti.template(), aug_flat: ti.template(), row: ti.i32,
+                          s: ti.i32, shape_row: ti.i32) -> ti.f64:
     """sum_c wpsi[v, shape_row, c] aug[v, row, s, c]: set s's displacement (row X) or acceleration
     (row A) under one wheel j, on the layer whose shapes are wpsi row shape_row (j: set 0 on the
-    head; 4 (1 + s) + j: set s on the foot)."""
+    head; 4 (1 + s) + j: set s on the foot). aug read through its flat view aug_flat."""
     out = 0.0
+    o = aug_offset(aug, row, s)
     for c in range(aug.shape[3]):
-        out += wpsi[v, shape_row, c] * aug[v, row, s, c]
+        out += wpsi[v, shape_row, c] * aug_flat[v, o + c]
     return out
 
 
 @ti.func
-def fold_augmentation(v: ti.i32, aug: ti.template(), apar: ti.template(), s: ti.i32, inv_norm: ti.f64,
-                      scratch: ti.template(), row_d: ti.i32, row_v: ti.i32):
+def fold_augmentation(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(), s: ti.i32,
+                      inv_norm: ti.f64, scratch: ti.template(), row_d: ti.i32, row_v: ti.i32):
     """Add the set's sleeper values a_c u_c (and rates) to the folded columns (divided by the layer's
-    mode normalisation, which kernels.modal_rail.sleeper_values multiplies back)."""
+    mode normalisation, which kernels.modal_rail.sleeper_values multiplies back). aug, apar
+    read through their flat views (apar has aug's set and column axes)."""
+    ox = aug_offset(aug, STATE_X, s)
+    ov = aug_offset(aug, STATE_V, s)
+    osl = aug_offset(aug, AP_SL, s)
     for c in range(aug.shape[3]):
-        a = apar[v, AP_SL, s, c] * inv_norm
-        scratch[v, row_d, c] = scratch[v, row_d, c] + (a * aug[v, STATE_X, s, c])
-        scratch[v, row_v, c] = scratch[v, row_v, c] + (a * aug[v, STATE_V, s, c])
+        a = apar_flat[v, osl + c] * inv_norm
+        scratch[v, row_d, c] = scratch[v, row_d, c] + (a * aug_flat[v, ox + c])
+        scratch[v, row_v, c] = scratch[v, row_v, c] + (a * aug_flat[v, ov + c])
 
 
 @ti.func
-def augmentation_accelerations(v: ti.i32, aug: ti.template(), apar: ti.template(), s: ti.i32,
-                               scratch: ti.template(), row_proj: ti.i32, wpsi: ti.template(),
+def augmentation_accelerations(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(),
+                               s: ti.i32, scratch: ti.template(), row_proj: ti.i32, wpsi: ti.template(),
                                wheel_scr: ti.template(), wheel_coupled: ti.template(), row_a: ti.i32):
-    """u_c'' = -w_c^2 u_c - c_c u_c' + a_c h_c (+ sum_j P_j psi_c(x_wj) for the wheel-coupled set)."""
+    """u_c'' = -w_c^2 u_c - c_c u_c' + a_c h_c (+ sum_j P_j psi_c(x_wj) for the wheel-coupled set);
+    aug, apar through their flat views."""
     pw = ti.Vector([wheel_scr[v, WS_P, j] for j in ti.static(range(4))])
+    ox = aug_offset(aug, STATE_X, s)
+    ov = aug_offset(aug, STATE_V, s)
+    oa = aug_offset(aug, row_a, s)
+    ow2 = aug_offset(aug, AP_W2, s)
+    oc = aug_offset(aug, AP_C, s)
+    osl = aug_offset(aug, AP_SL, s)
     for c in range(aug.shape[3]):
-        f = -apar[v, AP_W2, s, c] * aug[v, STATE_X, s, c] - apar[v, AP_C, s, c] * aug[v, STATE_V, s, c] \
-            + apar[v, AP_SL, s, c] * scratch[v, row_proj, c]
+        f = -apar_flat[v, ow2 + c] * aug_flat[v, ox + c] - apar_flat[v, oc + c] * aug_flat[v, ov + c] \
+            + apar_flat[v, osl + c] * scratch[v, row_proj, c]
         if ti.static(wheel_coupled):
             for j in ti.static(range(4)):
                 f += pw[j] * wpsi[v, j, c]
-        aug[v, row_a, s, c] = f
+        aug_flat[v, oa + c] = f

@@ -4,11 +4,15 @@ Mode k of layer l: Z_k(x) = norm_l sin(k pi x / L). Sleeper sums use the fold ta
 in workbench.model.rail_modal: mode k contributes sign_k * (column fold_idx_k) of the Ns x Ns table
 sl_sin[i, k'] = sin((k'+1) pi (i + 1/2) / Ns), whose products run by the recursive split of
 workbench.engine.sleeper_transform (~Ns^2/3 multiply-adds per product with direct even blocks, the
-larger even blocks by a complex FFT)."""
+larger even blocks by a complex FFT).
+
+Every function here reads and writes the work rows through scratch's flat view, [V, N_SCR Ns]
+(row r, column i at r Ns + i; kernels.layout): two indices per access, whose address the compiler
+need not recompute from the array's strides after every store."""
 
 import taichi as ti
 
-from .layout import (LV_EVEN, LV_FFT, LV_FFT_BASE, LV_FFT_ORDER, LV_ODD, LV_SEG, LV_SIZE, RP_CQ, RP_KQQ, RP_KQR, RP_KRR, RP_MINV, SC_NORM0, SC_NORM1, SC_W_CFF, SC_W_CHF, SC_W_CHH,
+from .layout import (N_SCR, LV_EVEN, LV_FFT, LV_FFT_BASE, LV_FFT_ORDER, LV_ODD, LV_SEG, LV_SIZE, RP_CQ, RP_KQQ, RP_KQR, RP_KRR, RP_MINV, SC_NORM0, SC_NORM1, SC_W_CFF, SC_W_CHF, SC_W_CHH,
                      SC_W_KFF, SC_W_KHF, SC_W_KHH, SCR_DIFF, SCR_E_D, SCR_E_V, SCR_EO_D, SCR_EO_V, SCR_FFT_IM,
                      SCR_FFT_IM2, SCR_FFT_RE, SCR_FFT_RE2, SCR_SUM, STATE_A, STATE_V,
                      STATE_X, WS_COS, WS_FOOT_Z, WS_P, WS_RAIL_A, WS_SIN, WS_X)
@@ -20,28 +24,33 @@ if (SCR_EO_V, SCR_E_V) != (SCR_EO_D + 1, SCR_E_D + 1):
 
 
 @ti.func
-def fold_modes(v: ti.i32, rail: ti.template(), layer: ti.i32, fold_idx: ti.template(), fold_sign: ti.template(),
-               scratch: ti.template(), row_d: ti.i32, row_v: ti.i32):
-    """g[k'] = sum over modes k folding onto k' of sign_k q_k (and the same for q_k')."""
-    ns = scratch.shape[2]
+def fold_modes(v: ti.i32, rail: ti.template(), rail_flat: ti.template(), layer: ti.i32, fold_idx: ti.template(),
+               fold_sign: ti.template(), scratch: ti.template(), row_d: ti.i32, row_v: ti.i32):
+    """g[k'] = sum over modes k folding onto k' of sign_k q_k (and the same for q_k'); the modes
+    read through rail's flat view (kernels.modal_vtcd)."""
+    ns = scratch.shape[1] // N_SCR
+    nm = rail.shape[3]
+    ox = (STATE_X * rail.shape[2] + 2 * layer) * nm
+    ov = (STATE_V * rail.shape[2] + 2 * layer) * nm
     for c in range(ns):
-        scratch[v, row_d, c] = 0.0
-        scratch[v, row_v, c] = 0.0
+        scratch[v, row_d * ns + c] = 0.0
+        scratch[v, row_v * ns + c] = 0.0
     for k in range(fold_idx.shape[0]):
         c = fold_idx[k]
         if c >= 0:
             s = fold_sign[k]
-            scratch[v, row_d, c] = scratch[v, row_d, c] + (s * rail[v, STATE_X, 2 * layer, k])
-            scratch[v, row_v, c] = scratch[v, row_v, c] + (s * rail[v, STATE_V, 2 * layer, k])
+            scratch[v, row_d * ns + c] = scratch[v, row_d * ns + c] + (s * rail_flat[v, ox + k])
+            scratch[v, row_v * ns + c] = scratch[v, row_v * ns + c] + (s * rail_flat[v, ov + k])
 
 
 @ti.func
 def level_dot(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: ti.i32, src: ti.i32, seg: ti.i32,
               n: ti.i32) -> ti.f64:
-    """sum_m tab[row0 + m] scratch[v, src, seg + m], m < n (one row of a packed block)."""
+    """sum_m tab[row0 + m] x[seg + m], m < n, x the work row src (one row of a packed block)."""
+    ns = scratch.shape[1] // N_SCR
     acc = 0.0
     for m in range(n):
-        acc += tab[row0 + m] * scratch[v, src, seg + m]
+        acc += tab[row0 + m] * scratch[v, src * ns + seg + m]
     return acc
 
 
@@ -49,12 +58,13 @@ def level_dot(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: ti.i3
 def level_dot2(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: ti.i32, seg: ti.i32, n: ti.i32):
     """level_dot of one table row with the displacement and the velocity work rows (SCR_EO_D,
     SCR_EO_V) in one pass: each table value is loaded once for both."""
+    ns = scratch.shape[1] // N_SCR
     ad = 0.0
     av = 0.0
     for m in range(n):
         t = tab[row0 + m]
-        ad += t * scratch[v, SCR_EO_D, seg + m]
-        av += t * scratch[v, SCR_EO_V, seg + m]
+        ad += t * scratch[v, SCR_EO_D * ns + seg + m]
+        av += t * scratch[v, SCR_EO_V * ns + seg + m]
     return ad, av
 
 
@@ -63,10 +73,11 @@ def level_dot_rows(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: 
                    n: ti.i32):
     """level_dot of two consecutive rows of an n-wide block (row0, row0 + n) in one pass: two
     independent sums sharing each work-row load (1.25-1.35x one row at a time, docs/performance.md)."""
+    ns = scratch.shape[1] // N_SCR
     a0 = 0.0
     a1 = 0.0
     for m in range(n):
-        x = scratch[v, src, seg + m]
+        x = scratch[v, src * ns + seg + m]
         a0 += tab[row0 + m] * x
         a1 += tab[row0 + n + m] * x
     return a0, a1
@@ -75,6 +86,7 @@ def level_dot_rows(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: 
 @ti.func
 def level_dot2_rows(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: ti.i32, seg: ti.i32, n: ti.i32):
     """level_dot2 of two consecutive rows of an n-wide block: (d_0, v_0, d_1, v_1)."""
+    ns = scratch.shape[1] // N_SCR
     d0 = 0.0
     v0 = 0.0
     d1 = 0.0
@@ -82,8 +94,8 @@ def level_dot2_rows(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v:
     for m in range(n):
         t0 = tab[row0 + m]
         t1 = tab[row0 + n + m]
-        gd = scratch[v, SCR_EO_D, seg + m]
-        gv = scratch[v, SCR_EO_V, seg + m]
+        gd = scratch[v, SCR_EO_D * ns + seg + m]
+        gv = scratch[v, SCR_EO_V * ns + seg + m]
         d0 += t0 * gd
         v0 += t0 * gv
         d1 += t1 * gd
@@ -96,12 +108,13 @@ def butterfly(scratch: ti.template(), v: ti.i32, row_w: ti.i32, row_wv: ti.i32, 
               scale: ti.f64, ed: ti.f64, ev: ti.f64):
     """w_i = E_i + O_i, w_(size-1-i) = E_i - O_i in place (O_i read from w_i: the level below's
     result), displacement and velocity, times scale."""
-    od = scratch[v, row_w, i]
-    ov = scratch[v, row_wv, i]
-    scratch[v, row_w, i] = scale * (ed + od)
-    scratch[v, row_wv, i] = scale * (ev + ov)
-    scratch[v, row_w, size - 1 - i] = scale * (ed - od)
-    scratch[v, row_wv, size - 1 - i] = scale * (ev - ov)
+    ns = scratch.shape[1] // N_SCR
+    od = scratch[v, row_w * ns + i]
+    ov = scratch[v, row_wv * ns + i]
+    scratch[v, row_w * ns + i] = scale * (ed + od)
+    scratch[v, row_wv * ns + i] = scale * (ev + ov)
+    scratch[v, row_w * ns + size - 1 - i] = scale * (ed - od)
+    scratch[v, row_wv * ns + size - 1 - i] = scale * (ev - ov)
 
 
 @ti.func
@@ -110,9 +123,10 @@ def even_block_fft(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_pe
     """y = E x for the even block of level lvl (a DST-IV of size n = N_l/2) by a complex FFT of
     size M = n/2 (workbench.engine.sleeper_transform: z_p = (x_(n-1-2p) + i x_(2p)) e^(-i pi p/n),
     Z = DFT_M(z), Y_q = e^(-i pi (4q+1)/(4n)) Z_q, y_(2q) = Re Y_q, y_(n-1-2q) = Im Y_q); x at
-    scratch[v, src, src_off:], y to scratch[v, dst, dst_off:]. Every twiddle pair (c, s) of the
+    work row src from src_off, y to work row dst from dst_off. Every twiddle pair (c, s) of the
     plan multiplies by c - i s. Radix-2 decimation in time: the pre-twiddled inputs in the plan's
     input order, the direct DFTs of size M_b, then the stages of half-size M_b, 2 M_b, ..., M/2."""
+    ns = scratch.shape[1] // N_SCR
     size = st_lv[lvl, LV_SIZE]
     n = size // 2
     m = n // 2
@@ -121,12 +135,12 @@ def even_block_fft(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_pe
     mb = st_lv[lvl, LV_FFT_BASE]
     for k in range(m):
         p = st_perm[order + k]
-        a = scratch[v, src, src_off + 2 * p]
-        b = scratch[v, src, src_off + n - 1 - 2 * p]
+        a = scratch[v, src * ns + src_off + 2 * p]
+        b = scratch[v, src * ns + src_off + n - 1 - 2 * p]
         c = st_tab[off + p]
         s = st_tab[off + m + p]
-        scratch[v, SCR_FFT_RE, k] = b * c + a * s
-        scratch[v, SCR_FFT_IM, k] = a * c - b * s
+        scratch[v, SCR_FFT_RE * ns + k] = b * c + a * s
+        scratch[v, SCR_FFT_IM * ns + k] = a * c - b * s
     bc = off + 4 * m
     bs = bc + mb * mb
     for blk in range(m // mb):
@@ -137,12 +151,12 @@ def even_block_fft(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_pe
             for j in range(mb):
                 c = st_tab[bc + kk * mb + j]
                 s = st_tab[bs + kk * mb + j]
-                zr = scratch[v, SCR_FFT_RE, o + j]
-                zi = scratch[v, SCR_FFT_IM, o + j]
+                zr = scratch[v, SCR_FFT_RE * ns + o + j]
+                zi = scratch[v, SCR_FFT_IM * ns + o + j]
                 xr += zr * c + zi * s
                 xi += zi * c - zr * s
-            scratch[v, SCR_FFT_RE2, o + kk] = xr
-            scratch[v, SCR_FFT_IM2, o + kk] = xi
+            scratch[v, SCR_FFT_RE2 * ns + o + kk] = xr
+            scratch[v, SCR_FFT_IM2 * ns + o + kk] = xi
     tw = bs + mb * mb
     h = mb
     while h < m:
@@ -153,24 +167,24 @@ def even_block_fft(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_pe
                 s = st_tab[t0 + h + k]
                 i0 = 2 * g * h + k
                 i1 = i0 + h
-                ur = scratch[v, SCR_FFT_RE2, i0]
-                ui = scratch[v, SCR_FFT_IM2, i0]
-                vr = scratch[v, SCR_FFT_RE2, i1]
-                vi = scratch[v, SCR_FFT_IM2, i1]
+                ur = scratch[v, SCR_FFT_RE2 * ns + i0]
+                ui = scratch[v, SCR_FFT_IM2 * ns + i0]
+                vr = scratch[v, SCR_FFT_RE2 * ns + i1]
+                vi = scratch[v, SCR_FFT_IM2 * ns + i1]
                 tr = vr * c + vi * s
                 ti_ = vi * c - vr * s
-                scratch[v, SCR_FFT_RE2, i0] = ur + tr
-                scratch[v, SCR_FFT_IM2, i0] = ui + ti_
-                scratch[v, SCR_FFT_RE2, i1] = ur - tr
-                scratch[v, SCR_FFT_IM2, i1] = ui - ti_
+                scratch[v, SCR_FFT_RE2 * ns + i0] = ur + tr
+                scratch[v, SCR_FFT_IM2 * ns + i0] = ui + ti_
+                scratch[v, SCR_FFT_RE2 * ns + i1] = ur - tr
+                scratch[v, SCR_FFT_IM2 * ns + i1] = ui - ti_
         h = 2 * h
     for q in range(m):
         c = st_tab[off + 2 * m + q]
         s = st_tab[off + 3 * m + q]
-        zr = scratch[v, SCR_FFT_RE2, q]
-        zi = scratch[v, SCR_FFT_IM2, q]
-        scratch[v, dst, dst_off + 2 * q] = zr * c + zi * s
-        scratch[v, dst, dst_off + n - 1 - 2 * q] = zi * c - zr * s
+        zr = scratch[v, SCR_FFT_RE2 * ns + q]
+        zi = scratch[v, SCR_FFT_IM2 * ns + q]
+        scratch[v, dst * ns + dst_off + 2 * q] = zr * c + zi * s
+        scratch[v, dst * ns + dst_off + n - 1 - 2 * q] = zi * c - zr * s
 
 
 @ti.func
@@ -185,10 +199,10 @@ def sleeper_values(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_pe
     columns' half-size transform) and E the level's symmetric even block; the top applies norm.
     fft (static): compile the FFT path of the even blocks in (only batches whose plan has an FFT
     level need it; each inlined copy costs Taichi's per-process AST build time)."""
-    ns = scratch.shape[2]
+    ns = scratch.shape[1] // N_SCR
     for p in range(ns):
-        scratch[v, SCR_EO_D, p] = scratch[v, row_gd, st_perm[p]]
-        scratch[v, SCR_EO_V, p] = scratch[v, row_gv, st_perm[p]]
+        scratch[v, SCR_EO_D * ns + p] = scratch[v, row_gd * ns + st_perm[p]]
+        scratch[v, SCR_EO_V * ns + p] = scratch[v, row_gv * ns + st_perm[p]]
     nl = st_lv.shape[0]
     base = nl - 1
     size = st_lv[base, LV_SIZE]
@@ -203,12 +217,12 @@ def sleeper_values(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_pe
         ro = st_lv[base, LV_ODD] + i * no
         ed, ev = level_dot2(st_tab, re, scratch, v, seg, n)
         od, ov = level_dot2(st_tab, ro, scratch, v, seg + n, no)
-        scratch[v, row_w, i] = scale * (ed + od)
-        scratch[v, row_wv, i] = scale * (ev + ov)
+        scratch[v, row_w * ns + i] = scale * (ed + od)
+        scratch[v, row_wv * ns + i] = scale * (ev + ov)
         j = size - 1 - i
         if j != i:
-            scratch[v, row_w, j] = scale * (ed - od)
-            scratch[v, row_wv, j] = scale * (ev - ov)
+            scratch[v, row_w * ns + j] = scale * (ed - od)
+            scratch[v, row_wv * ns + j] = scale * (ev - ov)
     for r in range(1, nl):
         lvl = base - r
         size = st_lv[lvl, LV_SIZE]
@@ -230,16 +244,16 @@ def sleeper_values(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_pe
             for ip in range(n // 2):            # two rows of the even block per pass
                 i = 2 * ip
                 d0, v0, d1, v1 = level_dot2_rows(st_tab, off_e + i * n, scratch, v, seg, n)
-                scratch[v, SCR_E_D, i] = d0
-                scratch[v, SCR_E_V, i] = v0
-                scratch[v, SCR_E_D, i + 1] = d1
-                scratch[v, SCR_E_V, i + 1] = v1
+                scratch[v, SCR_E_D * ns + i] = d0
+                scratch[v, SCR_E_V * ns + i] = v0
+                scratch[v, SCR_E_D * ns + i + 1] = d1
+                scratch[v, SCR_E_V * ns + i + 1] = v1
             if n % 2 == 1:
                 ed, ev = level_dot2(st_tab, off_e + (n - 1) * n, scratch, v, seg, n)
-                scratch[v, SCR_E_D, n - 1] = ed
-                scratch[v, SCR_E_V, n - 1] = ev
+                scratch[v, SCR_E_D * ns + n - 1] = ed
+                scratch[v, SCR_E_V * ns + n - 1] = ev
         for i in range(n):
-            butterfly(scratch, v, row_w, row_wv, i, size, scale, scratch[v, SCR_E_D, i], scratch[v, SCR_E_V, i])
+            butterfly(scratch, v, row_w, row_wv, i, size, scale, scratch[v, SCR_E_D * ns + i], scratch[v, SCR_E_V * ns + i])
 
 
 @ti.func
@@ -250,21 +264,21 @@ def project_loads(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_per
     below applied to load_i - load_(N-1-i) (kept in place in the difference row), the base level's
     odd columns its direct block's transpose; the result is scattered back from level order.
     fft (static): as in sleeper_values."""
-    ns = scratch.shape[2]
+    ns = scratch.shape[1] // N_SCR
     for i in range(ns):
-        scratch[v, SCR_DIFF, i] = scratch[v, row_load, i]
+        scratch[v, SCR_DIFF * ns + i] = scratch[v, row_load * ns + i]
     for lvl in range(st_lv.shape[0]):
         size = st_lv[lvl, LV_SIZE]
         seg = st_lv[lvl, LV_SEG]
         n = (size + 1) // 2
         for i in range(n):
             j = size - 1 - i
-            a = scratch[v, SCR_DIFF, i]
+            a = scratch[v, SCR_DIFF * ns + i]
             b = 0.0
             if j != i:
-                b = scratch[v, SCR_DIFF, j]
-            scratch[v, SCR_SUM, i] = a + b
-            scratch[v, SCR_DIFF, i] = a - b
+                b = scratch[v, SCR_DIFF * ns + j]
+            scratch[v, SCR_SUM * ns + i] = a + b
+            scratch[v, SCR_DIFF * ns + i] = a - b
         by_fft = 0
         if ti.static(fft):                      # E symmetric: the same transform as the synthesis
             if st_lv[lvl, LV_FFT] >= 0:
@@ -275,19 +289,19 @@ def project_loads(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_per
             for mp in range(n // 2):            # two rows of the even block per pass
                 m = 2 * mp
                 a0, a1 = level_dot_rows(st_tab, off_e + m * n, scratch, v, SCR_SUM, 0, n)
-                scratch[v, SCR_EO_D, seg + m] = a0
-                scratch[v, SCR_EO_D, seg + m + 1] = a1
+                scratch[v, SCR_EO_D * ns + seg + m] = a0
+                scratch[v, SCR_EO_D * ns + seg + m + 1] = a1
             if n % 2 == 1:
-                scratch[v, SCR_EO_D, seg + n - 1] = level_dot(st_tab, off_e + (n - 1) * n, scratch, v, SCR_SUM,
+                scratch[v, SCR_EO_D * ns + seg + n - 1] = level_dot(st_tab, off_e + (n - 1) * n, scratch, v, SCR_SUM,
                                                               0, n)
         off_o = st_lv[lvl, LV_ODD]
         if off_o >= 0:
             no = size - n
             for m in range(no):
-                scratch[v, SCR_EO_D, seg + n + m] = level_dot(st_tab, off_o + n * no + m * n, scratch, v,
+                scratch[v, SCR_EO_D * ns + seg + n + m] = level_dot(st_tab, off_o + n * no + m * n, scratch, v,
                                                               SCR_DIFF, 0, n)
     for p in range(ns):
-        scratch[v, row_proj, st_perm[p]] = scratch[v, SCR_EO_D, p]
+        scratch[v, row_proj * ns + st_perm[p]] = scratch[v, SCR_EO_D * ns + p]
 
 
 @ti.func
@@ -302,8 +316,8 @@ def wheel_sines(v: ti.i32, wheel_scr: ti.template(), L: ti.f64):
 
 
 @ti.func
-def rail_at_wheels(v: ti.i32, rail: ti.template(), layer: ti.i32, row: ti.i32, norm: ti.f64,
-                   wheel_scr: ti.template(), ws_row: ti.i32):
+def rail_at_wheels(v: ti.i32, rail: ti.template(), rail_flat: ti.template(), layer: ti.i32, row: ti.i32,
+                   norm: ti.f64, wheel_scr: ti.template(), ws_row: ti.i32):
     """wheel_scr[v, ws_row, j] = sum_k Z_k(x_wj) y_k for the 4 wheels (y = rail[v, row, 2 layer, :]);
     sines by the rotation recurrence (sin, cos)((k+1) t) = (sin kt cos t + cos kt sin t,
     cos kt cos t - sin kt sin t), the four wheels' recurrences side by side in one pass over the
@@ -314,15 +328,18 @@ def rail_at_wheels(v: ti.i32, rail: ti.template(), layer: ti.i32, row: ti.i32, n
     sk = s1
     ck = c1
     acc = ti.Vector([0.0, 0.0, 0.0, 0.0])
-    for k in range(rail.shape[3]):
-        acc += sk * rail[v, row, 2 * layer, k]
+    nm = rail.shape[3]
+    o = (row * rail.shape[2] + 2 * layer) * nm     # the flat view's offset of this row and layer
+    for k in range(nm):
+        acc += sk * rail_flat[v, o + k]
         sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
     for j in ti.static(range(4)):
         wheel_scr[v, ws_row, j] = norm * acc[j]
 
 
 @ti.func
-def modal_accelerations(v: ti.i32, rail: ti.template(), rpar: ti.template(), scal: ti.template(),
+def modal_accelerations(v: ti.i32, rail: ti.template(), rail_flat: ti.template(), rpar_flat: ti.template(),
+                        scal: ti.template(),
                         scratch: ti.template(), fold_idx: ti.template(), fold_sign: ti.template(),
                         wheel_scr: ti.template(), n_layers: ti.template(), continuous_web: ti.template(),
                         discrete_web: ti.template(), row_proj_p: ti.i32, row_proj_h: ti.i32):
@@ -331,7 +348,10 @@ def modal_accelerations(v: ti.i32, rail: ti.template(), rpar: ti.template(), sca
     Q_k = sum_j P_j Z_k(x_wj) (layer 0) + norm_l sign_k h[fold_idx_k] (sleeper loads).
     The same wheel sines give the outputs' mode sums: sum_k Z_k(x_wj) q_k'' on the head
     (wheel_scr WS_RAIL_A) and, on a double beam, sum_k Z_k(x_wj) q_k of the foot (WS_FOOT_Z)."""
+    ns = scratch.shape[1] // N_SCR
     nm = rail.shape[3]
+    nc = rail.shape[2]                      # 2 nL columns of rail per state row (q, r per layer)
+    nlr = rpar_flat.shape[1] // (5 * nm)    # layers of rpar (RP_* rows of nL x NM values)
     # wheel sine recurrences for the contact load on layer 0
     s1 = ti.Vector([wheel_scr[v, WS_SIN, j] for j in ti.static(range(4))])     # wheel_sines
     c1 = ti.Vector([wheel_scr[v, WS_COS, j] for j in ti.static(range(4))])
@@ -359,18 +379,18 @@ def modal_accelerations(v: ti.i32, rail: ti.template(), rpar: ti.template(), sca
         q_sleeper_p = 0.0
         q_sleeper_h = 0.0
         if c >= 0:
-            q_sleeper_p = norm_p * fold_sign[k] * scratch[v, row_proj_p, c]
+            q_sleeper_p = norm_p * fold_sign[k] * scratch[v, row_proj_p * ns + c]
             if ti.static(discrete_web):
-                q_sleeper_h = norm0 * fold_sign[k] * scratch[v, row_proj_h, c]
+                q_sleeper_h = norm0 * fold_sign[k] * scratch[v, row_proj_h * ns + c]
         # every layer's displacement and velocity read once (the web couples them; loads are not
         # merged across the stores below)
-        qs = ti.Vector([rail[v, STATE_X, 2 * l, k] for l in ti.static(range(n_layers))])
-        vs = ti.Vector([rail[v, STATE_V, 2 * l, k] for l in ti.static(range(n_layers))])
+        qs = ti.Vector([rail_flat[v, (STATE_X * nc + 2 * l) * nm + k] for l in ti.static(range(n_layers))])
+        vs = ti.Vector([rail_flat[v, (STATE_V * nc + 2 * l) * nm + k] for l in ti.static(range(n_layers))])
         for l in ti.static(range(n_layers)):
             q = qs[l]
-            r = rail[v, STATE_X, 2 * l + 1, k]
-            k_qr = rpar[v, RP_KQR, l, k]
-            f = -rpar[v, RP_KQQ, l, k] * q - k_qr * r - rpar[v, RP_CQ, l, k] * vs[l]
+            r = rail_flat[v, (STATE_X * nc + 2 * l + 1) * nm + k]
+            k_qr = rpar_flat[v, (RP_KQR * nlr + l) * nm + k]
+            f = -rpar_flat[v, (RP_KQQ * nlr + l) * nm + k] * q - k_qr * r - rpar_flat[v, (RP_CQ * nlr + l) * nm + k] * vs[l]
             if ti.static(l == 0):
                 f += q_contact + q_sleeper_h
             if ti.static(l == n_layers - 1):
@@ -380,9 +400,9 @@ def modal_accelerations(v: ti.i32, rail: ti.template(), rpar: ti.template(), sca
                     f += -w_khh * qs[0] + w_khf * qs[1] - w_chh * vs[0] + w_chf * vs[1]
                 else:
                     f += w_khf * qs[0] - w_kff * qs[1] + w_chf * vs[0] - w_cff * vs[1]
-            a = f * rpar[v, RP_MINV, l, k]
-            rail[v, STATE_A, 2 * l, k] = a
-            rail[v, STATE_A, 2 * l + 1, k] = -k_qr * q - rpar[v, RP_KRR, l, k] * r
+            a = f * rpar_flat[v, (RP_MINV * nlr + l) * nm + k]
+            rail_flat[v, (STATE_A * nc + 2 * l) * nm + k] = a
+            rail_flat[v, (STATE_A * nc + 2 * l + 1) * nm + k] = -k_qr * q - rpar_flat[v, (RP_KRR * nlr + l) * nm + k] * r
             if ti.static(l == 0):
                 acc_head += s_k * a
             if ti.static(l == 1):

@@ -12,14 +12,19 @@ Array layouts (f64 unless noted; V variants, NM modes, Ns sleepers, see kernels.
     rpar      [V, 5, nL, NM]        K_qq, K_qr, K_rr (1/s^2), c_q (1/s), 1/generalised mass (-)
     aug       [V, 4, nS, Ns]        static-correction coordinates (kernels.modal_augmentation), m kg^1/2
     apar      [V, 3, nS, Ns]        their omega^2 (1/s^2), damping (1/s), sleeper coefficient (1/sqrt(kg))
-    atab      [V, nS*nL*2, Ns, nT+1]  their shapes over one bay (A, B rows per set and layer), 1/sqrt(kg)
+    atab      [V, nS*nL*2, nT+1, Ns]  their shapes over one bay (A, B rows per set and layer) at the
+                                    nT + 1 table points, each point a contiguous row of Ns columns, 1/sqrt(kg)
     cres      [V, n_c]              residual compliance left at a wheel at x = i l_s / nT, m/N
     crel      [V, n_c]              its head-minus-foot part (double beam; zero for a single one), m/N
     wpsi      [V, 4 (1 + nF), Ns]   shapes at the wheels (work array): set 0 on the head, then the nF
                                     sets' foot shapes of a double beam (outputs), 1/sqrt(kg)
     obs_psi   [V, nS*nL, n_obs, Ns] set shapes per layer at the observation points, 1/sqrt(kg)
     supp      [V, 4, 2, Ns]         sleeper / ballast displacement (m) and rates
-    *_flat    [V, 4 n]              rail, supp, aug seen flat (views of the same memory, the predictor's)
+    *_flat    [V, -1]               rail, rpar, supp, aug, apar, atab, scratch seen flat (views of the
+                                    same memory; rpar and apar are read only so): two indices per
+                                    access, whose address the compiler does not recompute from the
+                                    array's strides after every store (the four-index addresses were
+                                    ~1/6 of the double rail's step, benchmarks in docs/performance.md)
     scal      [V, N_SC]             per-variant scalars (layout.SC_*)
     wheel_x0  [V, 4]                rail coordinate of each wheel at t = 0, m
     st_tab    [*]                   sleeper-table blocks of the recursive split, packed (shared;
@@ -148,9 +153,9 @@ def build_kernels(settings: KernelSettings):
 
     @ti.func
     def sheet_at_sleepers(v: ti.i32, sheet: ti.i32, norm0: ti.f64, norm_p: ti.f64, rail: ti.template(),
-                          fold_idx: ti.template(), fold_sign: ti.template(), aug: ti.template(),
-                          apar: ti.template(), st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
-                          scratch: ti.template()):
+                          rail_flat: ti.template(), fold_idx: ti.template(), fold_sign: ti.template(), aug: ti.template(),
+                          aug_flat: ti.template(), apar_flat: ti.template(), st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
+                          scratch: ti.template(), scratch_flat: ti.template()):
         """Displacement and velocity at the sleepers of one sheet: 0, the layer on the pads (its modes
         and its static-correction set sp); 1, the head of a discrete web (layer 0, set 0). The head's
         scratch rows are the pad layer's + 2 (folds, values) and + 1 (loads, projections), kernels.layout."""
@@ -158,26 +163,27 @@ def build_kernels(settings: KernelSettings):
         if sheet == 1:
             layer, s_set, norm = 0, 0, norm0
         row = 2 * sheet
-        fold_modes(v, rail, layer, fold_idx, fold_sign, scratch, SCR_FOLD_D_P + row, SCR_FOLD_V_P + row)
+        fold_modes(v, rail, rail_flat, layer, fold_idx, fold_sign, scratch_flat, SCR_FOLD_D_P + row, SCR_FOLD_V_P + row)
         if ti.static(corr):
-            fold_augmentation(v, aug, apar, s_set, 1.0 / norm, scratch, SCR_FOLD_D_P + row, SCR_FOLD_V_P + row)
-        sleeper_values(v, st_tab, st_lv, st_perm, scratch, norm, SCR_FOLD_D_P + row, SCR_FOLD_V_P + row,
+            fold_augmentation(v, aug, aug_flat, apar_flat, s_set, 1.0 / norm, scratch, SCR_FOLD_D_P + row, SCR_FOLD_V_P + row)
+        sleeper_values(v, st_tab, st_lv, st_perm, scratch_flat, norm, SCR_FOLD_D_P + row, SCR_FOLD_V_P + row,
                        SCR_W_P + row, SCR_WV_P + row, fft)
 
     @ti.func
     def accelerations(v: ti.i32, t: ti.f64, veh: ti.template(), vpar: ti.template(), rail: ti.template(),
-                      rpar: ti.template(), supp: ti.template(), scal: ti.template(), wheel_x0: ti.template(),
+                      supp: ti.template(), scal: ti.template(), wheel_x0: ti.template(),
                       st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(), fold_idx: ti.template(),
                       fold_sign: ti.template(), eta_r: ti.template(), eta_w: ti.template(),
-                      scratch: ti.template(), wheel_scr: ti.template(), aug: ti.template(), apar: ti.template(),
-                      atab: ti.template(), cres: ti.template(), crel: ti.template(), wpsi: ti.template(),
-                      L: ti.f64, dx: ti.f64):
+                      scratch: ti.template(), wheel_scr: ti.template(), aug: ti.template(), aug_flat: ti.template(),
+                      apar_flat: ti.template(), atab: ti.template(), atab_flat: ti.template(), cres: ti.template(), crel: ti.template(),
+                      wpsi: ti.template(), rail_flat: ti.template(), rpar_flat: ti.template(), supp_flat: ti.template(),
+                      scratch_flat: ti.template(), L: ti.f64, dx: ti.f64):
         speed = scal[v, SC_SPEED]
         for j in ti.static(range(4)):
             wheel_scr[v, WS_X, j] = wheel_x0[v, j] + speed * t
         wheel_sines(v, wheel_scr, L)
         if ti.static(corr):
-            shapes_at_wheels(v, atab, scal, wheel_scr, wpsi, n_layers, n_foot_sets)
+            shapes_at_wheels(v, atab, atab_flat, scal, wheel_scr, wpsi, n_layers, n_foot_sets)
         norm0 = scal[v, SC_NORM0]
         norm_p = norm0
         if ti.static(n_layers == 2):
@@ -186,25 +192,25 @@ def build_kernels(settings: KernelSettings):
         # a discrete web's head is a second sheet, looped at run time (one copy of the products' code)
         if ti.static(discrete_web):
             for sheet in range(2):
-                sheet_at_sleepers(v, sheet, norm0, norm_p, rail, fold_idx, fold_sign, aug, apar, st_tab, st_lv,
-                                  st_perm, scratch)
+                sheet_at_sleepers(v, sheet, norm0, norm_p, rail, rail_flat, fold_idx, fold_sign, aug, aug_flat, apar_flat, st_tab, st_lv,
+                                  st_perm, scratch, scratch_flat)
         else:
-            sheet_at_sleepers(v, 0, norm0, norm_p, rail, fold_idx, fold_sign, aug, apar, st_tab, st_lv, st_perm,
-                              scratch)
-        support_forces(v, supp, scal, scratch, discrete_web)
+            sheet_at_sleepers(v, 0, norm0, norm_p, rail, rail_flat, fold_idx, fold_sign, aug, aug_flat, apar_flat, st_tab, st_lv, st_perm,
+                              scratch, scratch_flat)
+        support_forces(v, supp, supp_flat, scal, scratch, discrete_web)
         if ti.static(discrete_web):
             for sheet in range(2):
-                project_loads(v, st_tab, st_lv, st_perm, scratch, SCR_LOAD_P + sheet, SCR_PROJ_P + sheet, fft)
+                project_loads(v, st_tab, st_lv, st_perm, scratch_flat, SCR_LOAD_P + sheet, SCR_PROJ_P + sheet, fft)
         else:
-            project_loads(v, st_tab, st_lv, st_perm, scratch, SCR_LOAD_P, SCR_PROJ_P, fft)
+            project_loads(v, st_tab, st_lv, st_perm, scratch_flat, SCR_LOAD_P, SCR_PROJ_P, fft)
         # wheel-rail contact (a runtime loop over the wheels: one copy of its code per kernel)
-        rail_at_wheels(v, rail, 0, STATE_X, norm0, wheel_scr, WS_RAIL_Z)
+        rail_at_wheels(v, rail, rail_flat, 0, STATE_X, norm0, wheel_scr, WS_RAIL_Z)
         s = speed * t
-        n_tab = atab.shape[3] - 1
+        n_tab = atab.shape[2] - 1
         for j in range(4):
             wr = wheel_scr[v, WS_RAIL_Z, j]
             if ti.static(corr):
-                wr += augmentation_at_wheel(v, wpsi, aug, STATE_X, 0, j)
+                wr += augmentation_at_wheel(v, wpsi, aug, aug_flat, STATE_X, 0, j)
             xw = wheel_scr[v, WS_X, j]
             eta = table_1d(eta_r, v, xw, scal[v, SC_ETA_X0], dx) + table_wheel(eta_w, v, j, s, scal[v, SC_WHEEL_DS])
             delta = veh[v, STATE_X, 6 + j] - wr - eta
@@ -220,12 +226,12 @@ def build_kernels(settings: KernelSettings):
             wheel_scr[v, WS_P, j] = P
             wheel_scr[v, WS_LOCAL, j] = c_rem * P       # the rail's deflection the modes and shapes miss
             wheel_scr[v, WS_LOCAL_REL, j] = c_rel * P   # ... and its head-minus-foot part
-        modal_accelerations(v, rail, rpar, scal, scratch, fold_idx, fold_sign, wheel_scr, n_layers,
+        modal_accelerations(v, rail, rail_flat, rpar_flat, scal, scratch_flat, fold_idx, fold_sign, wheel_scr, n_layers,
                             continuous_web, discrete_web, SCR_PROJ_P, SCR_PROJ_H)
         if ti.static(corr):
-            augmentation_accelerations(v, aug, apar, sp, scratch, SCR_PROJ_P, wpsi, wheel_scr, sp == 0, STATE_A)
+            augmentation_accelerations(v, aug, aug_flat, apar_flat, sp, scratch, SCR_PROJ_P, wpsi, wheel_scr, sp == 0, STATE_A)
             if ti.static(discrete_web):
-                augmentation_accelerations(v, aug, apar, 0, scratch, SCR_PROJ_H, wpsi, wheel_scr, True, STATE_A)
+                augmentation_accelerations(v, aug, aug_flat, apar_flat, 0, scratch, SCR_PROJ_H, wpsi, wheel_scr, True, STATE_A)
         vehicle_accelerations(v, veh, vpar, wheel_scr)
 
     @ti.func
@@ -257,7 +263,8 @@ def build_kernels(settings: KernelSettings):
     def record(v: ti.i32, idx: ti.i32, w: ti.f64, veh: ti.template(), rail: ti.template(), scal: ti.template(),
                obs_sin: ti.template(), obs_sl: ti.template(), scratch: ti.template(), wheel_scr: ti.template(),
                o_force: ti.template(), o_veh: ti.template(), o_wr: ti.template(), o_obs: ti.template(),
-               o_pad: ti.template(), aug: ti.template(), wpsi: ti.template(), obs_psi: ti.template()):
+               o_pad: ti.template(), aug: ti.template(), aug_flat: ti.template(), wpsi: ti.template(),
+               obs_psi: ti.template()):
         for i in range(10):
             o_veh[v, idx, 0, i] = o_veh[v, idx, 0, i] + (w * (veh[v, STATE_X, i]))
             o_veh[v, idx, 1, i] = o_veh[v, idx, 1, i] + (w * (veh[v, STATE_V, i]))
@@ -266,12 +273,12 @@ def build_kernels(settings: KernelSettings):
             wd = wheel_scr[v, WS_RAIL_Z, j]
             wa = wheel_scr[v, WS_RAIL_A, j]             # modal_accelerations
             if ti.static(corr):
-                wa += augmentation_at_wheel(v, wpsi, aug, STATE_A, 0, j)
+                wa += augmentation_at_wheel(v, wpsi, aug, aug_flat, STATE_A, 0, j)
             rel = 0.0
             if ti.static(n_layers == 2):
                 rel = wd - (wheel_scr[v, WS_FOOT_Z, j] - wheel_scr[v, WS_LOCAL_REL, j])
                 for b in ti.static(range(n_foot_sets)):
-                    rel -= augmentation_at_wheel(v, wpsi, aug, STATE_X, b, 4 * (1 + b) + j)
+                    rel -= augmentation_at_wheel(v, wpsi, aug, aug_flat, STATE_X, b, 4 * (1 + b) + j)
             o_force[v, idx, j] = o_force[v, idx, j] + (w * (wheel_scr[v, WS_P, j]))
             o_wr[v, idx, WR_DISP, j] = o_wr[v, idx, WR_DISP, j] + (w * (wd + wheel_scr[v, WS_LOCAL, j]))   # the whole deflection
             o_wr[v, idx, WR_ACC, j] = o_wr[v, idx, WR_ACC, j] + (w * wa)
@@ -299,26 +306,26 @@ def build_kernels(settings: KernelSettings):
 
     @ti.kernel
     def advance(n0: ti.i32, count: ti.i32, decim: ti.i32, out_mean: ti.i32, dt: ti.f64, psi: ti.f64, phi: ti.f64,
-                veh: F64_3, vpar: F64_3, rail: F64_4, rpar: F64_4, supp: F64_4, scal: F64_2, wheel_x0: F64_2,
+                veh: F64_3, vpar: F64_3, rail: F64_4, supp: F64_4, scal: F64_2, wheel_x0: F64_2,
                 st_tab: F64_1, st_lv: I32_2, st_perm: I32_1, fold_idx: I32_1, fold_sign: F64_1, obs_sin: F64_2, obs_sl: I32_1,
                 eta_r: F64_2, eta_w: F64_3, scratch: F64_3, wheel_scr: F64_3, diag: I32_2,
                 o_force: F64_3, o_veh: F64_4, o_wr: F64_4, o_obs: F64_5, o_pad: F64_3,
-                aug: F64_4, apar: F64_4, atab: F64_4, cres: F64_2, crel: F64_2, wpsi: F64_3, obs_psi: F64_4,
-                rail_flat: F64_2, supp_flat: F64_2, aug_flat: F64_2, L: ti.f64, dx: ti.f64):
+                aug: F64_4, atab: F64_4, cres: F64_2, crel: F64_2, wpsi: F64_3, obs_psi: F64_4,
+                rail_flat: F64_2, supp_flat: F64_2, aug_flat: F64_2, atab_flat: F64_2, rpar_flat: F64_2, apar_flat: F64_2, scratch_flat: F64_2, L: ti.f64, dx: ti.f64):
         """Steps n0+1 .. n0+count for every variant still running; outputs accumulate (zeroed
         arrays): instantaneous every decim steps, or the centred box average (out_mean = 1).
         Step 0 (n0 = -1) is the start: accelerations at t = 0, Zhai's A_{-1} = A_0, sample 0.
         One kernel for both (each kernel's machine code is generated again in every process).
-        rail_flat, supp_flat, aug_flat: [V, -1] views of the same memory as rail, supp, aug."""
+        *_flat: [V, -1] views of the same memory as the arrays they are named after (module docstring)."""
         for v, lane in ti.ndrange(veh.shape[0], lanes):    # one task per variant (kernels.layout)
             if lane == 0:
                 for n in range(n0 + 1, n0 + count + 1):
                     if diag[v, DG_STATUS] < 0:
                         if n > 0:
                             predict(v, veh, rail_flat, supp_flat, aug_flat, dt, psi, phi)
-                        accelerations(v, n * dt, veh, vpar, rail, rpar, supp, scal, wheel_x0, st_tab, st_lv, st_perm,
-                                      fold_idx, fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, apar, atab, cres, crel,
-                                      wpsi, L, dx)
+                        accelerations(v, n * dt, veh, vpar, rail, supp, scal, wheel_x0, st_tab, st_lv, st_perm,
+                                      fold_idx, fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, aug_flat, apar_flat, atab, atab_flat, cres,
+                                      crel, wpsi, rail_flat, rpar_flat, supp_flat, scratch_flat, L, dx)
                         if n == 0:
                             zhai_start(v, veh, rail_flat, supp_flat, aug_flat)
                         check_vehicle_state(v, n, veh, wheel_scr, diag)
@@ -329,6 +336,6 @@ def build_kernels(settings: KernelSettings):
                                 idx, w = kb, wb
                             if w > 0.0:
                                 record(v, idx, w, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
-                                       o_force, o_veh, o_wr, o_obs, o_pad, aug, wpsi, obs_psi)
+                                       o_force, o_veh, o_wr, o_obs, o_pad, aug, aug_flat, wpsi, obs_psi)
 
     return advance

@@ -9,40 +9,45 @@ from .layout import (SC_CB, SC_CF, SC_CP, SC_CSH, SC_KB, SC_KF, SC_KP, SC_KSH, S
 
 
 @ti.func
-def support_forces(v: ti.i32, supp: ti.template(), scal: ti.template(), scratch: ti.template(),
-                   discrete_web: ti.template()):
+def support_forces(v: ti.i32, supp: ti.template(), supp_flat: ti.template(), scal: ti.template(),
+                   scratch: ti.template(), discrete_web: ti.template()):
     """Pad force F_p = k_p (w_r - z_s) + c_p (w_r' - z_s') (compression positive), ballast
     F_b = k_b (z_s - z_b) + c_b (...), shear k_w (2 z_b,i - z_b,i-1 - z_b,i+1) + c_w (...) (one
     neighbour at the ends), subgrade k_f z_b + c_f z_b'. Writes sleeper/ballast accelerations and
     the downward point loads on the rail at the sleepers: -F_p on the pad layer; with a discrete
     web F_w = k_d (w_h - w_f) + c_d (...) also +F_w on the foot and -F_w on the head.
 
-    supp [V, 4, 2, Ns]; scratch [V, N_SCR, Ns] holds rail displacement/velocity at sleepers."""
+    supp [V, 4, 2, Ns], read and written through its flat view supp_flat [V, 8 Ns] (two indices
+    per access: the four-index addresses were recomputed after every store); scratch [V, N_SCR, Ns]
+    holds rail displacement/velocity at sleepers."""
     ns = supp.shape[3]
+    # flat offsets of (state row, layer): sleeper 0, ballast 1
+    xs, vs0, as0 = (STATE_X * 2) * ns, (STATE_V * 2) * ns, (STATE_A * 2) * ns
+    xb, vb0, ab0 = xs + ns, vs0 + ns, as0 + ns
     # per-variant coefficients read once (loads are not hoisted past the stores of the loop)
     kp, cp, kb, cb = scal[v, SC_KP], scal[v, SC_CP], scal[v, SC_KB], scal[v, SC_CB]
     ksh, csh, kf, cf = scal[v, SC_KSH], scal[v, SC_CSH], scal[v, SC_KF], scal[v, SC_CF]
     ms_inv, mb_inv = scal[v, SC_MS_INV], scal[v, SC_MB_INV]
     kd, cd = scal[v, SC_W_KD], scal[v, SC_W_CD]
     for i in range(ns):
-        zs = supp[v, STATE_X, 0, i]
-        vs = supp[v, STATE_V, 0, i]
-        zb = supp[v, STATE_X, 1, i]
-        vb = supp[v, STATE_V, 1, i]
+        zs = supp_flat[v, xs + i]
+        vs = supp_flat[v, vs0 + i]
+        zb = supp_flat[v, xb + i]
+        vb = supp_flat[v, vb0 + i]
         fp = kp * (scratch[v, SCR_W_P, i] - zs) + cp * (scratch[v, SCR_WV_P, i] - vs)
         fb = kb * (zs - zb) + cb * (vs - vb)
         dz = 0.0
         dv = 0.0
         if i > 0:
-            dz += zb - supp[v, STATE_X, 1, i - 1]
-            dv += vb - supp[v, STATE_V, 1, i - 1]
+            dz += zb - supp_flat[v, xb + i - 1]
+            dv += vb - supp_flat[v, vb0 + i - 1]
         if i < ns - 1:
-            dz += zb - supp[v, STATE_X, 1, i + 1]
-            dv += vb - supp[v, STATE_V, 1, i + 1]
+            dz += zb - supp_flat[v, xb + i + 1]
+            dv += vb - supp_flat[v, vb0 + i + 1]
         fsh = ksh * dz + csh * dv
         fsub = kf * zb + cf * vb
-        supp[v, STATE_A, 0, i] = (fp - fb) * ms_inv
-        supp[v, STATE_A, 1, i] = (fb - fsh - fsub) * mb_inv
+        supp_flat[v, as0 + i] = (fp - fb) * ms_inv
+        supp_flat[v, ab0 + i] = (fb - fsh - fsub) * mb_inv
         scratch[v, SCR_PAD_F, i] = fp
         load_p = -fp
         if ti.static(discrete_web):

@@ -61,11 +61,11 @@ def run_twin(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, dt
     sp = n_sets - 1
     T = S[:, :ns]                                                  # [Ns, Ns] sin(c' pi x_i / L)
     ls = scal[0, LY.SC_LS]
-    x_c = np.arange(cres.shape[1]) * ls / (atab.shape[3] - 1)
+    x_c = np.arange(cres.shape[1]) * ls / (atab.shape[2] - 1)
 
     def shapes(row: int, xw: np.ndarray) -> np.ndarray:
         """[V, J, Ns] shapes of one table row pair at positions xw [V, J]."""
-        return np.stack([shapes_from_tables(atab[v, row:row + 2], L, ls, xw[v]) for v in range(V)])
+        return np.stack([shapes_from_tables(np.swapaxes(atab[v, row:row + 2], 1, 2), L, ls, xw[v]) for v in range(V)])
     X, Vv, A, AP = LY.STATE_X, LY.STATE_V, LY.STATE_A, LY.STATE_AP
     q = rail[:, :, 0::2]   # views [V, 4, nL, NM]
     r = rail[:, :, 1::2]

@@ -92,7 +92,8 @@ def test_plan_refuses_an_empty_track():
 
 @functools.cache
 def _kernels():
-    """The kernel's sleeper_values and project_loads on a [1, N_SCR, N] scratch array."""
+    """The kernel's sleeper_values and project_loads on a [V, N_SCR, N] scratch array seen flat,
+    [V, N_SCR N] (the kernel's scratch_flat)."""
     import taichi as ti
 
     from kernels.layout import SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_LOAD_P, SCR_PROJ_P, SCR_W_P, SCR_WV_P
@@ -100,7 +101,7 @@ def _kernels():
 
     @ti.kernel
     def run(tab: ti.types.ndarray(dtype=ti.f64, ndim=1), lv: ti.types.ndarray(dtype=ti.i32, ndim=2),
-            perm: ti.types.ndarray(dtype=ti.i32, ndim=1), scr: ti.types.ndarray(dtype=ti.f64, ndim=3),
+            perm: ti.types.ndarray(dtype=ti.i32, ndim=1), scr: ti.types.ndarray(dtype=ti.f64, ndim=2),
             norm: ti.f64):
         for v in range(scr.shape[0]):
             sleeper_values(v, tab, lv, perm, scr, norm, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P, True)
@@ -118,7 +119,7 @@ def test_kernel_functions_equal_the_full_table(taichi_cpu, n):
     scr = rng.standard_normal((2, N_SCR, n))
     start = scr.copy()
     p = plan(n)
-    _kernels()(p.table, p.levels, p.perm, scr, 0.7)
+    _kernels()(p.table, p.levels, p.perm, scr.reshape(scr.shape[0], -1), 0.7)   # a view: scr is updated
     T = full_table(n)
     for row_in, row_out, M, norm in ((SCR_FOLD_D_P, SCR_W_P, T, 0.7), (SCR_FOLD_V_P, SCR_WV_P, T, 0.7),
                                       (SCR_LOAD_P, SCR_PROJ_P, T.T, 1.0)):

@@ -64,7 +64,7 @@ def kernel_arrays(b) -> dict:
     n_tab = TABLE_POINTS
     aug = np.zeros((V, 4, n_sets, ns))
     apar = np.zeros((V, LY.N_AP, n_sets, ns))
-    atab = np.zeros((V, n_sets * nl * 2, ns, n_tab + 1))
+    atab = np.zeros((V, n_sets * nl * 2, n_tab + 1, ns))   # table points outermost: kernels.modal_vtcd
     cres = np.zeros((V, n_tab * ns + 1))
     crel = np.zeros((V, n_tab * ns + 1))
     obs_psi = np.zeros((V, n_sets * nl, len(b.obs_x_m), ns))
@@ -75,7 +75,7 @@ def kernel_arrays(b) -> dict:
                 apar[v, LY.AP_W2, si] = rs.omega2
                 apar[v, LY.AP_C, si] = rs.damping
                 apar[v, LY.AP_SL, si] = rs.sleeper_coef
-                atab[v, si * nl * 2:(si + 1) * nl * 2] = rs.tables.reshape(nl * 2, ns, n_tab + 1)
+                atab[v, si * nl * 2:(si + 1) * nl * 2] = np.swapaxes(rs.tables.reshape(nl * 2, ns, n_tab + 1), 1, 2)
                 for layer in range(nl):
                     obs_psi[v, si * nl + layer] = m.aug.shapes_at(si, layer, b.obs_x_m)
             cres[v] = m.aug.cres_m_per_N
@@ -168,12 +168,13 @@ def run_arrays(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int, 
 
 
 def flat_views(arrays: dict) -> dict:
-    """rail_flat, supp_flat, aug_flat: [V, -1] views sharing the memory of rail, supp, aug (the
-    predictor's layout, kernels.modal_vtcd.predict_block). Only a C-contiguous array reshapes to
+    """rail_flat, supp_flat, aug_flat, atab_flat: [V, -1] views sharing the memory of rail, supp,
+    aug, atab (the predictor's layout, kernels.modal_vtcd.predict_block; the static-correction
+    shapes' tables, kernels.modal_augmentation.shapes_at_wheels). Only a C-contiguous array reshapes to
     a view (anything else would give a copy, and the predictor would update the copy), so
     anything else is refused."""
     out = {}
-    for k in ("rail", "supp", "aug"):
+    for k in ("rail", "rpar", "supp", "aug", "apar", "atab", "scratch"):
         a = arrays[k]
         if not a.flags.c_contiguous:
             raise ValueError(f"array {k!r} must be C-contiguous (shape {a.shape}): the kernel reads it flat")
