@@ -113,7 +113,11 @@ WS_LOCAL_REL = 7   # the head-minus-foot part of WS_LOCAL (double beam: c_rel P 
                    # element's interior compliance is the head's alone, so there it equals WS_LOCAL), m
 WS_SIN = 8         # sin(pi x_w / L), the first mode's shape under the wheel, this step (modal kernel: computed
 WS_COS = 9         # once per step with cos(pi x_w / L) and read by every sine recurrence over the wheels)
-N_WS = 10
+WS_AUG_Z = 10      # static-correction displacement under the wheel (set 0 on the head), m (modal kernel:
+                   # kernels.modal_augmentation.shapes_at_wheels, with the shapes)
+WS_AUG_A = 11      # its acceleration, m/s^2 (kernels.modal_augmentation.augmentation_accelerations)
+WS_AUG_FOOT = 12   # the foot's static-correction displacement under the wheel, every set, m (double beam)
+N_WS = 13
 
 # diag [V, 10] int32
 DG_STATUS = 0      # -1 running, else the step at which divergence was detected

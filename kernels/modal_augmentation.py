@@ -9,12 +9,13 @@ shared with the modes.
 
 aug [V, 4, n_sets, Ns] (STATE_* rows, m kg^1/2); apar [V, N_AP, n_sets, Ns];
 atab [V, n_sets * n_layers * 2, n_tab + 1, Ns] (1/sqrt(kg); atab_flat its [V, -1] view); wpsi [V, 4, Ns] shapes of set 0 on the
-head at the four wheels (1/sqrt(kg)), recomputed every step.
+head at the four wheels (1/sqrt(kg)), recomputed every step (the foot's shapes are summed, not stored).
 """
 
 import taichi as ti
 
-from .layout import AP_C, AP_SL, AP_W2, SC_LS, STATE_V, STATE_X, WS_COS, WS_P, WS_SIN, WS_X
+from .layout import (AP_C, AP_SL, AP_W2, SC_LS, STATE_V, STATE_X, WS_AUG_A, WS_AUG_FOOT, WS_AUG_Z, WS_COS, WS_P,
+                     WS_SIN, WS_X)
 
 
 @ti.func
@@ -37,18 +38,20 @@ def bay_position(x: ti.f64, ls: ti.f64, n_tab: ti.i32):
 
 
 @ti.func
-def shapes_at_wheels(v: ti.i32, atab: ti.template(), atab_flat: ti.template(), scal: ti.template(),
-                     wheel_scr: ti.template(), wpsi: ti.template(), n_layers: ti.template(),
-                     n_foot_sets: ti.template()):
-    """wpsi[v, j, c] = psi_c(x_wj) of set 0 on the head (table rows 0, 1) and, for the outputs of a
-    double beam, wpsi[v, 4 (1 + b) + j, c] the shapes of set b < n_foot_sets on the foot (rows
-    (b n_layers + 1) 2, + 1); one bay position per wheel, the four wheels' sine recurrences side by
-    side (4-vectors, as in kernels.modal_rail.rail_at_wheels), the tables read through their flat
-    view (atab_flat [V, -1], the same memory as atab: two indices per load instead of four; the
-    address arithmetic of the four-index loads was most of this function's time)."""
+def shapes_at_wheels(v: ti.i32, atab: ti.template(), atab_flat: ti.template(), aug: ti.template(),
+                     aug_flat: ti.template(), scal: ti.template(), wheel_scr: ti.template(), wpsi: ti.template(),
+                     n_layers: ti.template(), n_foot_sets: ti.template()):
+    """wpsi[v, j, c] = psi_c(x_wj) of set 0 on the head (table rows 0, 1), the static-correction
+    displacement under each wheel, sum_c psi_c(x_wj) u_c, to wheel_scr WS_AUG_Z and, for the
+    outputs of a double beam, the same sums of the n_foot_sets sets' foot shapes (rows
+    (b n_layers + 1) 2, + 1) to WS_AUG_FOOT: the foot shapes are never stored. One bay position
+    per wheel; the four wheels' sine recurrences side by side (4-vectors, as in
+    kernels.modal_rail.rail_at_wheels); the tables through their flat view atab_flat [V, -1] (two
+    indices per load, not four). Call after the predictor (u is this step's displacement)."""
     ns = wpsi.shape[2]
     n_tab = atab.shape[2] - 1
     rs = (n_tab + 1) * ns                   # one table (A or B of one layer and set), flat
+    n_sets = aug.shape[2]
     ls = scal[v, SC_LS]
     it = ti.Vector([0, 0, 0, 0])
     fr = ti.Vector([0.0, 0.0, 0.0, 0.0])
@@ -60,33 +63,33 @@ def shapes_at_wheels(v: ti.i32, atab: ti.template(), atab_flat: ti.template(), s
     c1 = ti.Vector([wheel_scr[v, WS_COS, j] for j in ti.static(range(4))])
     sk = s1
     ck = c1
+    z_head = ti.Vector([0.0, 0.0, 0.0, 0.0])
+    z_foot = ti.Vector([0.0, 0.0, 0.0, 0.0])
     for c in range(ns):
         for j in ti.static(range(4)):
             for g in range(1 + n_foot_sets):    # a runtime loop: one copy per wheel
                 row = 0                         # g = 0: set 0 on the head; g = 1 + b: set b on the foot
+                s = 0
                 if g > 0:
-                    row = ((g - 1) * n_layers + 1) * 2
-                wpsi[v, 4 * g + j, c] = shape_row(atab_flat, v, row * rs + it[j], ns, rs, c, fr[j], sk[j], ck[j])
+                    s = g - 1
+                    row = (s * n_layers + 1) * 2
+                p = shape_row(atab_flat, v, row * rs + it[j], ns, rs, c, fr[j], sk[j], ck[j])
+                u = aug_flat[v, (STATE_X * n_sets + s) * ns + c]
+                if g == 0:
+                    wpsi[v, j, c] = p
+                    z_head[j] = z_head[j] + p * u
+                else:
+                    z_foot[j] = z_foot[j] + p * u
         sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
+    for j in ti.static(range(4)):
+        wheel_scr[v, WS_AUG_Z, j] = z_head[j]
+        wheel_scr[v, WS_AUG_FOOT, j] = z_foot[j]
 
 
 @ti.func
 def aug_offset(aug: ti.template(), row: ti.i32, s: ti.i32) -> ti.i32:
     """Offset of set s's row (STATE_* of aug, or AP_* of apar) in the array's flat [V, -1] view."""
     return (row * aug.shape[2] + s) * aug.shape[3]
-
-
-@ti.func
-def augmentation_at_wheel(v: ti.i32, wpsi: ti.template(), aug: ti.template(), aug_flat: ti.template(), row: ti.i32,
-                          s: ti.i32, shape_row: ti.i32) -> ti.f64:
-    """sum_c wpsi[v, shape_row, c] aug[v, row, s, c]: set s's displacement (row X) or acceleration
-    (row A) under one wheel j, on the layer whose shapes are wpsi row shape_row (j: set 0 on the
-    head; 4 (1 + s) + j: set s on the foot). aug read through its flat view aug_flat."""
-    out = 0.0
-    o = aug_offset(aug, row, s)
-    for c in range(aug.shape[3]):
-        out += wpsi[v, shape_row, c] * aug_flat[v, o + c]
-    return out
 
 
 @ti.func
@@ -108,9 +111,11 @@ def fold_augmentation(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), ap
 def augmentation_accelerations(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(),
                                s: ti.i32, scratch: ti.template(), row_proj: ti.i32, wpsi: ti.template(),
                                wheel_scr: ti.template(), wheel_coupled: ti.template(), row_a: ti.i32):
-    """u_c'' = -w_c^2 u_c - c_c u_c' + a_c h_c (+ sum_j P_j psi_c(x_wj) for the wheel-coupled set);
-    aug, apar through their flat views."""
+    """u_c'' = -w_c^2 u_c - c_c u_c' + a_c h_c (+ sum_j P_j psi_c(x_wj) for the wheel-coupled set,
+    whose acceleration under each wheel, sum_c psi_c(x_wj) u_c'', goes to wheel_scr WS_AUG_A for
+    the outputs); aug, apar through their flat views."""
     pw = ti.Vector([wheel_scr[v, WS_P, j] for j in ti.static(range(4))])
+    a_wheel = ti.Vector([0.0, 0.0, 0.0, 0.0])
     ox = aug_offset(aug, STATE_X, s)
     ov = aug_offset(aug, STATE_V, s)
     oa = aug_offset(aug, row_a, s)
@@ -121,6 +126,11 @@ def augmentation_accelerations(v: ti.i32, aug: ti.template(), aug_flat: ti.templ
         f = -apar_flat[v, ow2 + c] * aug_flat[v, ox + c] - apar_flat[v, oc + c] * aug_flat[v, ov + c] \
             + apar_flat[v, osl + c] * scratch[v, row_proj, c]
         if ti.static(wheel_coupled):
+            psi = ti.Vector([wpsi[v, j, c] for j in ti.static(range(4))])
             for j in ti.static(range(4)):
-                f += pw[j] * wpsi[v, j, c]
+                f += pw[j] * psi[j]
+            a_wheel += psi * f
         aug_flat[v, oa + c] = f
+    if ti.static(wheel_coupled):
+        for j in ti.static(range(4)):
+            wheel_scr[v, WS_AUG_A, j] = a_wheel[j]

@@ -16,8 +16,7 @@ Array layouts (f64 unless noted; V variants, NM modes, Ns sleepers, see kernels.
                                     nT + 1 table points, each point a contiguous row of Ns columns, 1/sqrt(kg)
     cres      [V, n_c]              residual compliance left at a wheel at x = i l_s / nT, m/N
     crel      [V, n_c]              its head-minus-foot part (double beam; zero for a single one), m/N
-    wpsi      [V, 4 (1 + nF), Ns]   shapes at the wheels (work array): set 0 on the head, then the nF
-                                    sets' foot shapes of a double beam (outputs), 1/sqrt(kg)
+    wpsi      [V, 4, Ns]            set 0's shapes on the head at the wheels (work array), 1/sqrt(kg)
     obs_psi   [V, nS*nL, n_obs, Ns] set shapes per layer at the observation points, 1/sqrt(kg)
     supp      [V, 4, 2, Ns]         sleeper / ballast displacement (m) and rates
     *_flat    [V, -1]               rail, rpar, supp, aug, apar, atab, scratch seen flat (views of the
@@ -54,10 +53,9 @@ from .integrator import zhai_predict
 from .layout import (DG_STATUS, SC_LS, SC_ETA_X0, SC_G, SC_NORM0, SC_NORM1, SC_SPEED, SC_WHEEL_DS,
                      SCR_FOLD_D_H, SCR_FOLD_D_P, SCR_FOLD_V_H, SCR_FOLD_V_P, SCR_LOAD_H, SCR_LOAD_P,
                      SCR_PAD_F, SCR_PROJ_H, SCR_PROJ_P, SCR_W_H, SCR_W_P, SCR_WV_H, SCR_WV_P, STATE_A,
-                     STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_DELTA, WS_FOOT_Z, WS_LOCAL, WS_LOCAL_REL, WS_P, WS_RAIL_A,
-                     WS_RAIL_Z, WS_X)
-from .modal_augmentation import (augmentation_accelerations, augmentation_at_wheel,
-                                 fold_augmentation, shapes_at_wheels)
+                     STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_AUG_A, WS_AUG_FOOT, WS_AUG_Z, WS_DELTA,
+                     WS_FOOT_Z, WS_LOCAL, WS_LOCAL_REL, WS_P, WS_RAIL_A, WS_RAIL_Z, WS_X)
+from .modal_augmentation import augmentation_accelerations, fold_augmentation, shapes_at_wheels
 from .modal_rail import (fold_modes, modal_accelerations, project_loads, rail_at_wheels, sleeper_values,
                          wheel_sines)
 from .supports import support_forces
@@ -183,7 +181,7 @@ def build_kernels(settings: KernelSettings):
             wheel_scr[v, WS_X, j] = wheel_x0[v, j] + speed * t
         wheel_sines(v, wheel_scr, L)
         if ti.static(corr):
-            shapes_at_wheels(v, atab, atab_flat, scal, wheel_scr, wpsi, n_layers, n_foot_sets)
+            shapes_at_wheels(v, atab, atab_flat, aug, aug_flat, scal, wheel_scr, wpsi, n_layers, n_foot_sets)
         norm0 = scal[v, SC_NORM0]
         norm_p = norm0
         if ti.static(n_layers == 2):
@@ -210,7 +208,7 @@ def build_kernels(settings: KernelSettings):
         for j in range(4):
             wr = wheel_scr[v, WS_RAIL_Z, j]
             if ti.static(corr):
-                wr += augmentation_at_wheel(v, wpsi, aug, aug_flat, STATE_X, 0, j)
+                wr += wheel_scr[v, WS_AUG_Z, j]          # shapes_at_wheels
             xw = wheel_scr[v, WS_X, j]
             eta = table_1d(eta_r, v, xw, scal[v, SC_ETA_X0], dx) + table_wheel(eta_w, v, j, s, scal[v, SC_WHEEL_DS])
             delta = veh[v, STATE_X, 6 + j] - wr - eta
@@ -273,12 +271,12 @@ def build_kernels(settings: KernelSettings):
             wd = wheel_scr[v, WS_RAIL_Z, j]
             wa = wheel_scr[v, WS_RAIL_A, j]             # modal_accelerations
             if ti.static(corr):
-                wa += augmentation_at_wheel(v, wpsi, aug, aug_flat, STATE_A, 0, j)
+                wa += wheel_scr[v, WS_AUG_A, j]          # augmentation_accelerations
             rel = 0.0
             if ti.static(n_layers == 2):
                 rel = wd - (wheel_scr[v, WS_FOOT_Z, j] - wheel_scr[v, WS_LOCAL_REL, j])
-                for b in ti.static(range(n_foot_sets)):
-                    rel -= augmentation_at_wheel(v, wpsi, aug, aug_flat, STATE_X, b, 4 * (1 + b) + j)
+                if ti.static(n_foot_sets > 0):
+                    rel -= wheel_scr[v, WS_AUG_FOOT, j]   # every set's foot shapes (shapes_at_wheels)
             o_force[v, idx, j] = o_force[v, idx, j] + (w * (wheel_scr[v, WS_P, j]))
             o_wr[v, idx, WR_DISP, j] = o_wr[v, idx, WR_DISP, j] + (w * (wd + wheel_scr[v, WS_LOCAL, j]))   # the whole deflection
             o_wr[v, idx, WR_ACC, j] = o_wr[v, idx, WR_ACC, j] + (w * wa)

@@ -122,7 +122,6 @@ def kernel_arrays(b) -> dict:
     n_out = b.n_out
     n_obs = len(b.obs_x_m)
     st = sleeper_transform.plan(ns)        # the sleeper table's products by its recursive split
-    n_foot_sets = n_sets if nl == 2 else 0
     diag = np.zeros((V, LY.N_DG), dtype=np.int32)
     diag[:, LY.DG_STATUS] = -1
     return dict(
@@ -135,7 +134,7 @@ def kernel_arrays(b) -> dict:
         scratch=np.zeros((V, LY.N_SCR, ns)), wheel_scr=np.zeros((V, LY.N_WS, 4)), diag=diag,
         o_force=np.zeros((V, n_out, 4)), o_veh=np.zeros((V, n_out, 3, 10)), o_wr=np.zeros((V, n_out, 3, 4)),
         o_obs=np.zeros((V, n_out, 2, nl, n_obs)), o_pad=np.zeros((V, n_out, len(b.obs_sleepers))),
-        aug=aug, apar=apar, atab=atab, cres=cres, crel=crel, wpsi=np.zeros((V, 4 * (1 + n_foot_sets), ns)), obs_psi=obs_psi,
+        aug=aug, apar=apar, atab=atab, cres=cres, crel=crel, wpsi=np.zeros((V, 4, ns)), obs_psi=obs_psi,
     )
 
 
