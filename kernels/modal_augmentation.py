@@ -19,46 +19,29 @@ from .layout import (AP_C, AP_SL, AP_W2, SC_LS, STATE_V, STATE_X, WS_AUG_A, WS_A
 
 
 @ti.func
-def shape_row(atab_flat: ti.template(), v: ti.i32, o: ti.i32, ns: ti.i32, rs: ti.i32, c: ti.i32, fr: ti.f64,
-              sk: ti.f64, ck: ti.f64) -> ti.f64:
-    """sin A_c(xi) + cos B_c(xi) from the bay tables seen flat: A at table point i from atab_flat[v, o + c],
-    point i + 1 one row of Ns further, B one table (rs = (n_tab + 1) Ns) further; xi at i + fr."""
-    a = atab_flat[v, o + c] * (1.0 - fr) + atab_flat[v, o + ns + c] * fr
-    b = atab_flat[v, o + rs + c] * (1.0 - fr) + atab_flat[v, o + rs + ns + c] * fr
-    return sk * a + ck * b
-
-
-@ti.func
-def bay_position(x: ti.f64, ls: ti.f64, n_tab: ti.i32):
-    """Table index and fraction of xi = x / l_s mod 1 on n_tab intervals."""
-    u = x / ls
-    u = (u - ti.floor(u)) * n_tab
-    i = ti.min(ti.cast(ti.floor(u), ti.i32), n_tab - 1)
-    return i, u - i
-
-
-@ti.func
 def shapes_at_wheels(v: ti.i32, atab: ti.template(), atab_flat: ti.template(), aug: ti.template(),
                      aug_flat: ti.template(), scal: ti.template(), wheel_scr: ti.template(), wpsi: ti.template(),
                      n_layers: ti.template(), n_foot_sets: ti.template()):
     """wpsi[v, j, c] = psi_c(x_wj) of set 0 on the head (table rows 0, 1), the static-correction
     displacement under each wheel, sum_c psi_c(x_wj) u_c, to wheel_scr WS_AUG_Z and, for the
     outputs of a double beam, the same sums of the n_foot_sets sets' foot shapes (rows
-    (b n_layers + 1) 2, + 1) to WS_AUG_FOOT: the foot shapes are never stored. One bay position
-    per wheel; the four wheels' sine recurrences side by side (4-vectors, as in
-    kernels.modal_rail.rail_at_wheels); the tables through their flat view atab_flat [V, -1] (two
-    indices per load, not four). Call after the predictor (u is this step's displacement)."""
+    (b n_layers + 1) 2, + 1) to WS_AUG_FOOT: the foot shapes are never stored. The four wheels
+    side by side as 4-vectors (bay positions, sine recurrences, table reads, shapes: one wheel at a
+    time waited on the latency of its chain of dependent multiply-adds, and a 4-vector is one copy
+    of the code where an unrolled wheel loop was four, kernels.modal_vtcd); the tables through
+    their flat view atab_flat [V, -1] (two indices per load, not four). Call after the predictor
+    (u is this step's displacement)."""
     ns = wpsi.shape[2]
     n_tab = atab.shape[2] - 1
     rs = (n_tab + 1) * ns                   # one table (A or B of one layer and set), flat
     n_sets = aug.shape[2]
-    ls = scal[v, SC_LS]
-    it = ti.Vector([0, 0, 0, 0])
-    fr = ti.Vector([0.0, 0.0, 0.0, 0.0])
-    for j in ti.static(range(4)):
-        i, f = bay_position(wheel_scr[v, WS_X, j], ls, n_tab)
-        it[j] = i * ns
-        fr[j] = f
+    # bay positions xi = x / l_s mod 1 on n_tab intervals: table point i (as an offset i Ns) and fraction
+    u = ti.Vector([wheel_scr[v, WS_X, j] for j in ti.static(range(4))]) / scal[v, SC_LS]
+    u = (u - ti.floor(u)) * n_tab
+    i = ti.min(ti.cast(ti.floor(u), ti.i32), n_tab - 1)
+    fr = u - ti.cast(i, ti.f64)
+    gr = 1.0 - fr
+    it = i * ns
     s1 = ti.Vector([wheel_scr[v, WS_SIN, j] for j in ti.static(range(4))])   # kernels.modal_rail.wheel_sines
     c1 = ti.Vector([wheel_scr[v, WS_COS, j] for j in ti.static(range(4))])
     sk = s1
@@ -66,20 +49,25 @@ def shapes_at_wheels(v: ti.i32, atab: ti.template(), atab_flat: ti.template(), a
     z_head = ti.Vector([0.0, 0.0, 0.0, 0.0])
     z_foot = ti.Vector([0.0, 0.0, 0.0, 0.0])
     for c in range(ns):
-        for j in ti.static(range(4)):
-            for g in range(1 + n_foot_sets):    # a runtime loop: one copy per wheel
-                row = 0                         # g = 0: set 0 on the head; g = 1 + b: set b on the foot
-                s = 0
-                if g > 0:
-                    s = g - 1
-                    row = (s * n_layers + 1) * 2
-                p = shape_row(atab_flat, v, row * rs + it[j], ns, rs, c, fr[j], sk[j], ck[j])
-                u = aug_flat[v, (STATE_X * n_sets + s) * ns + c]
-                if g == 0:
-                    wpsi[v, j, c] = p
-                    z_head[j] = z_head[j] + p * u
-                else:
-                    z_foot[j] = z_foot[j] + p * u
+        for g in range(1 + n_foot_sets):        # g = 0: set 0 on the head; g = 1 + b: set b on the foot
+            s = 0
+            row = 0
+            if g > 0:
+                s = g - 1
+                row = (s * n_layers + 1) * 2
+            o = row * rs + c                    # A at table point i: o + i Ns; point i + 1: + Ns; B: + rs
+            a0 = ti.Vector([atab_flat[v, o + it[j]] for j in ti.static(range(4))])
+            a1 = ti.Vector([atab_flat[v, o + ns + it[j]] for j in ti.static(range(4))])
+            b0 = ti.Vector([atab_flat[v, o + rs + it[j]] for j in ti.static(range(4))])
+            b1 = ti.Vector([atab_flat[v, o + rs + ns + it[j]] for j in ti.static(range(4))])
+            p = sk * (a0 * gr + a1 * fr) + ck * (b0 * gr + b1 * fr)
+            uc = aug_flat[v, (STATE_X * n_sets + s) * ns + c]
+            if g == 0:
+                for j in ti.static(range(4)):
+                    wpsi[v, j, c] = p[j]
+                z_head += p * uc
+            else:
+                z_foot += p * uc
         sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
     for j in ti.static(range(4)):
         wheel_scr[v, WS_AUG_Z, j] = z_head[j]
