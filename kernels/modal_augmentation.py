@@ -96,6 +96,21 @@ def fold_augmentation(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), ap
 
 
 @ti.func
+def fold_augmentation_combined(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(),
+                               s: ti.i32, inv_norm: ti.f64, scratch: ti.template(), row: ti.i32, kx: ti.f64,
+                               kv: ti.f64):
+    """fold_augmentation of one linear combination kx u_c + kv u_c' (kernels.modal_rail.sleeper_values1);
+    scratch is the work rows' flat view [V, N_SCR Ns]."""
+    ox = aug_offset(aug, STATE_X, s)
+    ov = aug_offset(aug, STATE_V, s)
+    osl = aug_offset(aug, AP_SL, s)
+    ns = aug.shape[3]
+    for c in range(ns):
+        a = apar_flat[v, osl + c] * inv_norm
+        scratch[v, row * ns + c] = scratch[v, row * ns + c] + (a * (kx * aug_flat[v, ox + c] + kv * aug_flat[v, ov + c]))
+
+
+@ti.func
 def augmentation_accelerations(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(),
                                s: ti.i32, scratch: ti.template(), row_proj: ti.i32, wpsi: ti.template(),
                                wheel_scr: ti.template(), wheel_coupled: ti.template(), row_a: ti.i32):

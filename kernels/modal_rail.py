@@ -44,6 +44,25 @@ def fold_modes(v: ti.i32, rail: ti.template(), rail_flat: ti.template(), layer: 
 
 
 @ti.func
+def fold_modes_combined(v: ti.i32, rail: ti.template(), rail_flat: ti.template(), layer: ti.i32,
+                        fold_idx: ti.template(), fold_sign: ti.template(), scratch: ti.template(), row: ti.i32,
+                        kx: ti.f64, kv: ti.f64):
+    """g[k'] = sum over modes k folding onto k' of sign_k (kx q_k + kv q_k'): fold_modes of one linear
+    combination of displacement and velocity (sleeper_values1)."""
+    ns = scratch.shape[1] // N_SCR
+    nm = rail.shape[3]
+    ox = (STATE_X * rail.shape[2] + 2 * layer) * nm
+    ov = (STATE_V * rail.shape[2] + 2 * layer) * nm
+    for c in range(ns):
+        scratch[v, row * ns + c] = 0.0
+    for k in range(fold_idx.shape[0]):
+        c = fold_idx[k]
+        if c >= 0:
+            scratch[v, row * ns + c] = scratch[v, row * ns + c] + (fold_sign[k] * (kx * rail_flat[v, ox + k]
+                                                                                   + kv * rail_flat[v, ov + k]))
+
+
+@ti.func
 def level_dot(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: ti.i32, src: ti.i32, seg: ti.i32,
               n: ti.i32) -> ti.f64:
     """sum_m tab[row0 + m] x[seg + m], m < n, x the work row src (one row of a packed block)."""
@@ -254,6 +273,62 @@ def sleeper_values(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_pe
                 scratch[v, SCR_E_V * ns + n - 1] = ev
         for i in range(n):
             butterfly(scratch, v, row_w, row_wv, i, size, scale, scratch[v, SCR_E_D * ns + i], scratch[v, SCR_E_V * ns + i])
+
+
+@ti.func
+def sleeper_values1(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
+                    scratch: ti.template(), norm: ti.f64, row_g: ti.i32, row_w: ti.i32, fft: ti.template()):
+    """sleeper_values for one row: w(x_i) = norm sum_k' sl_sin[i, k'] g[k'] (the same recursive split,
+    one product instead of the displacement-and-velocity pair). Where only a linear combination of
+    the displacement and the velocity at the sleepers is needed (the pad force k_p w + c_p w' of a
+    rail without a discrete web), the caller folds that combination into g and runs one product."""
+    ns = scratch.shape[1] // N_SCR
+    for p in range(ns):
+        scratch[v, SCR_EO_D * ns + p] = scratch[v, row_g * ns + st_perm[p]]
+    nl = st_lv.shape[0]
+    base = nl - 1
+    size = st_lv[base, LV_SIZE]
+    seg = st_lv[base, LV_SEG]
+    n = (size + 1) // 2
+    no = size - n
+    scale = 1.0
+    if base == 0:
+        scale = norm
+    for i in range(n):
+        e = level_dot(st_tab, st_lv[base, LV_EVEN] + i * n, scratch, v, SCR_EO_D, seg, n)
+        o = level_dot(st_tab, st_lv[base, LV_ODD] + i * no, scratch, v, SCR_EO_D, seg + n, no)
+        scratch[v, row_w * ns + i] = scale * (e + o)
+        j = size - 1 - i
+        if j != i:
+            scratch[v, row_w * ns + j] = scale * (e - o)
+    for r in range(1, nl):
+        lvl = base - r
+        size = st_lv[lvl, LV_SIZE]
+        seg = st_lv[lvl, LV_SEG]
+        n = size // 2
+        scale = 1.0
+        if lvl == 0:
+            scale = norm
+        by_fft = 0
+        if ti.static(fft):
+            if st_lv[lvl, LV_FFT] >= 0:
+                by_fft = 1
+                even_block_fft(v, st_tab, st_lv, st_perm, lvl, scratch, SCR_EO_D, seg, SCR_E_D, 0)
+        if by_fft == 0:
+            off_e = st_lv[lvl, LV_EVEN]
+            for ip in range(n // 2):            # two rows of the even block per pass
+                i = 2 * ip
+                e0, e1 = level_dot_rows(st_tab, off_e + i * n, scratch, v, SCR_EO_D, seg, n)
+                scratch[v, SCR_E_D * ns + i] = e0
+                scratch[v, SCR_E_D * ns + i + 1] = e1
+            if n % 2 == 1:
+                scratch[v, SCR_E_D * ns + n - 1] = level_dot(st_tab, off_e + (n - 1) * n, scratch, v, SCR_EO_D, seg,
+                                                             n)
+        for i in range(n):                      # w_i = E_i + O_i, w_(size-1-i) = E_i - O_i in place
+            e = scratch[v, SCR_E_D * ns + i]
+            o = scratch[v, row_w * ns + i]
+            scratch[v, row_w * ns + i] = scale * (e + o)
+            scratch[v, row_w * ns + size - 1 - i] = scale * (e - o)
 
 
 @ti.func

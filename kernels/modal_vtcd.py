@@ -50,13 +50,15 @@ import taichi as ti
 from .contact import contact_force
 from .diagnostics import check_vehicle_state, step_samples
 from .integrator import zhai_predict
-from .layout import (DG_STATUS, SC_LS, SC_ETA_X0, SC_G, SC_NORM0, SC_NORM1, SC_SPEED, SC_WHEEL_DS,
+from .layout import (DG_STATUS, SC_CP, SC_KP, SC_LS, SC_ETA_X0, SC_G, SC_NORM0, SC_NORM1, SC_SPEED, SC_WHEEL_DS,
                      SCR_FOLD_D_H, SCR_FOLD_D_P, SCR_FOLD_V_H, SCR_FOLD_V_P, SCR_LOAD_H, SCR_LOAD_P,
                      SCR_PAD_F, SCR_PROJ_H, SCR_PROJ_P, SCR_W_H, SCR_W_P, SCR_WV_H, SCR_WV_P, STATE_A,
                      STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_AUG_A, WS_AUG_FOOT, WS_AUG_Z, WS_DELTA,
                      WS_FOOT_Z, WS_LOCAL, WS_LOCAL_REL, WS_P, WS_RAIL_A, WS_RAIL_Z, WS_X)
-from .modal_augmentation import augmentation_accelerations, fold_augmentation, shapes_at_wheels
-from .modal_rail import (fold_modes, modal_accelerations, project_loads, rail_at_wheels, sleeper_values,
+from .modal_augmentation import (augmentation_accelerations, fold_augmentation, fold_augmentation_combined,
+                                 shapes_at_wheels)
+from .modal_rail import (fold_modes, fold_modes_combined, modal_accelerations, project_loads, rail_at_wheels,
+                         sleeper_values, sleeper_values1,
                          wheel_sines)
 from .supports import support_forces
 from .vehicle import vehicle_accelerations
@@ -153,19 +155,31 @@ def build_kernels(settings: KernelSettings):
     def sheet_at_sleepers(v: ti.i32, sheet: ti.i32, norm0: ti.f64, norm_p: ti.f64, rail: ti.template(),
                           rail_flat: ti.template(), fold_idx: ti.template(), fold_sign: ti.template(), aug: ti.template(),
                           aug_flat: ti.template(), apar_flat: ti.template(), st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
-                          scratch: ti.template(), scratch_flat: ti.template()):
+                          scratch: ti.template(), scratch_flat: ti.template(), scal: ti.template()):
         """Displacement and velocity at the sleepers of one sheet: 0, the layer on the pads (its modes
         and its static-correction set sp); 1, the head of a discrete web (layer 0, set 0). The head's
-        scratch rows are the pad layer's + 2 (folds, values) and + 1 (loads, projections), kernels.layout."""
+        scratch rows are the pad layer's + 2 (folds, values) and + 1 (loads, projections), kernels.layout.
+        Without a discrete web only k_p w + c_p w' of the pad layer (kernels.supports): one product."""
         layer, s_set, norm = p, sp, norm_p
         if sheet == 1:
             layer, s_set, norm = 0, 0, norm0
-        row = 2 * sheet
-        fold_modes(v, rail, rail_flat, layer, fold_idx, fold_sign, scratch_flat, SCR_FOLD_D_P + row, SCR_FOLD_V_P + row)
-        if ti.static(corr):
-            fold_augmentation(v, aug, aug_flat, apar_flat, s_set, 1.0 / norm, scratch, SCR_FOLD_D_P + row, SCR_FOLD_V_P + row)
-        sleeper_values(v, st_tab, st_lv, st_perm, scratch_flat, norm, SCR_FOLD_D_P + row, SCR_FOLD_V_P + row,
-                       SCR_W_P + row, SCR_WV_P + row, fft)
+        if ti.static(discrete_web):             # the web needs w and w' of both sheets: the pair of products
+            row = 2 * sheet
+            fold_modes(v, rail, rail_flat, layer, fold_idx, fold_sign, scratch_flat, SCR_FOLD_D_P + row,
+                       SCR_FOLD_V_P + row)
+            if ti.static(corr):
+                fold_augmentation(v, aug, aug_flat, apar_flat, s_set, 1.0 / norm, scratch, SCR_FOLD_D_P + row,
+                                  SCR_FOLD_V_P + row)
+            sleeper_values(v, st_tab, st_lv, st_perm, scratch_flat, norm, SCR_FOLD_D_P + row, SCR_FOLD_V_P + row,
+                           SCR_W_P + row, SCR_WV_P + row, fft)
+        else:                                   # the pad force alone: k_p w + c_p w' by one product (SCR_W_P)
+            kp = scal[v, SC_KP]
+            cp = scal[v, SC_CP]
+            fold_modes_combined(v, rail, rail_flat, layer, fold_idx, fold_sign, scratch_flat, SCR_FOLD_D_P, kp, cp)
+            if ti.static(corr):
+                fold_augmentation_combined(v, aug, aug_flat, apar_flat, s_set, 1.0 / norm, scratch_flat, SCR_FOLD_D_P,
+                                           kp, cp)
+            sleeper_values1(v, st_tab, st_lv, st_perm, scratch_flat, norm, SCR_FOLD_D_P, SCR_W_P, fft)
 
     @ti.func
     def accelerations(v: ti.i32, t: ti.f64, veh: ti.template(), vpar: ti.template(), rail: ti.template(),
@@ -191,10 +205,10 @@ def build_kernels(settings: KernelSettings):
         if ti.static(discrete_web):
             for sheet in range(2):
                 sheet_at_sleepers(v, sheet, norm0, norm_p, rail, rail_flat, fold_idx, fold_sign, aug, aug_flat, apar_flat, st_tab, st_lv,
-                                  st_perm, scratch, scratch_flat)
+                                  st_perm, scratch, scratch_flat, scal)
         else:
             sheet_at_sleepers(v, 0, norm0, norm_p, rail, rail_flat, fold_idx, fold_sign, aug, aug_flat, apar_flat, st_tab, st_lv, st_perm,
-                              scratch, scratch_flat)
+                              scratch, scratch_flat, scal)
         support_forces(v, supp, supp_flat, scal, scratch, discrete_web)
         if ti.static(discrete_web):
             for sheet in range(2):

@@ -19,7 +19,8 @@ def support_forces(v: ti.i32, supp: ti.template(), supp_flat: ti.template(), sca
 
     supp [V, 4, 2, Ns], read and written through its flat view supp_flat [V, 8 Ns] (two indices
     per access: the four-index addresses were recomputed after every store); scratch [V, N_SCR, Ns]
-    holds rail displacement/velocity at sleepers."""
+    holds the rail's displacement and velocity at the sleepers (SCR_W_*, SCR_WV_*) with a discrete
+    web, else k_p w + c_p w' of the pad layer in SCR_W_P (one sleeper product, not two)."""
     ns = supp.shape[3]
     # flat offsets of (state row, layer): sleeper 0, ballast 1
     xs, vs0, as0 = (STATE_X * 2) * ns, (STATE_V * 2) * ns, (STATE_A * 2) * ns
@@ -34,7 +35,11 @@ def support_forces(v: ti.i32, supp: ti.template(), supp_flat: ti.template(), sca
         vs = supp_flat[v, vs0 + i]
         zb = supp_flat[v, xb + i]
         vb = supp_flat[v, vb0 + i]
-        fp = kp * (scratch[v, SCR_W_P, i] - zs) + cp * (scratch[v, SCR_WV_P, i] - vs)
+        fp = 0.0
+        if ti.static(discrete_web):
+            fp = kp * (scratch[v, SCR_W_P, i] - zs) + cp * (scratch[v, SCR_WV_P, i] - vs)
+        else:                                   # SCR_W_P holds k_p w + c_p w' (kernels.modal_vtcd)
+            fp = (scratch[v, SCR_W_P, i] - kp * zs) - cp * vs
         fb = kb * (zs - zb) + cb * (vs - vb)
         dz = 0.0
         dv = 0.0
