@@ -125,22 +125,24 @@ def projection_half(n: ti.i32, Ht: ti.types.ndarray(dtype=ti.f64, ndim=2), g: ti
 
 
 def split_kernels():
-    """The kernel's own sleeper_values and project_loads in a bare time loop."""
-    from kernels.layout import SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_LOAD_P, SCR_PROJ_P, SCR_W_P, SCR_WV_P
+    """The kernel's own sleeper_values (a pair: two rows, as the mirror split's pair) and
+    project_loads in a bare time loop, on the work rows' flat view [V, N_SCR Ns]."""
+    from kernels.layout import SCR_FOLD_H, SCR_FOLD_P, SCR_LOAD_P, SCR_PAD_W, SCR_PROJ_P, SCR_WEB_F
     from kernels.modal_rail import project_loads, sleeper_values
     F1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
     I1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
     I2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
-    F3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
+    F2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 
     @ti.kernel
-    def synth(n: ti.i32, tab: F1, lv: I2, perm: I1, scr: F3):
+    def synth(n: ti.i32, tab: F1, lv: I2, perm: I1, scr: F2):
         for v in range(scr.shape[0]):
             for _ in range(n):
-                sleeper_values(v, tab, lv, perm, scr, 1.0, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P, True)
+                sleeper_values(v, tab, lv, perm, scr, 1.0, SCR_FOLD_P, SCR_PAD_W, True)
+                sleeper_values(v, tab, lv, perm, scr, 1.0, SCR_FOLD_H, SCR_WEB_F, True)
 
     @ti.kernel
-    def proj(n: ti.i32, tab: F1, lv: I2, perm: I1, scr: F3):
+    def proj(n: ti.i32, tab: F1, lv: I2, perm: I1, scr: F2):
         for v in range(scr.shape[0]):
             for _ in range(n):
                 project_loads(v, tab, lv, perm, scr, SCR_LOAD_P, SCR_PROJ_P, True)
@@ -151,7 +153,7 @@ def split_rows() -> list[str]:
     """Section 3: the recursive split (even blocks direct, and by the FFT where the plan says so)
     against the mirror split, same process, in turn; the kernel's results checked against the
     plan's NumPy twin."""
-    from kernels.layout import N_SCR, SCR_FOLD_D_P, SCR_LOAD_P, SCR_PROJ_P, SCR_W_P
+    from kernels.layout import N_SCR, SCR_FOLD_P, SCR_LOAD_P, SCR_PAD_W, SCR_PROJ_P
     from workbench.engine.sleeper_transform import plan, projection, synthesis
     synth, proj = split_kernels()
     rng = np.random.default_rng(1)
@@ -169,12 +171,13 @@ def split_rows() -> list[str]:
         mirror = ns * ns // 2
         row = f"N_s = {ns:3d}  mirror: pair {t_half:6.2f} us, projection {t_phalf:6.2f} us, {mirror} multiply-adds"
         for label, p in (("split", plan(ns, fft=False)), ("split + FFT", plan(ns))):
-            t_s = best(lambda: synth(steps, p.table, p.levels, p.perm, scr)) / per * 1e6
-            t_p = best(lambda: proj(steps, p.table, p.levels, p.perm, scr)) / per * 1e6
+            flat = scr.reshape(V, -1)
+            t_s = best(lambda: synth(steps, p.table, p.levels, p.perm, flat)) / per * 1e6
+            t_p = best(lambda: proj(steps, p.table, p.levels, p.perm, flat)) / per * 1e6
             chk = scr.copy()
-            synth(1, p.table, p.levels, p.perm, chk)
-            proj(1, p.table, p.levels, p.perm, chk)
-            err = max(np.max(np.abs(chk[:, SCR_W_P] - synthesis(p, scr[:, SCR_FOLD_D_P]))),
+            synth(1, p.table, p.levels, p.perm, chk.reshape(V, -1))
+            proj(1, p.table, p.levels, p.perm, chk.reshape(V, -1))
+            err = max(np.max(np.abs(chk[:, SCR_PAD_W] - synthesis(p, scr[:, SCR_FOLD_P]))),
                       np.max(np.abs(chk[:, SCR_PROJ_P] - projection(p, scr[:, SCR_LOAD_P]))))
             row += (f"   {label}: pair {t_s:6.2f} us ({t_half / t_s:4.2f}x), projection {t_p:6.2f} us "
                     f"({t_phalf / t_p:4.2f}x), {p.multiply_adds} multiply-adds, |kernel - twin| {err:.0e}")

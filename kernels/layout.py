@@ -63,32 +63,27 @@ SC_LS = 23       # sleeper spacing, m (bay of the static-correction tables)
 SC_WHEEL_DS = 24 # rolled distance per wheel-table step (the table spans one revolution), m
 N_SC = 25
 
-# scratch [V, N_SCR, Ns]
-SCR_FOLD_D_P = 0   # folded displacement modal vector, pad layer
-SCR_FOLD_V_P = 1   # folded velocity, pad layer
-SCR_FOLD_D_H = 2   # folded displacement, head (discrete web)
-SCR_FOLD_V_H = 3   # folded velocity, head
-SCR_W_P = 4        # pad-layer displacement at sleepers, m (discrete web); without one k_p w + c_p w', N
-SCR_WV_P = 5       # pad-layer velocity at sleepers, m/s (discrete web)
-SCR_W_H = 6        # head displacement at sleepers, m
-SCR_WV_H = 7       # head velocity at sleepers, m/s
-SCR_LOAD_P = 8     # downward point load on the pad layer at sleepers, N
-SCR_LOAD_H = 9     # downward point load on the head at sleepers (discrete web), N
-SCR_PROJ_P = 10    # projection of SCR_LOAD_P on the folded sine columns, N
-SCR_PROJ_H = 11    # same for SCR_LOAD_H
-SCR_PAD_F = 12     # pad force (compression positive), N
-SCR_EO_D = 13      # work row: folded displacement in the sleeper transform's level order (kernels.modal_rail),
+# scratch [V, N_SCR, Ns] (the kernels read it through its flat view, row r at r Ns)
+SCR_FOLD_P = 0     # folded combination of the modal coordinates and their rates, pad layer
+                   # (kernels.modal_vtcd.sheet_at_sleepers: k_p q + c_p q', times the layer's normalisation)
+SCR_FOLD_H = 1     # the same for the discrete web's force (k_d, c_d; head minus foot)
+SCR_PAD_W = 2      # k_p w + c_p w' of the pad layer at the sleepers, N (its only use: the pad force)
+SCR_WEB_F = 3      # discrete web force k_d (w_h - w_f) + c_d (w_h' - w_f') at the sleepers, N
+SCR_LOAD_P = 4     # downward point load on the pad layer at sleepers, N
+SCR_LOAD_H = 5     # downward point load on the head at sleepers (discrete web), N
+SCR_PROJ_P = 6     # projection of SCR_LOAD_P on the folded sine columns, N
+SCR_PROJ_H = 7     # same for SCR_LOAD_H
+SCR_PAD_F = 8      # pad force (compression positive), N
+SCR_EO_D = 9       # work row: the folded combination in the sleeper transform's level order (kernels.modal_rail),
                    # then the load projection in that order
-SCR_EO_V = 14      # work row: the folded velocity in that order (SCR_EO_D + 1: kernels.modal_rail loops over both)
-SCR_SUM = 15       # work row: load_i + load_(N-1-i) of the current level of the projection, N
-SCR_DIFF = 16      # work row: load_i - load_(N-1-i), the next level's input, N
-SCR_FFT_RE = 17    # work rows of an even block run by the FFT (kernels.modal_rail.even_block_fft):
-SCR_FFT_IM = 18    #   real and imaginary parts after the pre-twiddles (input order),
-SCR_FFT_RE2 = 19   #   and after the base DFTs and the radix-2 stages
-SCR_FFT_IM2 = 20
-SCR_E_D = 21       # work row: an even block's result for the displacement (synthesis by the FFT), m
-SCR_E_V = 22       # ... for the velocity, m/s (SCR_E_D + 1)
-N_SCR = 23
+SCR_SUM = 10       # work row: load_i + load_(N-1-i) of the current level of the projection, N
+SCR_DIFF = 11      # work row: load_i - load_(N-1-i), the next level's input, N
+SCR_FFT_RE = 12    # work rows of an even block run by the FFT (kernels.modal_rail.even_block_fft):
+SCR_FFT_IM = 13    #   real and imaginary parts after the pre-twiddles (input order),
+SCR_FFT_RE2 = 14   #   and after the base DFTs and the radix-2 stages
+SCR_FFT_IM2 = 15
+SCR_E_D = 16       # work row: an even block's result (synthesis by the FFT)
+N_SCR = 17
 
 # sleeper transform plan (workbench.engine.sleeper_transform): st_lv [n_levels, N_LV] int32 columns
 LV_SIZE = 0        # size N_l of the level

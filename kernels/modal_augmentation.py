@@ -81,26 +81,13 @@ def aug_offset(aug: ti.template(), row: ti.i32, s: ti.i32) -> ti.i32:
 
 
 @ti.func
-def fold_augmentation(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(), s: ti.i32,
-                      inv_norm: ti.f64, scratch: ti.template(), row_d: ti.i32, row_v: ti.i32):
-    """Add the set's sleeper values a_c u_c (and rates) to the folded columns (divided by the layer's
-    mode normalisation, which kernels.modal_rail.sleeper_values multiplies back). aug, apar
-    read through their flat views (apar has aug's set and column axes)."""
-    ox = aug_offset(aug, STATE_X, s)
-    ov = aug_offset(aug, STATE_V, s)
-    osl = aug_offset(aug, AP_SL, s)
-    for c in range(aug.shape[3]):
-        a = apar_flat[v, osl + c] * inv_norm
-        scratch[v, row_d, c] = scratch[v, row_d, c] + (a * aug_flat[v, ox + c])
-        scratch[v, row_v, c] = scratch[v, row_v, c] + (a * aug_flat[v, ov + c])
-
-
-@ti.func
-def fold_augmentation_combined(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(),
+def fold_augmentation(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(),
                                s: ti.i32, inv_norm: ti.f64, scratch: ti.template(), row: ti.i32, kx: ti.f64,
                                kv: ti.f64):
-    """fold_augmentation of one linear combination kx u_c + kv u_c' (kernels.modal_rail.sleeper_values1);
-    scratch is the work rows' flat view [V, N_SCR Ns]."""
+    """Add the set's sleeper values a_c (kx u_c + kv u_c') times inv_norm to the folded columns (the
+    combination kernels.modal_rail.fold_modes folds; the layer's normalisation is in the modes'
+    coefficients, so inv_norm = 1 there); aug, apar through their flat views, scratch the work
+    rows' flat view [V, N_SCR Ns]."""
     ox = aug_offset(aug, STATE_X, s)
     ov = aug_offset(aug, STATE_V, s)
     osl = aug_offset(aug, AP_SL, s)

@@ -13,48 +13,27 @@ need not recompute from the array's strides after every store."""
 import taichi as ti
 
 from .layout import (N_SCR, LV_EVEN, LV_FFT, LV_FFT_BASE, LV_FFT_ORDER, LV_ODD, LV_SEG, LV_SIZE, RP_CQ, RP_KQQ, RP_KQR, RP_KRR, RP_MINV, SC_NORM0, SC_NORM1, SC_W_CFF, SC_W_CHF, SC_W_CHH,
-                     SC_W_KFF, SC_W_KHF, SC_W_KHH, SCR_DIFF, SCR_E_D, SCR_E_V, SCR_EO_D, SCR_EO_V, SCR_FFT_IM,
+                     SC_W_KFF, SC_W_KHF, SC_W_KHH, SCR_DIFF, SCR_E_D, SCR_EO_D, SCR_FFT_IM,
                      SCR_FFT_IM2, SCR_FFT_RE, SCR_FFT_RE2, SCR_SUM, STATE_A, STATE_V,
                      STATE_X, WS_COS, WS_FOOT_Z, WS_P, WS_RAIL_A, WS_SIN, WS_X)
 
 
-# sleeper_values runs the displacement and the velocity through one call site as rows + part
-if (SCR_EO_V, SCR_E_V) != (SCR_EO_D + 1, SCR_E_D + 1):
-    raise RuntimeError("kernels.layout: SCR_EO_V and SCR_E_V must follow SCR_EO_D and SCR_E_D")
 
 
 @ti.func
 def fold_modes(v: ti.i32, rail: ti.template(), rail_flat: ti.template(), layer: ti.i32, fold_idx: ti.template(),
-               fold_sign: ti.template(), scratch: ti.template(), row_d: ti.i32, row_v: ti.i32):
-    """g[k'] = sum over modes k folding onto k' of sign_k q_k (and the same for q_k'); the modes
-    read through rail's flat view (kernels.modal_vtcd)."""
+               fold_sign: ti.template(), scratch: ti.template(), row: ti.i32, kx: ti.f64, kv: ti.f64, clear: ti.i32):
+    """g[k'] (+)= sum over the modes k of one layer folding onto column k' of sign_k (kx q_k + kv q_k'):
+    the one linear combination of displacement and velocity at the sleepers that the supports
+    need, folded for sleeper_values; clear = 1 starts the work row from zero, 0 adds to it (a
+    combination of two layers). The modes through rail's flat view (kernels.modal_vtcd)."""
     ns = scratch.shape[1] // N_SCR
     nm = rail.shape[3]
     ox = (STATE_X * rail.shape[2] + 2 * layer) * nm
     ov = (STATE_V * rail.shape[2] + 2 * layer) * nm
-    for c in range(ns):
-        scratch[v, row_d * ns + c] = 0.0
-        scratch[v, row_v * ns + c] = 0.0
-    for k in range(fold_idx.shape[0]):
-        c = fold_idx[k]
-        if c >= 0:
-            s = fold_sign[k]
-            scratch[v, row_d * ns + c] = scratch[v, row_d * ns + c] + (s * rail_flat[v, ox + k])
-            scratch[v, row_v * ns + c] = scratch[v, row_v * ns + c] + (s * rail_flat[v, ov + k])
-
-
-@ti.func
-def fold_modes_combined(v: ti.i32, rail: ti.template(), rail_flat: ti.template(), layer: ti.i32,
-                        fold_idx: ti.template(), fold_sign: ti.template(), scratch: ti.template(), row: ti.i32,
-                        kx: ti.f64, kv: ti.f64):
-    """g[k'] = sum over modes k folding onto k' of sign_k (kx q_k + kv q_k'): fold_modes of one linear
-    combination of displacement and velocity (sleeper_values1)."""
-    ns = scratch.shape[1] // N_SCR
-    nm = rail.shape[3]
-    ox = (STATE_X * rail.shape[2] + 2 * layer) * nm
-    ov = (STATE_V * rail.shape[2] + 2 * layer) * nm
-    for c in range(ns):
-        scratch[v, row * ns + c] = 0.0
+    if clear == 1:
+        for c in range(ns):
+            scratch[v, row * ns + c] = 0.0
     for k in range(fold_idx.shape[0]):
         c = fold_idx[k]
         if c >= 0:
@@ -74,20 +53,6 @@ def level_dot(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: ti.i3
 
 
 @ti.func
-def level_dot2(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: ti.i32, seg: ti.i32, n: ti.i32):
-    """level_dot of one table row with the displacement and the velocity work rows (SCR_EO_D,
-    SCR_EO_V) in one pass: each table value is loaded once for both."""
-    ns = scratch.shape[1] // N_SCR
-    ad = 0.0
-    av = 0.0
-    for m in range(n):
-        t = tab[row0 + m]
-        ad += t * scratch[v, SCR_EO_D * ns + seg + m]
-        av += t * scratch[v, SCR_EO_V * ns + seg + m]
-    return ad, av
-
-
-@ti.func
 def level_dot_rows(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: ti.i32, src: ti.i32, seg: ti.i32,
                    n: ti.i32):
     """level_dot of two consecutive rows of an n-wide block (row0, row0 + n) in one pass: two
@@ -100,40 +65,6 @@ def level_dot_rows(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: 
         a0 += tab[row0 + m] * x
         a1 += tab[row0 + n + m] * x
     return a0, a1
-
-
-@ti.func
-def level_dot2_rows(tab: ti.template(), row0: ti.i32, scratch: ti.template(), v: ti.i32, seg: ti.i32, n: ti.i32):
-    """level_dot2 of two consecutive rows of an n-wide block: (d_0, v_0, d_1, v_1)."""
-    ns = scratch.shape[1] // N_SCR
-    d0 = 0.0
-    v0 = 0.0
-    d1 = 0.0
-    v1 = 0.0
-    for m in range(n):
-        t0 = tab[row0 + m]
-        t1 = tab[row0 + n + m]
-        gd = scratch[v, SCR_EO_D * ns + seg + m]
-        gv = scratch[v, SCR_EO_V * ns + seg + m]
-        d0 += t0 * gd
-        v0 += t0 * gv
-        d1 += t1 * gd
-        v1 += t1 * gv
-    return d0, v0, d1, v1
-
-
-@ti.func
-def butterfly(scratch: ti.template(), v: ti.i32, row_w: ti.i32, row_wv: ti.i32, i: ti.i32, size: ti.i32,
-              scale: ti.f64, ed: ti.f64, ev: ti.f64):
-    """w_i = E_i + O_i, w_(size-1-i) = E_i - O_i in place (O_i read from w_i: the level below's
-    result), displacement and velocity, times scale."""
-    ns = scratch.shape[1] // N_SCR
-    od = scratch[v, row_w * ns + i]
-    ov = scratch[v, row_wv * ns + i]
-    scratch[v, row_w * ns + i] = scale * (ed + od)
-    scratch[v, row_wv * ns + i] = scale * (ev + ov)
-    scratch[v, row_w * ns + size - 1 - i] = scale * (ed - od)
-    scratch[v, row_wv * ns + size - 1 - i] = scale * (ev - ov)
 
 
 @ti.func
@@ -208,80 +139,19 @@ def even_block_fft(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_pe
 
 @ti.func
 def sleeper_values(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
-                   scratch: ti.template(), norm: ti.f64, row_gd: ti.i32, row_gv: ti.i32, row_w: ti.i32,
-                   row_wv: ti.i32, fft: ti.template()):
-    """w(x_i) = norm sum_k' sl_sin[i, k'] g[k'] for displacement and velocity by the recursive split
-    of workbench.engine.sleeper_transform (plan: st_tab packed blocks, st_lv [n_levels, N_LV] levels,
-    st_perm [Ns + ...] work-row order): g is gathered into the work rows in level order; the base level's
-    mirror split (E_i +- O_i, direct odd block) fills w[0:N_b]; every level above doubles it in
-    place, w_i = E_i + O_i and w_(N-1-i) = E_i - O_i with O the level below's result (the odd
-    columns' half-size transform) and E the level's symmetric even block; the top applies norm.
-    fft (static): compile the FFT path of the even blocks in (only batches whose plan has an FFT
-    level need it; each inlined copy costs Taichi's per-process AST build time)."""
-    ns = scratch.shape[1] // N_SCR
-    for p in range(ns):
-        scratch[v, SCR_EO_D * ns + p] = scratch[v, row_gd * ns + st_perm[p]]
-        scratch[v, SCR_EO_V * ns + p] = scratch[v, row_gv * ns + st_perm[p]]
-    nl = st_lv.shape[0]
-    base = nl - 1
-    size = st_lv[base, LV_SIZE]
-    seg = st_lv[base, LV_SEG]
-    n = (size + 1) // 2
-    no = size - n
-    scale = 1.0
-    if base == 0:
-        scale = norm
-    for i in range(n):
-        re = st_lv[base, LV_EVEN] + i * n
-        ro = st_lv[base, LV_ODD] + i * no
-        ed, ev = level_dot2(st_tab, re, scratch, v, seg, n)
-        od, ov = level_dot2(st_tab, ro, scratch, v, seg + n, no)
-        scratch[v, row_w * ns + i] = scale * (ed + od)
-        scratch[v, row_wv * ns + i] = scale * (ev + ov)
-        j = size - 1 - i
-        if j != i:
-            scratch[v, row_w * ns + j] = scale * (ed - od)
-            scratch[v, row_wv * ns + j] = scale * (ev - ov)
-    for r in range(1, nl):
-        lvl = base - r
-        size = st_lv[lvl, LV_SIZE]
-        seg = st_lv[lvl, LV_SEG]
-        n = size // 2
-        scale = 1.0
-        if lvl == 0:
-            scale = norm
-        # the even block's result for displacement and velocity into SCR_E_D, SCR_E_V
-        by_fft = 0
-        if ti.static(fft):                      # (a static if: the FFT's code is built only when asked)
-            if st_lv[lvl, LV_FFT] >= 0:
-                by_fft = 1
-                for part in range(2):           # one call site: Taichi inlines every call (compile time)
-                    even_block_fft(v, st_tab, st_lv, st_perm, lvl, scratch, SCR_EO_D + part, seg, SCR_E_D + part,
-                                   0)
-        if by_fft == 0:
-            off_e = st_lv[lvl, LV_EVEN]
-            for ip in range(n // 2):            # two rows of the even block per pass
-                i = 2 * ip
-                d0, v0, d1, v1 = level_dot2_rows(st_tab, off_e + i * n, scratch, v, seg, n)
-                scratch[v, SCR_E_D * ns + i] = d0
-                scratch[v, SCR_E_V * ns + i] = v0
-                scratch[v, SCR_E_D * ns + i + 1] = d1
-                scratch[v, SCR_E_V * ns + i + 1] = v1
-            if n % 2 == 1:
-                ed, ev = level_dot2(st_tab, off_e + (n - 1) * n, scratch, v, seg, n)
-                scratch[v, SCR_E_D * ns + n - 1] = ed
-                scratch[v, SCR_E_V * ns + n - 1] = ev
-        for i in range(n):
-            butterfly(scratch, v, row_w, row_wv, i, size, scale, scratch[v, SCR_E_D * ns + i], scratch[v, SCR_E_V * ns + i])
-
-
-@ti.func
-def sleeper_values1(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
                     scratch: ti.template(), norm: ti.f64, row_g: ti.i32, row_w: ti.i32, fft: ti.template()):
-    """sleeper_values for one row: w(x_i) = norm sum_k' sl_sin[i, k'] g[k'] (the same recursive split,
-    one product instead of the displacement-and-velocity pair). Where only a linear combination of
-    the displacement and the velocity at the sleepers is needed (the pad force k_p w + c_p w' of a
-    rail without a discrete web), the caller folds that combination into g and runs one product."""
+    """w(x_i) = norm sum_k' sl_sin[i, k'] g[k'] for one work row by the recursive split of
+    workbench.engine.sleeper_transform (plan: st_tab packed blocks, st_lv [n_levels, N_LV] levels,
+    st_perm [Ns + ...] work-row order): g is gathered into the work row in level order; the base
+    level's mirror split (E_i +- O_i, direct odd block) fills w[0:N_b]; every level above doubles it
+    in place, w_i = E_i + O_i and w_(N-1-i) = E_i - O_i with O the level below's result (the odd
+    columns' half-size transform) and E the level's symmetric even block (two rows per pass, or by
+    the FFT); the top applies norm. The supports need only one linear combination of the rail's
+    displacement and velocity per sheet (the pad force k_p w + c_p w'; a discrete web's force
+    k_d (w_h - w_f) + c_d (w_h' - w_f')): the caller folds it into g and runs one product, not the
+    displacement-and-velocity pair. fft (static): compile the FFT path of the even blocks in (only
+    batches whose plan has an FFT level need it; each inlined copy costs Taichi's per-process AST
+    build time)."""
     ns = scratch.shape[1] // N_SCR
     for p in range(ns):
         scratch[v, SCR_EO_D * ns + p] = scratch[v, row_g * ns + st_perm[p]]

@@ -50,24 +50,20 @@ import taichi as ti
 from .contact import contact_force
 from .diagnostics import check_vehicle_state, step_samples
 from .integrator import zhai_predict
-from .layout import (DG_STATUS, SC_CP, SC_KP, SC_LS, SC_ETA_X0, SC_G, SC_NORM0, SC_NORM1, SC_SPEED, SC_WHEEL_DS,
-                     SCR_FOLD_D_H, SCR_FOLD_D_P, SCR_FOLD_V_H, SCR_FOLD_V_P, SCR_LOAD_H, SCR_LOAD_P,
-                     SCR_PAD_F, SCR_PROJ_H, SCR_PROJ_P, SCR_W_H, SCR_W_P, SCR_WV_H, SCR_WV_P, STATE_A,
-                     STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_AUG_A, WS_AUG_FOOT, WS_AUG_Z, WS_DELTA,
-                     WS_FOOT_Z, WS_LOCAL, WS_LOCAL_REL, WS_P, WS_RAIL_A, WS_RAIL_Z, WS_X)
-from .modal_augmentation import (augmentation_accelerations, fold_augmentation, fold_augmentation_combined,
-                                 shapes_at_wheels)
-from .modal_rail import (fold_modes, fold_modes_combined, modal_accelerations, project_loads, rail_at_wheels,
-                         sleeper_values, sleeper_values1,
+from .layout import (DG_STATUS, SC_CP, SC_ETA_X0, SC_G, SC_KP, SC_LS, SC_NORM0, SC_NORM1, SC_SPEED, SC_W_CD, SC_W_KD,
+                     SC_WHEEL_DS, SCR_FOLD_H, SCR_FOLD_P, SCR_LOAD_H, SCR_LOAD_P, SCR_PAD_F, SCR_PAD_W, SCR_PROJ_H,
+                     SCR_PROJ_P, SCR_WEB_F, STATE_A, STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_AUG_A,
+                     WS_AUG_FOOT, WS_AUG_Z, WS_DELTA, WS_FOOT_Z, WS_LOCAL, WS_LOCAL_REL, WS_P, WS_RAIL_A, WS_RAIL_Z, WS_X)
+from .modal_augmentation import augmentation_accelerations, fold_augmentation, shapes_at_wheels
+from .modal_rail import (fold_modes, modal_accelerations, project_loads, rail_at_wheels, sleeper_values,
                          wheel_sines)
 from .supports import support_forces
 from .vehicle import vehicle_accelerations
 
-# a discrete web's head sheet: its scratch rows sit at fixed offsets from the pad layer's
-# (build_kernels' sheet_at_sleepers and the projection loop index them as rows + 2 and + 1)
-if ((SCR_FOLD_D_H, SCR_FOLD_V_H, SCR_W_H, SCR_WV_H) != (SCR_FOLD_D_P + 2, SCR_FOLD_V_P + 2, SCR_W_P + 2, SCR_WV_P + 2)
-        or (SCR_LOAD_H, SCR_PROJ_H) != (SCR_LOAD_P + 1, SCR_PROJ_P + 1)):
-    raise RuntimeError("kernels.layout: the head sheet's scratch rows must follow the pad layer's (+2, +1)")
+# a discrete web's sheet: its scratch rows follow the pad layer's (build_kernels' sheet_at_sleepers
+# and the projection loop index them as the pad layer's rows + 1)
+if (SCR_FOLD_H, SCR_WEB_F, SCR_LOAD_H, SCR_PROJ_H) != (SCR_FOLD_P + 1, SCR_PAD_W + 1, SCR_LOAD_P + 1, SCR_PROJ_P + 1):
+    raise RuntimeError("kernels.layout: the web sheet's scratch rows must follow the pad layer's (+1)")
 
 F64_1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 F64_2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
@@ -154,32 +150,35 @@ def build_kernels(settings: KernelSettings):
     @ti.func
     def sheet_at_sleepers(v: ti.i32, sheet: ti.i32, norm0: ti.f64, norm_p: ti.f64, rail: ti.template(),
                           rail_flat: ti.template(), fold_idx: ti.template(), fold_sign: ti.template(), aug: ti.template(),
-                          aug_flat: ti.template(), apar_flat: ti.template(), st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
-                          scratch: ti.template(), scratch_flat: ti.template(), scal: ti.template()):
-        """Displacement and velocity at the sleepers of one sheet: 0, the layer on the pads (its modes
-        and its static-correction set sp); 1, the head of a discrete web (layer 0, set 0). The head's
-        scratch rows are the pad layer's + 2 (folds, values) and + 1 (loads, projections), kernels.layout.
-        Without a discrete web only k_p w + c_p w' of the pad layer (kernels.supports): one product."""
-        layer, s_set, norm = p, sp, norm_p
+                          aug_flat: ti.template(), apar_flat: ti.template(), st_tab: ti.template(), st_lv: ti.template(),
+                          st_perm: ti.template(), scratch_flat: ti.template(), scal: ti.template()):
+        """The one combination of the rail's displacement and velocity at the sleepers that the
+        supports need, by one sleeper product (kernels.modal_rail.sleeper_values; modes folded with
+        their layer's normalisation, static corrections with their sleeper coefficients): sheet 0,
+        k_p w + c_p w' of the layer on the pads (its modes and its static-correction set sp) into
+        SCR_PAD_W; sheet 1 (a discrete web), the web force k_d (w_h - w_f) + c_d (w_h' - w_f') of the
+        head (layer 0, set 0) against the foot (the pad layer) into SCR_WEB_F (= SCR_PAD_W + 1;
+        kernels.supports). A runtime loop over the sheet's one or two terms: one copy of the folds."""
+        kx = scal[v, SC_KP]
+        kv = scal[v, SC_CP]
+        n_terms = 1
         if sheet == 1:
-            layer, s_set, norm = 0, 0, norm0
-        if ti.static(discrete_web):             # the web needs w and w' of both sheets: the pair of products
-            row = 2 * sheet
-            fold_modes(v, rail, rail_flat, layer, fold_idx, fold_sign, scratch_flat, SCR_FOLD_D_P + row,
-                       SCR_FOLD_V_P + row)
+            kx = scal[v, SC_W_KD]
+            kv = scal[v, SC_W_CD]
+            n_terms = 2
+        row = SCR_FOLD_P + sheet
+        for term in range(n_terms):
+            layer, s_set, norm, sgn = p, sp, norm_p, 1.0      # the pad layer (sheet 0; sheet 1's foot, subtracted)
+            if sheet == 1:
+                sgn = -1.0
+                if term == 0:
+                    layer, s_set, norm, sgn = 0, 0, norm0, 1.0
+            fold_modes(v, rail, rail_flat, layer, fold_idx, fold_sign, scratch_flat, row, sgn * kx * norm,
+                                sgn * kv * norm, 1 if term == 0 else 0)
             if ti.static(corr):
-                fold_augmentation(v, aug, aug_flat, apar_flat, s_set, 1.0 / norm, scratch, SCR_FOLD_D_P + row,
-                                  SCR_FOLD_V_P + row)
-            sleeper_values(v, st_tab, st_lv, st_perm, scratch_flat, norm, SCR_FOLD_D_P + row, SCR_FOLD_V_P + row,
-                           SCR_W_P + row, SCR_WV_P + row, fft)
-        else:                                   # the pad force alone: k_p w + c_p w' by one product (SCR_W_P)
-            kp = scal[v, SC_KP]
-            cp = scal[v, SC_CP]
-            fold_modes_combined(v, rail, rail_flat, layer, fold_idx, fold_sign, scratch_flat, SCR_FOLD_D_P, kp, cp)
-            if ti.static(corr):
-                fold_augmentation_combined(v, aug, aug_flat, apar_flat, s_set, 1.0 / norm, scratch_flat, SCR_FOLD_D_P,
-                                           kp, cp)
-            sleeper_values1(v, st_tab, st_lv, st_perm, scratch_flat, norm, SCR_FOLD_D_P, SCR_W_P, fft)
+                fold_augmentation(v, aug, aug_flat, apar_flat, s_set, 1.0, scratch_flat, row, sgn * kx,
+                                           sgn * kv)
+        sleeper_values(v, st_tab, st_lv, st_perm, scratch_flat, 1.0, row, SCR_PAD_W + sheet, fft)
 
     @ti.func
     def accelerations(v: ti.i32, t: ti.f64, veh: ti.template(), vpar: ti.template(), rail: ti.template(),
@@ -204,11 +203,11 @@ def build_kernels(settings: KernelSettings):
         # a discrete web's head is a second sheet, looped at run time (one copy of the products' code)
         if ti.static(discrete_web):
             for sheet in range(2):
-                sheet_at_sleepers(v, sheet, norm0, norm_p, rail, rail_flat, fold_idx, fold_sign, aug, aug_flat, apar_flat, st_tab, st_lv,
-                                  st_perm, scratch, scratch_flat, scal)
+                sheet_at_sleepers(v, sheet, norm0, norm_p, rail, rail_flat, fold_idx, fold_sign, aug, aug_flat, apar_flat,
+                                  st_tab, st_lv, st_perm, scratch_flat, scal)
         else:
-            sheet_at_sleepers(v, 0, norm0, norm_p, rail, rail_flat, fold_idx, fold_sign, aug, aug_flat, apar_flat, st_tab, st_lv, st_perm,
-                              scratch, scratch_flat, scal)
+            sheet_at_sleepers(v, 0, norm0, norm_p, rail, rail_flat, fold_idx, fold_sign, aug, aug_flat, apar_flat, st_tab,
+                              st_lv, st_perm, scratch_flat, scal)
         support_forces(v, supp, supp_flat, scal, scratch, discrete_web)
         if ti.static(discrete_web):
             for sheet in range(2):

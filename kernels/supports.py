@@ -4,8 +4,8 @@ shear springs/dampers between neighbouring ballast blocks. Fixed layers have 1/m
 import taichi as ti
 
 from .layout import (SC_CB, SC_CF, SC_CP, SC_CSH, SC_KB, SC_KF, SC_KP, SC_KSH, SC_MB_INV, SC_MS_INV,
-                     SC_W_CD, SC_W_KD, SCR_LOAD_H, SCR_LOAD_P, SCR_PAD_F, SCR_W_H, SCR_W_P, SCR_WV_H,
-                     SCR_WV_P, STATE_A, STATE_V, STATE_X)
+                     SCR_LOAD_H, SCR_LOAD_P, SCR_PAD_F, SCR_PAD_W, SCR_WEB_F, STATE_A,
+                     STATE_V, STATE_X)
 
 
 @ti.func
@@ -19,8 +19,9 @@ def support_forces(v: ti.i32, supp: ti.template(), supp_flat: ti.template(), sca
 
     supp [V, 4, 2, Ns], read and written through its flat view supp_flat [V, 8 Ns] (two indices
     per access: the four-index addresses were recomputed after every store); scratch [V, N_SCR, Ns]
-    holds the rail's displacement and velocity at the sleepers (SCR_W_*, SCR_WV_*) with a discrete
-    web, else k_p w + c_p w' of the pad layer in SCR_W_P (one sleeper product, not two)."""
+    holds the combinations of the rail's displacement and velocity at the sleepers that the forces
+    need, each from one sleeper product (kernels.modal_vtcd.sheet_at_sleepers): k_p w + c_p w' of the
+    pad layer in SCR_PAD_W, the web force of a discrete web in SCR_WEB_F."""
     ns = supp.shape[3]
     # flat offsets of (state row, layer): sleeper 0, ballast 1
     xs, vs0, as0 = (STATE_X * 2) * ns, (STATE_V * 2) * ns, (STATE_A * 2) * ns
@@ -29,17 +30,12 @@ def support_forces(v: ti.i32, supp: ti.template(), supp_flat: ti.template(), sca
     kp, cp, kb, cb = scal[v, SC_KP], scal[v, SC_CP], scal[v, SC_KB], scal[v, SC_CB]
     ksh, csh, kf, cf = scal[v, SC_KSH], scal[v, SC_CSH], scal[v, SC_KF], scal[v, SC_CF]
     ms_inv, mb_inv = scal[v, SC_MS_INV], scal[v, SC_MB_INV]
-    kd, cd = scal[v, SC_W_KD], scal[v, SC_W_CD]
     for i in range(ns):
         zs = supp_flat[v, xs + i]
         vs = supp_flat[v, vs0 + i]
         zb = supp_flat[v, xb + i]
         vb = supp_flat[v, vb0 + i]
-        fp = 0.0
-        if ti.static(discrete_web):
-            fp = kp * (scratch[v, SCR_W_P, i] - zs) + cp * (scratch[v, SCR_WV_P, i] - vs)
-        else:                                   # SCR_W_P holds k_p w + c_p w' (kernels.modal_vtcd)
-            fp = (scratch[v, SCR_W_P, i] - kp * zs) - cp * vs
+        fp = (scratch[v, SCR_PAD_W, i] - kp * zs) - cp * vs    # k_p w + c_p w' (kernels.modal_vtcd)
         fb = kb * (zs - zb) + cb * (vs - vb)
         dz = 0.0
         dv = 0.0
@@ -56,8 +52,7 @@ def support_forces(v: ti.i32, supp: ti.template(), supp_flat: ti.template(), sca
         scratch[v, SCR_PAD_F, i] = fp
         load_p = -fp
         if ti.static(discrete_web):
-            fw = kd * (scratch[v, SCR_W_H, i] - scratch[v, SCR_W_P, i]) \
-                + cd * (scratch[v, SCR_WV_H, i] - scratch[v, SCR_WV_P, i])
+            fw = scratch[v, SCR_WEB_F, i]           # k_d (w_h - w_f) + c_d (w_h' - w_f'), one product
             load_p += fw
             scratch[v, SCR_LOAD_H, i] = -fw
         scratch[v, SCR_LOAD_P, i] = load_p

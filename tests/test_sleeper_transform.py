@@ -92,40 +92,39 @@ def test_plan_refuses_an_empty_track():
 
 @functools.cache
 def _kernels():
-    """The kernel's sleeper_values and project_loads on a [V, N_SCR, N] scratch array seen flat,
-    [V, N_SCR N] (the kernel's scratch_flat)."""
+    """The kernel's sleeper_values (on two rows) and project_loads on a [V, N_SCR, N] scratch array
+    seen flat, [V, N_SCR N] (the kernel's scratch_flat)."""
     import taichi as ti
 
-    from kernels.layout import SCR_FOLD_D_H, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_LOAD_P, SCR_PROJ_P, SCR_W_H, SCR_W_P, SCR_WV_P
-    from kernels.modal_rail import project_loads, sleeper_values, sleeper_values1
+    from kernels.layout import SCR_FOLD_H, SCR_FOLD_P, SCR_LOAD_P, SCR_PAD_W, SCR_PROJ_P, SCR_WEB_F
+    from kernels.modal_rail import project_loads, sleeper_values
 
     @ti.kernel
     def run(tab: ti.types.ndarray(dtype=ti.f64, ndim=1), lv: ti.types.ndarray(dtype=ti.i32, ndim=2),
             perm: ti.types.ndarray(dtype=ti.i32, ndim=1), scr: ti.types.ndarray(dtype=ti.f64, ndim=2),
             norm: ti.f64):
         for v in range(scr.shape[0]):
-            sleeper_values(v, tab, lv, perm, scr, norm, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_W_P, SCR_WV_P, True)
-            sleeper_values1(v, tab, lv, perm, scr, norm, SCR_FOLD_D_H, SCR_W_H, True)
+            sleeper_values(v, tab, lv, perm, scr, norm, SCR_FOLD_P, SCR_PAD_W, True)
+            sleeper_values(v, tab, lv, perm, scr, norm, SCR_FOLD_H, SCR_WEB_F, True)
             project_loads(v, tab, lv, perm, scr, SCR_LOAD_P, SCR_PROJ_P, True)
     return run
 
 
 @pytest.mark.parametrize("n", [9, 32, 45, 64, 96, 100, 128, 200, 400])
 def test_kernel_functions_equal_the_full_table(taichi_cpu, n):
-    """kernels.modal_rail.sleeper_values (displacement and velocity, times the normalisation), its
-    one-row form sleeper_values1 (the pad force's k_p w + c_p w' of a rail without a discrete web)
-    and project_loads, run in a Taichi kernel on random rows, equal the full table's products within
-    1e-13 of the terms' magnitudes — FFT levels included (32 and up, divisible by 8)."""
-    from kernels.layout import (N_SCR, SCR_FOLD_D_H, SCR_FOLD_D_P, SCR_FOLD_V_P, SCR_LOAD_P, SCR_PROJ_P, SCR_W_H,
-                                SCR_W_P, SCR_WV_P)
+    """kernels.modal_rail.sleeper_values (times the normalisation; twice, on two work rows, as a
+    discrete web's two sheets run it) and project_loads, run in a Taichi kernel on random rows,
+    equal the full table's products within 1e-13 of the terms' magnitudes — FFT levels included
+    (32 and up, divisible by 8)."""
+    from kernels.layout import N_SCR, SCR_FOLD_H, SCR_FOLD_P, SCR_LOAD_P, SCR_PAD_W, SCR_PROJ_P, SCR_WEB_F
     rng = np.random.default_rng(100 + n)
     scr = rng.standard_normal((2, N_SCR, n))
     start = scr.copy()
     p = plan(n)
     _kernels()(p.table, p.levels, p.perm, scr.reshape(scr.shape[0], -1), 0.7)   # a view: scr is updated
     T = full_table(n)
-    for row_in, row_out, M, norm in ((SCR_FOLD_D_P, SCR_W_P, T, 0.7), (SCR_FOLD_V_P, SCR_WV_P, T, 0.7),
-                                      (SCR_FOLD_D_H, SCR_W_H, T, 0.7), (SCR_LOAD_P, SCR_PROJ_P, T.T, 1.0)):
+    for row_in, row_out, M, norm in ((SCR_FOLD_P, SCR_PAD_W, T, 0.7), (SCR_FOLD_H, SCR_WEB_F, T, 0.7),
+                                      (SCR_LOAD_P, SCR_PROJ_P, T.T, 1.0)):
         want = norm * start[:, row_in] @ M.T
         scale = norm * (np.abs(start[:, row_in]) @ np.abs(M.T)).max()
         assert np.max(np.abs(scr[:, row_out] - want)) < 1e-13 * scale, (n, row_out)
