@@ -81,9 +81,8 @@ def aug_offset(aug: ti.template(), row: ti.i32, s: ti.i32) -> ti.i32:
 
 
 @ti.func
-def fold_augmentation(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(),
-                               s: ti.i32, inv_norm: ti.f64, scratch: ti.template(), row: ti.i32, kx: ti.f64,
-                               kv: ti.f64):
+def fold_augmentation(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(), s: ti.i32,
+                      inv_norm: ti.f64, scratch: ti.template(), row: ti.i32, kx: ti.f64, kv: ti.f64):
     """Add the set's sleeper values a_c (kx u_c + kv u_c') times inv_norm to the folded columns (the
     combination kernels.modal_rail.fold_modes folds; the layer's normalisation is in the modes'
     coefficients, so inv_norm = 1 there); aug, apar through their flat views, scratch the work

@@ -139,7 +139,7 @@ def even_block_fft(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_pe
 
 @ti.func
 def sleeper_values(v: ti.i32, st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
-                    scratch: ti.template(), norm: ti.f64, row_g: ti.i32, row_w: ti.i32, fft: ti.template()):
+                   scratch: ti.template(), norm: ti.f64, row_g: ti.i32, row_w: ti.i32, fft: ti.template()):
     """w(x_i) = norm sum_k' sl_sin[i, k'] g[k'] for one work row by the recursive split of
     workbench.engine.sleeper_transform (plan: st_tab packed blocks, st_lv [n_levels, N_LV] levels,
     st_perm [Ns + ...] work-row order): g is gathered into the work row in level order; the base

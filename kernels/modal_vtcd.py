@@ -174,10 +174,9 @@ def build_kernels(settings: KernelSettings):
                 if term == 0:
                     layer, s_set, norm, sgn = 0, 0, norm0, 1.0
             fold_modes(v, rail, rail_flat, layer, fold_idx, fold_sign, scratch_flat, row, sgn * kx * norm,
-                                sgn * kv * norm, 1 if term == 0 else 0)
+                       sgn * kv * norm, 1 if term == 0 else 0)
             if ti.static(corr):
-                fold_augmentation(v, aug, aug_flat, apar_flat, s_set, 1.0, scratch_flat, row, sgn * kx,
-                                           sgn * kv)
+                fold_augmentation(v, aug, aug_flat, apar_flat, s_set, 1.0, scratch_flat, row, sgn * kx, sgn * kv)
         sleeper_values(v, st_tab, st_lv, st_perm, scratch_flat, 1.0, row, SCR_PAD_W + sheet, fft)
 
     @ti.func
