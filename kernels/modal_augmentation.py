@@ -8,8 +8,9 @@ At the sleepers the shapes add a_c u_c to the folded sine columns, so the sleepe
 shared with the modes.
 
 aug [V, 4, n_sets, Ns] (STATE_* rows, m kg^1/2); apar [V, N_AP, n_sets, Ns];
-atab [V, n_sets * n_layers * 2, n_tab + 1, Ns] (1/sqrt(kg); atab_flat its [V, -1] view); wpsi [V, 4, Ns] shapes of set 0 on the
-head at the four wheels (1/sqrt(kg)), recomputed every step (the foot's shapes are summed, not stored).
+atab [V, n_sets * n_layers * 2, n_tab + 1, Ns] (1/sqrt(kg); atab_flat its [V, -1] view); wpsi
+[V, 4, Ns] shapes of set 0 on the head at the four wheels (1/sqrt(kg)), recomputed every step (the
+foot's shapes are summed, not stored).
 """
 
 import taichi as ti
@@ -93,7 +94,8 @@ def fold_augmentation(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), ap
     ns = aug.shape[3]
     for c in range(ns):
         a = apar_flat[v, osl + c] * inv_norm
-        scratch[v, row * ns + c] = scratch[v, row * ns + c] + (a * (kx * aug_flat[v, ox + c] + kv * aug_flat[v, ov + c]))
+        scratch[v, row * ns + c] = scratch[v, row * ns + c] \
+            + (a * (kx * aug_flat[v, ox + c] + kv * aug_flat[v, ov + c]))
 
 
 @ti.func

@@ -335,7 +335,8 @@ def modal_accelerations(v: ti.i32, rail: ti.template(), rail_flat: ti.template()
             q = qs[l]
             r = rail_flat[v, (STATE_X * nc + 2 * l + 1) * nm + k]
             k_qr = rpar_flat[v, (RP_KQR * nlr + l) * nm + k]
-            f = -rpar_flat[v, (RP_KQQ * nlr + l) * nm + k] * q - k_qr * r - rpar_flat[v, (RP_CQ * nlr + l) * nm + k] * vs[l]
+            f = -rpar_flat[v, (RP_KQQ * nlr + l) * nm + k] * q - k_qr * r \
+                - rpar_flat[v, (RP_CQ * nlr + l) * nm + k] * vs[l]
             if ti.static(l == 0):
                 f += q_contact + q_sleeper_h
             if ti.static(l == n_layers - 1):
@@ -347,7 +348,8 @@ def modal_accelerations(v: ti.i32, rail: ti.template(), rail_flat: ti.template()
                     f += w_khf * qs[0] - w_kff * qs[1] + w_chf * vs[0] - w_cff * vs[1]
             a = f * rpar_flat[v, (RP_MINV * nlr + l) * nm + k]
             rail_flat[v, (STATE_A * nc + 2 * l) * nm + k] = a
-            rail_flat[v, (STATE_A * nc + 2 * l + 1) * nm + k] = -k_qr * q - rpar_flat[v, (RP_KRR * nlr + l) * nm + k] * r
+            rail_flat[v, (STATE_A * nc + 2 * l + 1) * nm + k] = \
+                -k_qr * q - rpar_flat[v, (RP_KRR * nlr + l) * nm + k] * r
             if ti.static(l == 0):
                 acc_head += s_k * a
             if ti.static(l == 1):

@@ -149,9 +149,10 @@ def build_kernels(settings: KernelSettings):
 
     @ti.func
     def sheet_at_sleepers(v: ti.i32, sheet: ti.i32, norm0: ti.f64, norm_p: ti.f64, rail: ti.template(),
-                          rail_flat: ti.template(), fold_idx: ti.template(), fold_sign: ti.template(), aug: ti.template(),
-                          aug_flat: ti.template(), apar_flat: ti.template(), st_tab: ti.template(), st_lv: ti.template(),
-                          st_perm: ti.template(), scratch_flat: ti.template(), scal: ti.template()):
+                          rail_flat: ti.template(), fold_idx: ti.template(), fold_sign: ti.template(),
+                          aug: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(), st_tab: ti.template(),
+                          st_lv: ti.template(), st_perm: ti.template(), scratch_flat: ti.template(),
+                          scal: ti.template()):
         """The one combination of the rail's displacement and velocity at the sleepers that the
         supports need, by one sleeper product (kernels.modal_rail.sleeper_values; modes folded with
         their layer's normalisation, static corrections with their sleeper coefficients): sheet 0,
@@ -185,7 +186,8 @@ def build_kernels(settings: KernelSettings):
                       st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(), fold_idx: ti.template(),
                       fold_sign: ti.template(), eta_r: ti.template(), eta_w: ti.template(),
                       scratch: ti.template(), wheel_scr: ti.template(), aug: ti.template(), aug_flat: ti.template(),
-                      apar_flat: ti.template(), atab: ti.template(), atab_flat: ti.template(), cres: ti.template(), crel: ti.template(),
+                      apar_flat: ti.template(), atab: ti.template(), atab_flat: ti.template(), cres: ti.template(),
+                      crel: ti.template(),
                       wpsi: ti.template(), rail_flat: ti.template(), rpar_flat: ti.template(), supp_flat: ti.template(),
                       scratch_flat: ti.template(), L: ti.f64, dx: ti.f64):
         speed = scal[v, SC_SPEED]
@@ -239,9 +241,11 @@ def build_kernels(settings: KernelSettings):
         modal_accelerations(v, rail, rail_flat, rpar_flat, scal, scratch_flat, fold_idx, fold_sign, wheel_scr, n_layers,
                             continuous_web, discrete_web, SCR_PROJ_P, SCR_PROJ_H)
         if ti.static(corr):
-            augmentation_accelerations(v, aug, aug_flat, apar_flat, sp, scratch, SCR_PROJ_P, wpsi, wheel_scr, sp == 0, STATE_A)
+            augmentation_accelerations(v, aug, aug_flat, apar_flat, sp, scratch, SCR_PROJ_P, wpsi, wheel_scr, sp == 0,
+                                       STATE_A)
             if ti.static(discrete_web):
-                augmentation_accelerations(v, aug, aug_flat, apar_flat, 0, scratch, SCR_PROJ_H, wpsi, wheel_scr, True, STATE_A)
+                augmentation_accelerations(v, aug, aug_flat, apar_flat, 0, scratch, SCR_PROJ_H, wpsi, wheel_scr, True,
+                                           STATE_A)
         vehicle_accelerations(v, veh, vpar, wheel_scr)
 
     @ti.func
@@ -321,7 +325,8 @@ def build_kernels(settings: KernelSettings):
                 eta_r: F64_2, eta_w: F64_3, scratch: F64_3, wheel_scr: F64_3, diag: I32_2,
                 o_force: F64_3, o_veh: F64_4, o_wr: F64_4, o_obs: F64_5, o_pad: F64_3,
                 aug: F64_4, atab: F64_4, cres: F64_2, crel: F64_2, wpsi: F64_3, obs_psi: F64_4,
-                rail_flat: F64_2, supp_flat: F64_2, aug_flat: F64_2, atab_flat: F64_2, rpar_flat: F64_2, apar_flat: F64_2, scratch_flat: F64_2, L: ti.f64, dx: ti.f64):
+                rail_flat: F64_2, supp_flat: F64_2, aug_flat: F64_2, atab_flat: F64_2, rpar_flat: F64_2,
+                apar_flat: F64_2, scratch_flat: F64_2, L: ti.f64, dx: ti.f64):
         """Steps n0+1 .. n0+count for every variant still running; outputs accumulate (zeroed
         arrays): instantaneous every decim steps, or the centred box average (out_mean = 1).
         Step 0 (n0 = -1) is the start: accelerations at t = 0, Zhai's A_{-1} = A_0, sample 0.
