@@ -15,14 +15,14 @@ foot's shapes are summed, not stored).
 
 import taichi as ti
 
-from .layout import (AP_C, AP_SL, AP_W2, SC_LS, STATE_V, STATE_X, WS_AUG_A, WS_AUG_FOOT, WS_AUG_Z, WS_COS, WS_P,
+from .layout import (AP_C, AP_SL, AP_W2, N_SCR, SC_LS, STATE_V, STATE_X, WS_AUG_A, WS_AUG_FOOT, WS_AUG_Z, WS_COS, WS_P,
                      WS_SIN, WS_X)
 
 
 @ti.func
-def shapes_at_wheels(v: ti.i32, atab: ti.template(), atab_flat: ti.template(), aug: ti.template(),
-                     aug_flat: ti.template(), scal: ti.template(), wheel_scr: ti.template(), wpsi: ti.template(),
-                     n_layers: ti.template(), n_foot_sets: ti.template()):
+def shapes_at_wheels(v: ti.i32, atab: ti.template(), atab_flat: ti.template(), aug_flat: ti.template(),
+                     scal: ti.template(), wheel_scr: ti.template(), wpsi: ti.template(), n_layers: ti.template(),
+                     n_foot_sets: ti.template(), n_sets: ti.template()):
     """wpsi[v, j, c] = psi_c(x_wj) of set 0 on the head (table rows 0, 1), the static-correction
     displacement under each wheel, sum_c psi_c(x_wj) u_c, to wheel_scr WS_AUG_Z and, for the
     outputs of a double beam, the same sums of the n_foot_sets sets' foot shapes (rows
@@ -35,7 +35,6 @@ def shapes_at_wheels(v: ti.i32, atab: ti.template(), atab_flat: ti.template(), a
     ns = wpsi.shape[2]
     n_tab = atab.shape[2] - 1
     rs = (n_tab + 1) * ns                   # one table (A or B of one layer and set), flat
-    n_sets = aug.shape[2]
     # bay positions xi = x / l_s mod 1 on n_tab intervals: table point i (as an offset i Ns) and fraction
     u = ti.Vector([wheel_scr[v, WS_X, j] for j in ti.static(range(4))]) / scal[v, SC_LS]
     u = (u - ti.floor(u)) * n_tab
@@ -76,22 +75,23 @@ def shapes_at_wheels(v: ti.i32, atab: ti.template(), atab_flat: ti.template(), a
 
 
 @ti.func
-def aug_offset(aug: ti.template(), row: ti.i32, s: ti.i32) -> ti.i32:
-    """Offset of set s's row (STATE_* of aug, or AP_* of apar) in the array's flat [V, -1] view."""
-    return (row * aug.shape[2] + s) * aug.shape[3]
+def aug_offset(n_sets: ti.template(), ns: ti.i32, row: ti.i32, s: ti.i32) -> ti.i32:
+    """Offset of set s's row (STATE_* of aug, or AP_* of apar: both [V, rows, n_sets, Ns]) in the
+    array's flat [V, -1] view."""
+    return (row * n_sets + s) * ns
 
 
 @ti.func
-def fold_augmentation(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(), s: ti.i32,
-                      inv_norm: ti.f64, scratch: ti.template(), row: ti.i32, kx: ti.f64, kv: ti.f64):
+def fold_augmentation(v: ti.i32, aug_flat: ti.template(), apar_flat: ti.template(), s: ti.i32, inv_norm: ti.f64,
+                      scratch: ti.template(), row: ti.i32, kx: ti.f64, kv: ti.f64, n_sets: ti.template()):
     """Add the set's sleeper values a_c (kx u_c + kv u_c') times inv_norm to the folded columns (the
     combination kernels.modal_rail.fold_modes folds; the layer's normalisation is in the modes'
     coefficients, so inv_norm = 1 there); aug, apar through their flat views, scratch the work
     rows' flat view [V, N_SCR Ns]."""
-    ox = aug_offset(aug, STATE_X, s)
-    ov = aug_offset(aug, STATE_V, s)
-    osl = aug_offset(aug, AP_SL, s)
-    ns = aug.shape[3]
+    ns = scratch.shape[1] // N_SCR
+    ox = aug_offset(n_sets, ns, STATE_X, s)
+    ov = aug_offset(n_sets, ns, STATE_V, s)
+    osl = aug_offset(n_sets, ns, AP_SL, s)
     for c in range(ns):
         a = apar_flat[v, osl + c] * inv_norm
         scratch[v, row * ns + c] = scratch[v, row * ns + c] \
@@ -99,23 +99,25 @@ def fold_augmentation(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), ap
 
 
 @ti.func
-def augmentation_accelerations(v: ti.i32, aug: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(),
-                               s: ti.i32, scratch: ti.template(), row_proj: ti.i32, wpsi: ti.template(),
-                               wheel_scr: ti.template(), wheel_coupled: ti.template(), row_a: ti.i32):
+def augmentation_accelerations(v: ti.i32, aug_flat: ti.template(), apar_flat: ti.template(), s: ti.i32,
+                               scratch: ti.template(), row_proj: ti.i32, wpsi: ti.template(),
+                               wheel_scr: ti.template(), wheel_coupled: ti.template(), row_a: ti.i32,
+                               n_sets: ti.template()):
     """u_c'' = -w_c^2 u_c - c_c u_c' + a_c h_c (+ sum_j P_j psi_c(x_wj) for the wheel-coupled set,
     whose acceleration under each wheel, sum_c psi_c(x_wj) u_c'', goes to wheel_scr WS_AUG_A for
-    the outputs); aug, apar through their flat views."""
+    the outputs); aug, apar and the work rows (scratch) through their flat views."""
     pw = ti.Vector([wheel_scr[v, WS_P, j] for j in ti.static(range(4))])
     a_wheel = ti.Vector([0.0, 0.0, 0.0, 0.0])
-    ox = aug_offset(aug, STATE_X, s)
-    ov = aug_offset(aug, STATE_V, s)
-    oa = aug_offset(aug, row_a, s)
-    ow2 = aug_offset(aug, AP_W2, s)
-    oc = aug_offset(aug, AP_C, s)
-    osl = aug_offset(aug, AP_SL, s)
-    for c in range(aug.shape[3]):
+    ns = wpsi.shape[2]
+    ox = aug_offset(n_sets, ns, STATE_X, s)
+    ov = aug_offset(n_sets, ns, STATE_V, s)
+    oa = aug_offset(n_sets, ns, row_a, s)
+    ow2 = aug_offset(n_sets, ns, AP_W2, s)
+    oc = aug_offset(n_sets, ns, AP_C, s)
+    osl = aug_offset(n_sets, ns, AP_SL, s)
+    for c in range(ns):
         f = -apar_flat[v, ow2 + c] * aug_flat[v, ox + c] - apar_flat[v, oc + c] * aug_flat[v, ov + c] \
-            + apar_flat[v, osl + c] * scratch[v, row_proj, c]
+            + apar_flat[v, osl + c] * scratch[v, row_proj * ns + c]
         if ti.static(wheel_coupled):
             psi = ti.Vector([wpsi[v, j, c] for j in ti.static(range(4))])
             for j in ti.static(range(4)):

@@ -21,16 +21,17 @@ from .layout import (N_SCR, LV_EVEN, LV_FFT, LV_FFT_BASE, LV_FFT_ORDER, LV_ODD, 
 
 
 @ti.func
-def fold_modes(v: ti.i32, rail: ti.template(), rail_flat: ti.template(), layer: ti.i32, fold_idx: ti.template(),
-               fold_sign: ti.template(), scratch: ti.template(), row: ti.i32, kx: ti.f64, kv: ti.f64, clear: ti.i32):
+def fold_modes(v: ti.i32, rail_flat: ti.template(), layer: ti.i32, fold_idx: ti.template(), fold_sign: ti.template(),
+               scratch: ti.template(), row: ti.i32, kx: ti.f64, kv: ti.f64, clear: ti.i32):
     """g[k'] (+)= sum over the modes k of one layer folding onto column k' of sign_k (kx q_k + kv q_k'):
     the one linear combination of displacement and velocity at the sleepers that the supports
     need, folded for sleeper_values; clear = 1 starts the work row from zero, 0 adds to it (a
     combination of two layers). The modes through rail's flat view (kernels.modal_vtcd)."""
     ns = scratch.shape[1] // N_SCR
-    nm = rail.shape[3]
-    ox = (STATE_X * rail.shape[2] + 2 * layer) * nm
-    ov = (STATE_V * rail.shape[2] + 2 * layer) * nm
+    nm = fold_idx.shape[0]
+    nc = rail_flat.shape[1] // (4 * nm)     # columns per state row: q, r of each layer
+    ox = (STATE_X * nc + 2 * layer) * nm
+    ov = (STATE_V * nc + 2 * layer) * nm
     if clear == 1:
         for c in range(ns):
             scratch[v, row * ns + c] = 0.0
@@ -261,8 +262,8 @@ def wheel_sines(v: ti.i32, wheel_scr: ti.template(), L: ti.f64):
 
 
 @ti.func
-def rail_at_wheels(v: ti.i32, rail: ti.template(), rail_flat: ti.template(), layer: ti.i32, row: ti.i32,
-                   norm: ti.f64, wheel_scr: ti.template(), ws_row: ti.i32):
+def rail_at_wheels(v: ti.i32, rail_flat: ti.template(), nm: ti.i32, layer: ti.i32, row: ti.i32, norm: ti.f64,
+                   wheel_scr: ti.template(), ws_row: ti.i32):
     """wheel_scr[v, ws_row, j] = sum_k Z_k(x_wj) y_k for the 4 wheels (y = rail[v, row, 2 layer, :]);
     sines by the rotation recurrence (sin, cos)((k+1) t) = (sin kt cos t + cos kt sin t,
     cos kt cos t - sin kt sin t), the four wheels' recurrences side by side in one pass over the
@@ -273,8 +274,8 @@ def rail_at_wheels(v: ti.i32, rail: ti.template(), rail_flat: ti.template(), lay
     sk = s1
     ck = c1
     acc = ti.Vector([0.0, 0.0, 0.0, 0.0])
-    nm = rail.shape[3]
-    o = (row * rail.shape[2] + 2 * layer) * nm     # the flat view's offset of this row and layer
+    nc = rail_flat.shape[1] // (4 * nm)
+    o = (row * nc + 2 * layer) * nm                 # the flat view's offset of this row and layer
     for k in range(nm):
         acc += sk * rail_flat[v, o + k]
         sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
@@ -283,8 +284,7 @@ def rail_at_wheels(v: ti.i32, rail: ti.template(), rail_flat: ti.template(), lay
 
 
 @ti.func
-def modal_accelerations(v: ti.i32, rail: ti.template(), rail_flat: ti.template(), rpar_flat: ti.template(),
-                        scal: ti.template(),
+def modal_accelerations(v: ti.i32, rail_flat: ti.template(), rpar_flat: ti.template(), scal: ti.template(),
                         scratch: ti.template(), fold_idx: ti.template(), fold_sign: ti.template(),
                         wheel_scr: ti.template(), n_layers: ti.template(), continuous_web: ti.template(),
                         discrete_web: ti.template(), row_proj_p: ti.i32, row_proj_h: ti.i32):
@@ -294,8 +294,8 @@ def modal_accelerations(v: ti.i32, rail: ti.template(), rail_flat: ti.template()
     The same wheel sines give the outputs' mode sums: sum_k Z_k(x_wj) q_k'' on the head
     (wheel_scr WS_RAIL_A) and, on a double beam, sum_k Z_k(x_wj) q_k of the foot (WS_FOOT_Z)."""
     ns = scratch.shape[1] // N_SCR
-    nm = rail.shape[3]
-    nc = rail.shape[2]                      # 2 nL columns of rail per state row (q, r per layer)
+    nm = fold_idx.shape[0]
+    nc = rail_flat.shape[1] // (4 * nm)     # 2 nL columns of rail per state row (q, r per layer)
     nlr = rpar_flat.shape[1] // (5 * nm)    # layers of rpar (RP_* rows of nL x NM values)
     # wheel sine recurrences for the contact load on layer 0
     s1 = ti.Vector([wheel_scr[v, WS_SIN, j] for j in ti.static(range(4))])     # wheel_sines

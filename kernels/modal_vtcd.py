@@ -19,11 +19,14 @@ Array layouts (f64 unless noted; V variants, NM modes, Ns sleepers, see kernels.
     wpsi      [V, 4, Ns]            set 0's shapes on the head at the wheels (work array), 1/sqrt(kg)
     obs_psi   [V, nS*nL, n_obs, Ns] set shapes per layer at the observation points, 1/sqrt(kg)
     supp      [V, 4, 2, Ns]         sleeper / ballast displacement (m) and rates
-    *_flat    [V, -1]               rail, rpar, supp, aug, apar, atab, scratch seen flat (views of the
-                                    same memory; rpar and apar are read only so): two indices per
-                                    access, whose address the compiler does not recompute from the
-                                    array's strides after every store (the four-index addresses were
-                                    ~1/6 of the double rail's step, benchmarks in docs/performance.md)
+    *_flat    [V, -1]               rail, rpar, supp, aug, apar, atab, scratch seen flat, the only form
+                                    in which the kernel takes them (atab also as itself, read only, for
+                                    its shape): two indices per access, whose address the compiler does
+                                    not recompute from the array's strides after every store (the
+                                    four-index addresses were ~1/6 of the double rail's step,
+                                    docs/performance.md), and one view per array that the kernel
+                                    writes (a CUDA launch copies each array argument to the device on
+                                    its own: two views of one array there would be two copies)
     scal      [V, N_SC]             per-variant scalars (layout.SC_*)
     wheel_x0  [V, 4]                rail coordinate of each wheel at t = 0, m
     st_tab    [*]                   sleeper-table blocks of the recursive split, packed (shared;
@@ -148,11 +151,10 @@ def build_kernels(settings: KernelSettings):
     n_foot_sets = n_sets_on if n_layers == 2 else 0   # sets whose foot shapes the outputs need
 
     @ti.func
-    def sheet_at_sleepers(v: ti.i32, sheet: ti.i32, norm0: ti.f64, norm_p: ti.f64, rail: ti.template(),
-                          rail_flat: ti.template(), fold_idx: ti.template(), fold_sign: ti.template(),
-                          aug: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(), st_tab: ti.template(),
-                          st_lv: ti.template(), st_perm: ti.template(), scratch_flat: ti.template(),
-                          scal: ti.template()):
+    def sheet_at_sleepers(v: ti.i32, sheet: ti.i32, norm0: ti.f64, norm_p: ti.f64, rail_flat: ti.template(),
+                          fold_idx: ti.template(), fold_sign: ti.template(), aug_flat: ti.template(),
+                          apar_flat: ti.template(), st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
+                          scratch_flat: ti.template(), scal: ti.template()):
         """The one combination of the rail's displacement and velocity at the sleepers that the
         supports need, by one sleeper product (kernels.modal_rail.sleeper_values; modes folded with
         their layer's normalisation, static corrections with their sleeper coefficients): sheet 0,
@@ -174,28 +176,26 @@ def build_kernels(settings: KernelSettings):
                 sgn = -1.0
                 if term == 0:
                     layer, s_set, norm, sgn = 0, 0, norm0, 1.0
-            fold_modes(v, rail, rail_flat, layer, fold_idx, fold_sign, scratch_flat, row, sgn * kx * norm,
-                       sgn * kv * norm, 1 if term == 0 else 0)
+            fold_modes(v, rail_flat, layer, fold_idx, fold_sign, scratch_flat, row, sgn * kx * norm, sgn * kv * norm,
+                       1 if term == 0 else 0)
             if ti.static(corr):
-                fold_augmentation(v, aug, aug_flat, apar_flat, s_set, 1.0, scratch_flat, row, sgn * kx, sgn * kv)
+                fold_augmentation(v, aug_flat, apar_flat, s_set, 1.0, scratch_flat, row, sgn * kx, sgn * kv, n_sets)
         sleeper_values(v, st_tab, st_lv, st_perm, scratch_flat, 1.0, row, SCR_PAD_W + sheet, fft)
 
     @ti.func
-    def accelerations(v: ti.i32, t: ti.f64, veh: ti.template(), vpar: ti.template(), rail: ti.template(),
-                      supp: ti.template(), scal: ti.template(), wheel_x0: ti.template(),
-                      st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(), fold_idx: ti.template(),
-                      fold_sign: ti.template(), eta_r: ti.template(), eta_w: ti.template(),
-                      scratch: ti.template(), wheel_scr: ti.template(), aug: ti.template(), aug_flat: ti.template(),
-                      apar_flat: ti.template(), atab: ti.template(), atab_flat: ti.template(), cres: ti.template(),
-                      crel: ti.template(),
-                      wpsi: ti.template(), rail_flat: ti.template(), rpar_flat: ti.template(), supp_flat: ti.template(),
+    def accelerations(v: ti.i32, t: ti.f64, veh: ti.template(), vpar: ti.template(), scal: ti.template(),
+                      wheel_x0: ti.template(), st_tab: ti.template(), st_lv: ti.template(), st_perm: ti.template(),
+                      fold_idx: ti.template(), fold_sign: ti.template(), eta_r: ti.template(), eta_w: ti.template(),
+                      wheel_scr: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(), atab: ti.template(),
+                      atab_flat: ti.template(), cres: ti.template(), crel: ti.template(), wpsi: ti.template(),
+                      rail_flat: ti.template(), rpar_flat: ti.template(), supp_flat: ti.template(),
                       scratch_flat: ti.template(), L: ti.f64, dx: ti.f64):
         speed = scal[v, SC_SPEED]
         for j in ti.static(range(4)):
             wheel_scr[v, WS_X, j] = wheel_x0[v, j] + speed * t
         wheel_sines(v, wheel_scr, L)
         if ti.static(corr):
-            shapes_at_wheels(v, atab, atab_flat, aug, aug_flat, scal, wheel_scr, wpsi, n_layers, n_foot_sets)
+            shapes_at_wheels(v, atab, atab_flat, aug_flat, scal, wheel_scr, wpsi, n_layers, n_foot_sets, n_sets)
         norm0 = scal[v, SC_NORM0]
         norm_p = norm0
         if ti.static(n_layers == 2):
@@ -204,19 +204,19 @@ def build_kernels(settings: KernelSettings):
         # a discrete web's head is a second sheet, looped at run time (one copy of the products' code)
         if ti.static(discrete_web):
             for sheet in range(2):
-                sheet_at_sleepers(v, sheet, norm0, norm_p, rail, rail_flat, fold_idx, fold_sign, aug, aug_flat, apar_flat,
-                                  st_tab, st_lv, st_perm, scratch_flat, scal)
+                sheet_at_sleepers(v, sheet, norm0, norm_p, rail_flat, fold_idx, fold_sign, aug_flat, apar_flat, st_tab,
+                                  st_lv, st_perm, scratch_flat, scal)
         else:
-            sheet_at_sleepers(v, 0, norm0, norm_p, rail, rail_flat, fold_idx, fold_sign, aug, aug_flat, apar_flat, st_tab,
-                              st_lv, st_perm, scratch_flat, scal)
-        support_forces(v, supp, supp_flat, scal, scratch, discrete_web)
+            sheet_at_sleepers(v, 0, norm0, norm_p, rail_flat, fold_idx, fold_sign, aug_flat, apar_flat, st_tab, st_lv,
+                              st_perm, scratch_flat, scal)
+        support_forces(v, supp_flat, scal, scratch_flat, discrete_web)
         if ti.static(discrete_web):
             for sheet in range(2):
                 project_loads(v, st_tab, st_lv, st_perm, scratch_flat, SCR_LOAD_P + sheet, SCR_PROJ_P + sheet, fft)
         else:
             project_loads(v, st_tab, st_lv, st_perm, scratch_flat, SCR_LOAD_P, SCR_PROJ_P, fft)
         # wheel-rail contact (a runtime loop over the wheels: one copy of its code per kernel)
-        rail_at_wheels(v, rail, rail_flat, 0, STATE_X, norm0, wheel_scr, WS_RAIL_Z)
+        rail_at_wheels(v, rail_flat, fold_idx.shape[0], 0, STATE_X, norm0, wheel_scr, WS_RAIL_Z)
         s = speed * t
         n_tab = atab.shape[2] - 1
         for j in range(4):
@@ -238,14 +238,14 @@ def build_kernels(settings: KernelSettings):
             wheel_scr[v, WS_P, j] = P
             wheel_scr[v, WS_LOCAL, j] = c_rem * P       # the rail's deflection the modes and shapes miss
             wheel_scr[v, WS_LOCAL_REL, j] = c_rel * P   # ... and its head-minus-foot part
-        modal_accelerations(v, rail, rail_flat, rpar_flat, scal, scratch_flat, fold_idx, fold_sign, wheel_scr, n_layers,
+        modal_accelerations(v, rail_flat, rpar_flat, scal, scratch_flat, fold_idx, fold_sign, wheel_scr, n_layers,
                             continuous_web, discrete_web, SCR_PROJ_P, SCR_PROJ_H)
         if ti.static(corr):
-            augmentation_accelerations(v, aug, aug_flat, apar_flat, sp, scratch, SCR_PROJ_P, wpsi, wheel_scr, sp == 0,
-                                       STATE_A)
+            augmentation_accelerations(v, aug_flat, apar_flat, sp, scratch_flat, SCR_PROJ_P, wpsi, wheel_scr, sp == 0,
+                                       STATE_A, n_sets)
             if ti.static(discrete_web):
-                augmentation_accelerations(v, aug, aug_flat, apar_flat, 0, scratch, SCR_PROJ_H, wpsi, wheel_scr, True,
-                                           STATE_A)
+                augmentation_accelerations(v, aug_flat, apar_flat, 0, scratch_flat, SCR_PROJ_H, wpsi, wheel_scr, True,
+                                           STATE_A, n_sets)
         vehicle_accelerations(v, veh, vpar, wheel_scr)
 
     @ti.func
@@ -274,11 +274,12 @@ def build_kernels(settings: KernelSettings):
             start_block(v, aug_flat)
 
     @ti.func
-    def record(v: ti.i32, idx: ti.i32, w: ti.f64, veh: ti.template(), rail: ti.template(), scal: ti.template(),
-               obs_sin: ti.template(), obs_sl: ti.template(), scratch: ti.template(), wheel_scr: ti.template(),
+    def record(v: ti.i32, idx: ti.i32, w: ti.f64, veh: ti.template(), rail_flat: ti.template(), scal: ti.template(),
+               obs_sin: ti.template(), obs_sl: ti.template(), scratch_flat: ti.template(), wheel_scr: ti.template(),
                o_force: ti.template(), o_veh: ti.template(), o_wr: ti.template(), o_obs: ti.template(),
-               o_pad: ti.template(), aug: ti.template(), aug_flat: ti.template(), wpsi: ti.template(),
-               obs_psi: ti.template()):
+               o_pad: ti.template(), aug_flat: ti.template(), wpsi: ti.template(), obs_psi: ti.template()):
+        nm = obs_sin.shape[1]
+        ns = wpsi.shape[2]
         for i in range(10):
             o_veh[v, idx, 0, i] = o_veh[v, idx, 0, i] + (w * (veh[v, STATE_X, i]))
             o_veh[v, idx, 1, i] = o_veh[v, idx, 1, i] + (w * (veh[v, STATE_V, i]))
@@ -304,27 +305,31 @@ def build_kernels(settings: KernelSettings):
             for o in range(obs_sin.shape[0]):
                 d = 0.0
                 a = 0.0
-                for k in range(obs_sin.shape[1]):
-                    d += obs_sin[o, k] * rail[v, STATE_X, 2 * l, k]
-                    a += obs_sin[o, k] * rail[v, STATE_A, 2 * l, k]
+                ox = (STATE_X * 2 * n_layers + 2 * l) * nm      # rail_flat offsets of q (row X, A) of layer l
+                oa = (STATE_A * 2 * n_layers + 2 * l) * nm
+                for k in range(nm):
+                    d += obs_sin[o, k] * rail_flat[v, ox + k]
+                    a += obs_sin[o, k] * rail_flat[v, oa + k]
                 d *= norm
                 a *= norm
                 for b in ti.static(range(n_sets_on)):
-                    for c in range(aug.shape[3]):
-                        d += obs_psi[v, b * n_layers + l, o, c] * aug[v, STATE_X, b, c]
-                        a += obs_psi[v, b * n_layers + l, o, c] * aug[v, STATE_A, b, c]
+                    ux = (STATE_X * n_sets + b) * ns            # aug_flat offsets of set b (row X, A)
+                    ua = (STATE_A * n_sets + b) * ns
+                    for c in range(ns):
+                        d += obs_psi[v, b * n_layers + l, o, c] * aug_flat[v, ux + c]
+                        a += obs_psi[v, b * n_layers + l, o, c] * aug_flat[v, ua + c]
                 o_obs[v, idx, 0, l, o] = o_obs[v, idx, 0, l, o] + (w * d)
                 o_obs[v, idx, 1, l, o] = o_obs[v, idx, 1, l, o] + (w * a)
         for m in range(obs_sl.shape[0]):
-            o_pad[v, idx, m] = o_pad[v, idx, m] + (w * (scratch[v, SCR_PAD_F, obs_sl[m]]))
+            o_pad[v, idx, m] = o_pad[v, idx, m] + (w * (scratch_flat[v, SCR_PAD_F * ns + obs_sl[m]]))
 
     @ti.kernel
     def advance(n0: ti.i32, count: ti.i32, decim: ti.i32, out_mean: ti.i32, dt: ti.f64, psi: ti.f64, phi: ti.f64,
-                veh: F64_3, vpar: F64_3, rail: F64_4, supp: F64_4, scal: F64_2, wheel_x0: F64_2,
+                veh: F64_3, vpar: F64_3, scal: F64_2, wheel_x0: F64_2,
                 st_tab: F64_1, st_lv: I32_2, st_perm: I32_1, fold_idx: I32_1, fold_sign: F64_1, obs_sin: F64_2, obs_sl: I32_1,
-                eta_r: F64_2, eta_w: F64_3, scratch: F64_3, wheel_scr: F64_3, diag: I32_2,
+                eta_r: F64_2, eta_w: F64_3, wheel_scr: F64_3, diag: I32_2,
                 o_force: F64_3, o_veh: F64_4, o_wr: F64_4, o_obs: F64_5, o_pad: F64_3,
-                aug: F64_4, atab: F64_4, cres: F64_2, crel: F64_2, wpsi: F64_3, obs_psi: F64_4,
+                atab: F64_4, cres: F64_2, crel: F64_2, wpsi: F64_3, obs_psi: F64_4,
                 rail_flat: F64_2, supp_flat: F64_2, aug_flat: F64_2, atab_flat: F64_2, rpar_flat: F64_2,
                 apar_flat: F64_2, scratch_flat: F64_2, L: ti.f64, dx: ti.f64):
         """Steps n0+1 .. n0+count for every variant still running; outputs accumulate (zeroed
@@ -338,9 +343,9 @@ def build_kernels(settings: KernelSettings):
                     if diag[v, DG_STATUS] < 0:
                         if n > 0:
                             predict(v, veh, rail_flat, supp_flat, aug_flat, dt, psi, phi)
-                        accelerations(v, n * dt, veh, vpar, rail, supp, scal, wheel_x0, st_tab, st_lv, st_perm,
-                                      fold_idx, fold_sign, eta_r, eta_w, scratch, wheel_scr, aug, aug_flat, apar_flat, atab, atab_flat, cres,
-                                      crel, wpsi, rail_flat, rpar_flat, supp_flat, scratch_flat, L, dx)
+                        accelerations(v, n * dt, veh, vpar, scal, wheel_x0, st_tab, st_lv, st_perm, fold_idx, fold_sign,
+                                      eta_r, eta_w, wheel_scr, aug_flat, apar_flat, atab, atab_flat, cres, crel, wpsi,
+                                      rail_flat, rpar_flat, supp_flat, scratch_flat, L, dx)
                         if n == 0:
                             zhai_start(v, veh, rail_flat, supp_flat, aug_flat)
                         check_vehicle_state(v, n, veh, wheel_scr, diag)
@@ -350,7 +355,7 @@ def build_kernels(settings: KernelSettings):
                             if part == 1:
                                 idx, w = kb, wb
                             if w > 0.0:
-                                record(v, idx, w, veh, rail, scal, obs_sin, obs_sl, scratch, wheel_scr,
-                                       o_force, o_veh, o_wr, o_obs, o_pad, aug, aug_flat, wpsi, obs_psi)
+                                record(v, idx, w, veh, rail_flat, scal, obs_sin, obs_sl, scratch_flat, wheel_scr,
+                                       o_force, o_veh, o_wr, o_obs, o_pad, aug_flat, wpsi, obs_psi)
 
     return advance

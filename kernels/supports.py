@@ -3,26 +3,27 @@ shear springs/dampers between neighbouring ballast blocks. Fixed layers have 1/m
 
 import taichi as ti
 
-from .layout import (SC_CB, SC_CF, SC_CP, SC_CSH, SC_KB, SC_KF, SC_KP, SC_KSH, SC_MB_INV, SC_MS_INV,
+from .layout import (N_SCR, SC_CB, SC_CF, SC_CP, SC_CSH, SC_KB, SC_KF, SC_KP, SC_KSH, SC_MB_INV, SC_MS_INV,
                      SCR_LOAD_H, SCR_LOAD_P, SCR_PAD_F, SCR_PAD_W, SCR_WEB_F, STATE_A,
                      STATE_V, STATE_X)
 
 
 @ti.func
-def support_forces(v: ti.i32, supp: ti.template(), supp_flat: ti.template(), scal: ti.template(),
-                   scratch: ti.template(), discrete_web: ti.template()):
+def support_forces(v: ti.i32, supp_flat: ti.template(), scal: ti.template(), scratch: ti.template(),
+                   discrete_web: ti.template()):
     """Pad force F_p = k_p (w_r - z_s) + c_p (w_r' - z_s') (compression positive), ballast
     F_b = k_b (z_s - z_b) + c_b (...), shear k_w (2 z_b,i - z_b,i-1 - z_b,i+1) + c_w (...) (one
     neighbour at the ends), subgrade k_f z_b + c_f z_b'. Writes sleeper/ballast accelerations and
     the downward point loads on the rail at the sleepers: -F_p on the pad layer; with a discrete
     web F_w = k_d (w_h - w_f) + c_d (...) also +F_w on the foot and -F_w on the head.
 
-    supp [V, 4, 2, Ns], read and written through its flat view supp_flat [V, 8 Ns] (two indices
-    per access: the four-index addresses were recomputed after every store); scratch [V, N_SCR, Ns]
-    holds the combinations of the rail's displacement and velocity at the sleepers that the forces
+    supp [V, 4, 2, Ns] and the work rows scratch [V, N_SCR, Ns] are read and written through their
+    flat views only (supp_flat [V, 8 Ns], scratch [V, N_SCR Ns]: two indices per access, and one
+    view per array, which a device copy per argument needs, kernels.modal_vtcd); the work rows hold
+    the combinations of the rail's displacement and velocity at the sleepers that the forces
     need, each from one sleeper product (kernels.modal_vtcd.sheet_at_sleepers): k_p w + c_p w' of the
     pad layer in SCR_PAD_W, the web force of a discrete web in SCR_WEB_F."""
-    ns = supp.shape[3]
+    ns = scratch.shape[1] // N_SCR
     # flat offsets of (state row, layer): sleeper 0, ballast 1
     xs, vs0, as0 = (STATE_X * 2) * ns, (STATE_V * 2) * ns, (STATE_A * 2) * ns
     xb, vb0, ab0 = xs + ns, vs0 + ns, as0 + ns
@@ -35,7 +36,7 @@ def support_forces(v: ti.i32, supp: ti.template(), supp_flat: ti.template(), sca
         vs = supp_flat[v, vs0 + i]
         zb = supp_flat[v, xb + i]
         vb = supp_flat[v, vb0 + i]
-        fp = (scratch[v, SCR_PAD_W, i] - kp * zs) - cp * vs    # k_p w + c_p w' (kernels.modal_vtcd)
+        fp = (scratch[v, SCR_PAD_W * ns + i] - kp * zs) - cp * vs    # k_p w + c_p w' (kernels.modal_vtcd)
         fb = kb * (zs - zb) + cb * (vs - vb)
         dz = 0.0
         dv = 0.0
@@ -49,10 +50,10 @@ def support_forces(v: ti.i32, supp: ti.template(), supp_flat: ti.template(), sca
         fsub = kf * zb + cf * vb
         supp_flat[v, as0 + i] = (fp - fb) * ms_inv
         supp_flat[v, ab0 + i] = (fb - fsh - fsub) * mb_inv
-        scratch[v, SCR_PAD_F, i] = fp
+        scratch[v, SCR_PAD_F * ns + i] = fp
         load_p = -fp
         if ti.static(discrete_web):
-            fw = scratch[v, SCR_WEB_F, i]           # k_d (w_h - w_f) + c_d (w_h' - w_f'), one product
+            fw = scratch[v, SCR_WEB_F * ns + i]           # k_d (w_h - w_f) + c_d (w_h' - w_f'), one product
             load_p += fw
-            scratch[v, SCR_LOAD_H, i] = -fw
-        scratch[v, SCR_LOAD_P, i] = load_p
+            scratch[v, SCR_LOAD_H * ns + i] = -fw
+        scratch[v, SCR_LOAD_P * ns + i] = load_p
