@@ -65,7 +65,6 @@ def run_batched(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int,
     sp_set = aug.shape[2] - 1                      # the pad layer's static-correction set
     vi = np.arange(V)[:, None, None]
     v2 = np.arange(V)[:, None]
-    atab_t = atab                                 # [V, rows, n_tab + 1, Ns] (kernels.modal_vtcd)
     eta_r, eta_w = a["eta_r"], a["eta_w"]
     n_x, n_w = eta_r.shape[1], eta_w.shape[2]
     obs_sin, obs_sl, obs_psi = a["obs_sin"], a["obs_sl"], a["obs_psi"]
@@ -108,9 +107,9 @@ def run_batched(arrays: dict, n_layers: int, web: str, n_steps: int, decim: int,
             fr = (u - it)[:, :, None]
 
             def shapes(row):                                                  # [V, 4, Ns]
-                # table points as contiguous rows of Ns (atab_t): each gather copies whole rows
-                A = atab_t[v2, row, it] * (1 - fr) + atab_t[v2, row, it + 1] * fr
-                B = atab_t[v2, row + 1, it] * (1 - fr) + atab_t[v2, row + 1, it + 1] * fr
+                # table points as contiguous rows of Ns (atab [V, rows, n_tab + 1, Ns]): each gather copies whole rows
+                A = atab[v2, row, it] * (1 - fr) + atab[v2, row, it + 1] * fr
+                B = atab[v2, row + 1, it] * (1 - fr) + atab[v2, row + 1, it + 1] * fr
                 return Sw[:, :, :ns] * A + e.real[:, :, :ns] * B
             psi_w = shapes(0)                                                 # set 0 on the head
             psi_foot = [shapes((b * n_layers + 1) * 2) for b in range(aug.shape[2])] if n_layers == 2 else []
