@@ -65,8 +65,9 @@ N_SC = 25
 
 # scratch [V, N_SCR, Ns] (the kernels read it through its flat view, row r at r Ns)
 SCR_FOLD_P = 0     # folded combination of the modal coordinates and their rates, pad layer
-                   # (kernels.modal_vtcd.sheet_at_sleepers: k_p q + c_p q', times the layer's normalisation)
-SCR_FOLD_H = 1     # the same for the discrete web's force (k_d, c_d; head minus foot)
+                   # (kernels.modal_vtcd.sheet_at_sleepers: k_p q + c_p q', times the layer's normalisation;
+                   # N, the sleeper product's input: the table is dimensionless)
+SCR_FOLD_H = 1     # the same for the discrete web's force (k_d, c_d; head minus foot), N
 SCR_PAD_W = 2      # k_p w + c_p w' of the pad layer at the sleepers, N (its only use: the pad force)
 SCR_WEB_F = 3      # discrete web force k_d (w_h - w_f) + c_d (w_h' - w_f') at the sleepers, N
 SCR_LOAD_P = 4     # downward point load on the pad layer at sleepers, N

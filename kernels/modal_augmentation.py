@@ -61,7 +61,7 @@ def shapes_at_wheels(v: ti.i32, atab: ti.template(), atab_flat: ti.template(), a
             b0 = ti.Vector([atab_flat[v, o + rs + it[j]] for j in ti.static(range(4))])
             b1 = ti.Vector([atab_flat[v, o + rs + ns + it[j]] for j in ti.static(range(4))])
             p = sk * (a0 * gr + a1 * fr) + ck * (b0 * gr + b1 * fr)
-            uc = aug_flat[v, (STATE_X * n_sets + s) * ns + c]
+            uc = aug_flat[v, aug_offset(n_sets, ns, STATE_X, s) + c]
             if g == 0:
                 for j in ti.static(range(4)):
                     wpsi[v, j, c] = p[j]

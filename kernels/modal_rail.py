@@ -21,6 +21,13 @@ from .layout import (N_SCR, LV_EVEN, LV_FFT, LV_FFT_BASE, LV_FFT_ORDER, LV_ODD, 
 
 
 @ti.func
+def rail_offset(rail_flat: ti.template(), nm: ti.i32, row: ti.i32, col: ti.i32) -> ti.i32:
+    """Offset of rail[v, row, col, 0] in rail's flat view [V, 4 * 2 nL * NM] (row STATE_*; column 2 l
+    the q of layer l, 2 l + 1 its r): the kernel takes rail only so (kernels.modal_vtcd)."""
+    return (row * (rail_flat.shape[1] // (4 * nm)) + col) * nm
+
+
+@ti.func
 def fold_modes(v: ti.i32, rail_flat: ti.template(), layer: ti.i32, fold_idx: ti.template(), fold_sign: ti.template(),
                scratch: ti.template(), row: ti.i32, kx: ti.f64, kv: ti.f64, clear: ti.i32):
     """g[k'] (+)= sum over the modes k of one layer folding onto column k' of sign_k (kx q_k + kv q_k'):
@@ -29,9 +36,8 @@ def fold_modes(v: ti.i32, rail_flat: ti.template(), layer: ti.i32, fold_idx: ti.
     combination of two layers). The modes through rail's flat view (kernels.modal_vtcd)."""
     ns = scratch.shape[1] // N_SCR
     nm = fold_idx.shape[0]
-    nc = rail_flat.shape[1] // (4 * nm)     # columns per state row: q, r of each layer
-    ox = (STATE_X * nc + 2 * layer) * nm
-    ov = (STATE_V * nc + 2 * layer) * nm
+    ox = rail_offset(rail_flat, nm, STATE_X, 2 * layer)
+    ov = rail_offset(rail_flat, nm, STATE_V, 2 * layer)
     if clear == 1:
         for c in range(ns):
             scratch[v, row * ns + c] = 0.0
@@ -274,8 +280,7 @@ def rail_at_wheels(v: ti.i32, rail_flat: ti.template(), nm: ti.i32, layer: ti.i3
     sk = s1
     ck = c1
     acc = ti.Vector([0.0, 0.0, 0.0, 0.0])
-    nc = rail_flat.shape[1] // (4 * nm)
-    o = (row * nc + 2 * layer) * nm                 # the flat view's offset of this row and layer
+    o = rail_offset(rail_flat, nm, row, 2 * layer)
     for k in range(nm):
         acc += sk * rail_flat[v, o + k]
         sk, ck = sk * c1 + ck * s1, ck * c1 - sk * s1
@@ -295,7 +300,7 @@ def modal_accelerations(v: ti.i32, rail_flat: ti.template(), rpar_flat: ti.templ
     (wheel_scr WS_RAIL_A) and, on a double beam, sum_k Z_k(x_wj) q_k of the foot (WS_FOOT_Z)."""
     ns = scratch.shape[1] // N_SCR
     nm = fold_idx.shape[0]
-    nc = rail_flat.shape[1] // (4 * nm)     # 2 nL columns of rail per state row (q, r per layer)
+    nc = rail_flat.shape[1] // (4 * nm)     # 2 nL columns per state row (rail_offset, inlined in the hot loop)
     nlr = rpar_flat.shape[1] // (5 * nm)    # layers of rpar (RP_* rows of nL x NM values)
     # wheel sine recurrences for the contact load on layer 0
     s1 = ti.Vector([wheel_scr[v, WS_SIN, j] for j in ti.static(range(4))])     # wheel_sines

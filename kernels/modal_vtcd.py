@@ -57,9 +57,9 @@ from .layout import (DG_STATUS, SC_CP, SC_ETA_X0, SC_G, SC_KP, SC_LS, SC_NORM0, 
                      SC_WHEEL_DS, SCR_FOLD_H, SCR_FOLD_P, SCR_LOAD_H, SCR_LOAD_P, SCR_PAD_F, SCR_PAD_W, SCR_PROJ_H,
                      SCR_PROJ_P, SCR_WEB_F, STATE_A, STATE_AP, STATE_V, STATE_X, WR_ACC, WR_DISP, WR_REL, WS_AUG_A,
                      WS_AUG_FOOT, WS_AUG_Z, WS_DELTA, WS_FOOT_Z, WS_LOCAL, WS_LOCAL_REL, WS_P, WS_RAIL_A, WS_RAIL_Z, WS_X)
-from .modal_augmentation import augmentation_accelerations, fold_augmentation, shapes_at_wheels
-from .modal_rail import (fold_modes, modal_accelerations, project_loads, rail_at_wheels, sleeper_values,
-                         wheel_sines)
+from .modal_augmentation import augmentation_accelerations, aug_offset, fold_augmentation, shapes_at_wheels
+from .modal_rail import (fold_modes, modal_accelerations, project_loads, rail_at_wheels, rail_offset,
+                         sleeper_values, wheel_sines)
 from .supports import support_forces
 from .vehicle import vehicle_accelerations
 
@@ -305,16 +305,16 @@ def build_kernels(settings: KernelSettings):
             for o in range(obs_sin.shape[0]):
                 d = 0.0
                 a = 0.0
-                ox = (STATE_X * 2 * n_layers + 2 * l) * nm      # rail_flat offsets of q (row X, A) of layer l
-                oa = (STATE_A * 2 * n_layers + 2 * l) * nm
+                ox = rail_offset(rail_flat, nm, STATE_X, 2 * l)   # q of layer l, rows X and A
+                oa = rail_offset(rail_flat, nm, STATE_A, 2 * l)
                 for k in range(nm):
                     d += obs_sin[o, k] * rail_flat[v, ox + k]
                     a += obs_sin[o, k] * rail_flat[v, oa + k]
                 d *= norm
                 a *= norm
                 for b in ti.static(range(n_sets_on)):
-                    ux = (STATE_X * n_sets + b) * ns            # aug_flat offsets of set b (row X, A)
-                    ua = (STATE_A * n_sets + b) * ns
+                    ux = aug_offset(n_sets, ns, STATE_X, b)     # set b, rows X and A
+                    ua = aug_offset(n_sets, ns, STATE_A, b)
                     for c in range(ns):
                         d += obs_psi[v, b * n_layers + l, o, c] * aug_flat[v, ux + c]
                         a += obs_psi[v, b * n_layers + l, o, c] * aug_flat[v, ua + c]

@@ -2,6 +2,8 @@
 through their family, binds the kernels' arguments by name, and refuses a launch the arrays
 cannot hold before any kernel runs."""
 
+import inspect
+
 import numpy as np
 import pytest
 
@@ -116,6 +118,36 @@ def test_cuda_run_equals_the_cpu_run(tmp_path):
         subprocess.run([sys.executable, "-c", _ARCH_RUN.format(tests=tests, arch=arch, out=path)], check=True)
         out[arch] = np.load(path)
     assert np.max(np.abs(out["cuda"] - out["cpu"])) <= 1e-10 * np.max(np.abs(out["cpu"]))
+
+
+def _shared_argument_pairs(name: str) -> list[tuple[str, str]]:
+    """The pairs of the modal advance kernel's array arguments that share memory, bound as
+    workbench.engine.modal_rails.run_arrays binds them, for one layout of tests/bounds_cases.py."""
+    import itertools
+
+    from bounds_cases import batch_of
+    from kernels.modal_vtcd import KernelSettings, build_kernels
+    from workbench.engine.modal_rails import flat_views
+    from workbench.engine.runtime import kernel_lanes
+    b = runner.prepare(batch_of(name))
+    arrays = runner.make_arrays(b)
+    advance = build_kernels(KernelSettings(n_layers=b.models[0].n_layers, web=b.web, lanes=kernel_lanes()))
+    names = [n for n in inspect.signature(advance).parameters]
+    values = dict(zip(names, bind(advance, {**arrays, **flat_views(arrays), "L": 1.0, "dx": 1.0,
+                                            **dict.fromkeys(("n0", "count", "decim", "out_mean", "dt", "psi", "phi"))})))
+    bound = {n: x for n, x in values.items() if isinstance(x, np.ndarray)}
+    return [(p, q) for p, q in itertools.combinations(sorted(bound), 2) if np.shares_memory(bound[p], bound[q])]
+
+
+@pytest.mark.parametrize("name", ["modal-single", "modal-double", "modal-double-discrete"])
+def test_no_modal_kernel_argument_shares_memory_with_one_it_writes(taichi_cpu, name):
+    """A CUDA launch copies each NumPy array argument to the device on its own (Taichi's CUDA
+    kernel launcher), so two arguments sharing memory become two device copies, and a kernel that
+    writes through one reads stale values through the other (docs/reliability.md, "Kernel memory
+    safety"). Oracle: np.shares_memory over every pair of the modal advance kernel's bound array
+    arguments; the one pair allowed is the static-correction tables atab / atab_flat, which the
+    kernel only reads (the check finds that pair, so it does see shared memory)."""
+    assert _shared_argument_pairs(name) == [("atab", "atab_flat")]
 
 
 def test_no_kernel_updates_an_array_element_in_place():
