@@ -14,7 +14,7 @@ import taichi as ti
 
 from .layout import (N_SCR, LV_EVEN, LV_FFT, LV_FFT_BASE, LV_FFT_ORDER, LV_ODD, LV_SEG, LV_SIZE, RP_CQ, RP_KQQ, RP_KQR, RP_KRR, RP_MINV, SC_NORM0, SC_NORM1, SC_W_CFF, SC_W_CHF, SC_W_CHH,
                      SC_W_KFF, SC_W_KHF, SC_W_KHH, SCR_DIFF, SCR_E_D, SCR_EO_D, SCR_FFT_IM,
-                     SCR_FFT_IM2, SCR_FFT_RE, SCR_FFT_RE2, SCR_SUM, STATE_A, STATE_V,
+                     SCR_FFT_IM2, SCR_FFT_RE, SCR_FFT_RE2, SCR_SUM, STATE_V,
                      STATE_X, WS_COS, WS_FOOT_Z, WS_P, WS_RAIL_A, WS_SIN, WS_X)
 
 
@@ -292,12 +292,14 @@ def rail_at_wheels(v: ti.i32, rail_flat: ti.template(), nm: ti.i32, layer: ti.i3
 def modal_accelerations(v: ti.i32, rail_flat: ti.template(), rpar_flat: ti.template(), scal: ti.template(),
                         scratch: ti.template(), fold_idx: ti.template(), fold_sign: ti.template(),
                         wheel_scr: ti.template(), n_layers: ti.template(), continuous_web: ti.template(),
-                        discrete_web: ti.template(), row_proj_p: ti.i32, row_proj_h: ti.i32):
+                        discrete_web: ti.template(), row_proj_p: ti.i32, row_proj_h: ti.i32, row_a: ti.i32):
     """q_k'' = (Q_k - K_qq q_k - K_qr r_k - c_q q_k' (+ web)) / m_k, r_k'' = -K_qr q_k - K_rr r_k, with
     m_k = 1 (or 1 + (K_qr/K_rr)^2 for Guyan-condensed modes, RP_MINV = 1/m_k) and
     Q_k = sum_j P_j Z_k(x_wj) (layer 0) + norm_l sign_k h[fold_idx_k] (sleeper loads).
     The same wheel sines give the outputs' mode sums: sum_k Z_k(x_wj) q_k'' on the head
-    (wheel_scr WS_RAIL_A) and, on a double beam, sum_k Z_k(x_wj) q_k of the foot (WS_FOOT_Z)."""
+    (wheel_scr WS_RAIL_A) and, on a double beam, sum_k Z_k(x_wj) q_k of the foot (WS_FOOT_Z).
+    The accelerations go to state row row_a (STATE_A or STATE_AP: the rows take turns,
+    kernels.modal_vtcd.advance)."""
     ns = scratch.shape[1] // N_SCR
     nm = fold_idx.shape[0]
     nc = rail_flat.shape[1] // (4 * nm)     # 2 nL columns per state row (rail_offset, inlined in the hot loop)
@@ -352,8 +354,8 @@ def modal_accelerations(v: ti.i32, rail_flat: ti.template(), rpar_flat: ti.templ
                 else:
                     f += w_khf * qs[0] - w_kff * qs[1] + w_chf * vs[0] - w_cff * vs[1]
             a = f * rpar_flat[v, (RP_MINV * nlr + l) * nm + k]
-            rail_flat[v, (STATE_A * nc + 2 * l) * nm + k] = a
-            rail_flat[v, (STATE_A * nc + 2 * l + 1) * nm + k] = \
+            rail_flat[v, (row_a * nc + 2 * l) * nm + k] = a
+            rail_flat[v, (row_a * nc + 2 * l + 1) * nm + k] = \
                 -k_qr * q - rpar_flat[v, (RP_KRR * nlr + l) * nm + k] * r
             if ti.static(l == 0):
                 acc_head += s_k * a

@@ -6,7 +6,9 @@ One kernel launch advances every variant ``count`` steps; the variant loop is th
 
 Array layouts (f64 unless noted; V variants, NM modes, Ns sleepers, see kernels.layout)::
 
-    veh       [V, 4, 10]            vehicle x (m | rad), v, a, a_prev
+    veh       [V, 4, 10]            vehicle x (m | rad), v, a, a_prev (rows STATE_*; rail, supp and aug
+                                    let their two acceleration rows take turns inside a launch and
+                                    hold them in this order between launches: advance)
     vpar      [V, 22, 10]           K (N/m..), C (N s/m..), 1/M (1/kg | 1/(kg m^2)), F_g (N)
     rail      [V, 4, 2*nL, NM]      modal q (m kg^1/2), r (rad (kg m)^1/2) and their rates
     rpar      [V, 5, nL, NM]        K_qq, K_qr, K_rr (1/s^2), c_q (1/s), 1/generalised mass (-)
@@ -113,25 +115,41 @@ def table_wheel(tab: ti.template(), v: ti.i32, j: ti.i32, s: ti.f64, ds: ti.f64)
 
 
 @ti.func
-def predict_block(v: ti.i32, flat: ti.template(), dt: ti.f64, psi: ti.f64, phi: ti.f64):
+def predict_block(v: ti.i32, flat: ti.template(), row_a: ti.i32, row_ap: ti.i32, dt: ti.f64, psi: ti.f64,
+                  phi: ti.f64):
     """Zhai predictor on a state array seen flat, [V, 4 n] (rows STATE_* of n values each, the
     [V, 4, C, K] array of modes, supports or corrections as one contiguous row per variant): two
-    indices per access instead of four (1.5-1.75x faster on this loop, benchmarks/taichi_codegen.py)."""
+    indices per access instead of four (1.5-1.75x faster on this loop, benchmarks/taichi_codegen.py).
+    A_n is read from row row_a and A_{n-1} from row row_ap, the two acceleration rows taking turns
+    (advance): no copy of A_n into A_{n-1}'s row, whose store cost ~8-12 % of a double-rail step."""
     n = flat.shape[1] // 4
     for k in range(n):
-        x, vv = zhai_predict(flat[v, STATE_X * n + k], flat[v, STATE_V * n + k], flat[v, STATE_A * n + k],
-                             flat[v, STATE_AP * n + k], dt, psi, phi)
+        x, vv = zhai_predict(flat[v, STATE_X * n + k], flat[v, STATE_V * n + k], flat[v, row_a * n + k],
+                             flat[v, row_ap * n + k], dt, psi, phi)
         flat[v, STATE_X * n + k] = x
         flat[v, STATE_V * n + k] = vv
-        flat[v, STATE_AP * n + k] = flat[v, STATE_A * n + k]
 
 
 @ti.func
-def start_block(v: ti.i32, flat: ti.template()):
-    """A_{-1} = A_0 on a flat state array [V, 4 n] (rows STATE_* of n values)."""
+def start_block(v: ti.i32, flat: ti.template(), row_a: ti.i32):
+    """A_{-1} = A_0 on a flat state array [V, 4 n] (rows STATE_* of n values): row row_a (holding
+    A_0) copied into the other acceleration row."""
+    n = flat.shape[1] // 4
+    other = STATE_A + STATE_AP - row_a
+    for k in range(n):
+        flat[v, other * n + k] = flat[v, row_a * n + k]
+
+
+@ti.func
+def swap_acceleration_rows(v: ti.i32, flat: ti.template()):
+    """Rows STATE_A and STATE_AP of a flat state array [V, 4 n] exchanged: at the end of a launch
+    whose last step left the newest acceleration in row STATE_AP (advance), so that between
+    launches every array holds A_n in STATE_A and A_{n-1} in STATE_AP."""
     n = flat.shape[1] // 4
     for k in range(n):
-        flat[v, STATE_AP * n + k] = flat[v, STATE_A * n + k]
+        a = flat[v, STATE_A * n + k]
+        flat[v, STATE_A * n + k] = flat[v, STATE_AP * n + k]
+        flat[v, STATE_AP * n + k] = a
 
 
 @functools.cache
@@ -189,7 +207,9 @@ def build_kernels(settings: KernelSettings):
                       wheel_scr: ti.template(), aug_flat: ti.template(), apar_flat: ti.template(), atab: ti.template(),
                       atab_flat: ti.template(), cres: ti.template(), crel: ti.template(), wpsi: ti.template(),
                       rail_flat: ti.template(), rpar_flat: ti.template(), supp_flat: ti.template(),
-                      scratch_flat: ti.template(), L: ti.f64, dx: ti.f64):
+                      scratch_flat: ti.template(), L: ti.f64, dx: ti.f64, row_a: ti.i32):
+        """Forces and accelerations at time t [s] from the predicted state; the rail's, supports'
+        and corrections' accelerations go to row row_a of their arrays (advance)."""
         speed = scal[v, SC_SPEED]
         for j in ti.static(range(4)):
             wheel_scr[v, WS_X, j] = wheel_x0[v, j] + speed * t
@@ -209,7 +229,7 @@ def build_kernels(settings: KernelSettings):
         else:
             sheet_at_sleepers(v, 0, norm0, norm_p, rail_flat, fold_idx, fold_sign, aug_flat, apar_flat, st_tab, st_lv,
                               st_perm, scratch_flat, scal)
-        support_forces(v, supp_flat, scal, scratch_flat, discrete_web)
+        support_forces(v, supp_flat, scal, scratch_flat, discrete_web, row_a)
         if ti.static(discrete_web):
             for sheet in range(2):
                 project_loads(v, st_tab, st_lv, st_perm, scratch_flat, SCR_LOAD_P + sheet, SCR_PROJ_P + sheet, fft)
@@ -239,45 +259,52 @@ def build_kernels(settings: KernelSettings):
             wheel_scr[v, WS_LOCAL, j] = c_rem * P       # the rail's deflection the modes and shapes miss
             wheel_scr[v, WS_LOCAL_REL, j] = c_rel * P   # ... and its head-minus-foot part
         modal_accelerations(v, rail_flat, rpar_flat, scal, scratch_flat, fold_idx, fold_sign, wheel_scr, n_layers,
-                            continuous_web, discrete_web, SCR_PROJ_P, SCR_PROJ_H)
+                            continuous_web, discrete_web, SCR_PROJ_P, SCR_PROJ_H, row_a)
         if ti.static(corr):
             augmentation_accelerations(v, aug_flat, apar_flat, sp, scratch_flat, SCR_PROJ_P, wpsi, wheel_scr, sp == 0,
-                                       STATE_A, n_sets)
+                                       row_a, n_sets)
             if ti.static(discrete_web):
                 augmentation_accelerations(v, aug_flat, apar_flat, 0, scratch_flat, SCR_PROJ_H, wpsi, wheel_scr, True,
-                                           STATE_A, n_sets)
+                                           row_a, n_sets)
         vehicle_accelerations(v, veh, vpar, wheel_scr)
 
     @ti.func
     def predict(v: ti.i32, veh: ti.template(), rail_flat: ti.template(), supp_flat: ti.template(),
-                aug_flat: ti.template(), dt: ti.f64, psi: ti.f64, phi: ti.f64):
+                aug_flat: ti.template(), row_a: ti.i32, row_ap: ti.i32, dt: ti.f64, psi: ti.f64, phi: ti.f64):
+        """Zhai's predictor for every state array: the vehicle's 10 coordinates copy A_n into row
+        STATE_AP; rail, supports and corrections read A_n from row_a and A_{n-1} from row_ap
+        (predict_block)."""
         for i in range(10):
             x, vv = zhai_predict(veh[v, STATE_X, i], veh[v, STATE_V, i], veh[v, STATE_A, i],
                                  veh[v, STATE_AP, i], dt, psi, phi)
             veh[v, STATE_X, i] = x
             veh[v, STATE_V, i] = vv
             veh[v, STATE_AP, i] = veh[v, STATE_A, i]
-        predict_block(v, rail_flat, dt, psi, phi)
-        predict_block(v, supp_flat, dt, psi, phi)
+        predict_block(v, rail_flat, row_a, row_ap, dt, psi, phi)
+        predict_block(v, supp_flat, row_a, row_ap, dt, psi, phi)
         if ti.static(corr):
-            predict_block(v, aug_flat, dt, psi, phi)
+            predict_block(v, aug_flat, row_a, row_ap, dt, psi, phi)
 
     @ti.func
     def zhai_start(v: ti.i32, veh: ti.template(), rail_flat: ti.template(), supp_flat: ti.template(),
-                   aug_flat: ti.template()):
-        """Zhai's start step: A_{-1} = A_0 for every state array (rows STATE_AP <- STATE_A)."""
+                   aug_flat: ti.template(), row_a: ti.i32):
+        """Zhai's start step: A_{-1} = A_0 for every state array (the vehicle's row STATE_AP <-
+        STATE_A; the block arrays' other acceleration row <- row_a, which holds A_0)."""
         for i in range(10):
             veh[v, STATE_AP, i] = veh[v, STATE_A, i]
-        start_block(v, rail_flat)
-        start_block(v, supp_flat)
+        start_block(v, rail_flat, row_a)
+        start_block(v, supp_flat, row_a)
         if ti.static(corr):
-            start_block(v, aug_flat)
+            start_block(v, aug_flat, row_a)
 
     @ti.func
     def record(v: ti.i32, idx: ti.i32, w: ti.f64, veh: ti.template(), rail_flat: ti.template(), scal: ti.template(),
                obs_sin: ti.template(), obs_sl: ti.template(), scratch_flat: ti.template(), wheel_scr: ti.template(),
                o_force: ti.template(), o_veh: ti.template(), o_wr: ti.template(), o_obs: ti.template(),
-               o_pad: ti.template(), aug_flat: ti.template(), wpsi: ti.template(), obs_psi: ti.template()):
+               o_pad: ti.template(), aug_flat: ti.template(), wpsi: ti.template(), obs_psi: ti.template(),
+               row_a: ti.i32):
+        """Adds w times this step's outputs to output sample idx; the rail's and the corrections'
+        accelerations from row row_a (advance)."""
         nm = obs_sin.shape[1]
         ns = wpsi.shape[2]
         for i in range(10):
@@ -306,7 +333,7 @@ def build_kernels(settings: KernelSettings):
                 d = 0.0
                 a = 0.0
                 ox = rail_offset(rail_flat, nm, STATE_X, 2 * l)   # q of layer l, rows X and A
-                oa = rail_offset(rail_flat, nm, STATE_A, 2 * l)
+                oa = rail_offset(rail_flat, nm, row_a, 2 * l)
                 for k in range(nm):
                     d += obs_sin[o, k] * rail_flat[v, ox + k]
                     a += obs_sin[o, k] * rail_flat[v, oa + k]
@@ -314,7 +341,7 @@ def build_kernels(settings: KernelSettings):
                 a *= norm
                 for b in ti.static(range(n_sets_on)):
                     ux = aug_offset(n_sets, ns, STATE_X, b)     # set b, rows X and A
-                    ua = aug_offset(n_sets, ns, STATE_A, b)
+                    ua = aug_offset(n_sets, ns, row_a, b)
                     for c in range(ns):
                         d += obs_psi[v, b * n_layers + l, o, c] * aug_flat[v, ux + c]
                         a += obs_psi[v, b * n_layers + l, o, c] * aug_flat[v, ua + c]
@@ -339,15 +366,21 @@ def build_kernels(settings: KernelSettings):
         *_flat: [V, -1] views of the same memory as the arrays they are named after (module docstring)."""
         for v, lane in ti.ndrange(veh.shape[0], lanes):    # one task per variant (kernels.layout)
             if lane == 0:
+                # rail, supports and corrections: the two acceleration rows take turns; A_n goes
+                # into the row of A_{n-2} (row_new), A_{n-1} is in row_last, and turned = 1 while
+                # the newest acceleration sits in row STATE_AP (rows put back at the end)
+                turned = 0
                 for n in range(n0 + 1, n0 + count + 1):
                     if diag[v, DG_STATUS] < 0:
+                        row_new = STATE_AP - turned
+                        row_last = STATE_A + turned
                         if n > 0:
-                            predict(v, veh, rail_flat, supp_flat, aug_flat, dt, psi, phi)
+                            predict(v, veh, rail_flat, supp_flat, aug_flat, row_last, row_new, dt, psi, phi)
                         accelerations(v, n * dt, veh, vpar, scal, wheel_x0, st_tab, st_lv, st_perm, fold_idx, fold_sign,
                                       eta_r, eta_w, wheel_scr, aug_flat, apar_flat, atab, atab_flat, cres, crel, wpsi,
-                                      rail_flat, rpar_flat, supp_flat, scratch_flat, L, dx)
+                                      rail_flat, rpar_flat, supp_flat, scratch_flat, L, dx, row_new)
                         if n == 0:
-                            zhai_start(v, veh, rail_flat, supp_flat, aug_flat)
+                            zhai_start(v, veh, rail_flat, supp_flat, aug_flat, row_new)
                         check_vehicle_state(v, n, veh, wheel_scr, diag)
                         ka, wa, kb, wb = step_samples(n, decim, out_mean)
                         for part in range(2):
@@ -356,6 +389,12 @@ def build_kernels(settings: KernelSettings):
                                 idx, w = kb, wb
                             if w > 0.0:
                                 record(v, idx, w, veh, rail_flat, scal, obs_sin, obs_sl, scratch_flat, wheel_scr,
-                                       o_force, o_veh, o_wr, o_obs, o_pad, aug_flat, wpsi, obs_psi)
+                                       o_force, o_veh, o_wr, o_obs, o_pad, aug_flat, wpsi, obs_psi, row_new)
+                        turned = 1 - turned
+                if turned == 1:                     # A_n back into row STATE_A between launches
+                    swap_acceleration_rows(v, rail_flat)
+                    swap_acceleration_rows(v, supp_flat)
+                    if ti.static(corr):
+                        swap_acceleration_rows(v, aug_flat)
 
     return advance

@@ -4,13 +4,13 @@ shear springs/dampers between neighbouring ballast blocks. Fixed layers have 1/m
 import taichi as ti
 
 from .layout import (N_SCR, SC_CB, SC_CF, SC_CP, SC_CSH, SC_KB, SC_KF, SC_KP, SC_KSH, SC_MB_INV, SC_MS_INV,
-                     SCR_LOAD_H, SCR_LOAD_P, SCR_PAD_F, SCR_PAD_W, SCR_WEB_F, STATE_A,
-                     STATE_V, STATE_X)
+                     SCR_LOAD_H, SCR_LOAD_P, SCR_PAD_F, SCR_PAD_W, SCR_WEB_F, STATE_V,
+                     STATE_X)
 
 
 @ti.func
 def support_forces(v: ti.i32, supp_flat: ti.template(), scal: ti.template(), scratch: ti.template(),
-                   discrete_web: ti.template()):
+                   discrete_web: ti.template(), row_a: ti.i32):
     """Pad force F_p = k_p (w_r - z_s) + c_p (w_r' - z_s') (compression positive), ballast
     F_b = k_b (z_s - z_b) + c_b (...), shear k_w (2 z_b,i - z_b,i-1 - z_b,i+1) + c_w (...) (one
     neighbour at the ends), subgrade k_f z_b + c_f z_b'. Writes sleeper/ballast accelerations and
@@ -22,10 +22,12 @@ def support_forces(v: ti.i32, supp_flat: ti.template(), scal: ti.template(), scr
     view per array, which a device copy per argument needs, kernels.modal_vtcd); the work rows hold
     the combinations of the rail's displacement and velocity at the sleepers that the forces
     need, each from one sleeper product (kernels.modal_vtcd.sheet_at_sleepers): k_p w + c_p w' of the
-    pad layer in SCR_PAD_W, the web force of a discrete web in SCR_WEB_F."""
+    pad layer in SCR_PAD_W, the web force of a discrete web in SCR_WEB_F.
+    The accelerations go to state row row_a (STATE_A or STATE_AP: the rows take turns,
+    kernels.modal_vtcd.advance)."""
     ns = scratch.shape[1] // N_SCR
     # flat offsets of (state row, layer): sleeper 0, ballast 1
-    xs, vs0, as0 = (STATE_X * 2) * ns, (STATE_V * 2) * ns, (STATE_A * 2) * ns
+    xs, vs0, as0 = (STATE_X * 2) * ns, (STATE_V * 2) * ns, (row_a * 2) * ns
     xb, vb0, ab0 = xs + ns, vs0 + ns, as0 + ns
     # per-variant coefficients read once (loads are not hoisted past the stores of the loop)
     kp, cp, kb, cb = scal[v, SC_KP], scal[v, SC_CP], scal[v, SC_KB], scal[v, SC_CB]

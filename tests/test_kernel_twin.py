@@ -167,3 +167,26 @@ def test_kernel_without_the_static_correction_compiles_it_out(taichi_cpu):
     lean = run_arrays({k: np.array(v, copy=True) for k, v in b.arrays.items()}, static_correction=False, **kw)
     for key in ("o_force", "o_wr", "o_obs", "o_pad", "rail"):
         np.testing.assert_allclose(full[key], lean[key], rtol=0, atol=1e-11 * np.max(np.abs(lean[key])))
+
+
+@pytest.mark.parametrize("rail,extra", [("single", ""), ("double", ""), ("double", DISCRETE)])
+def test_launch_boundaries_change_nothing(taichi_cpu, rail, extra):
+    """Oracle: the same steps in one launch. The rail's, supports' and corrections' two
+    acceleration rows take turns inside a launch (kernels.modal_vtcd.advance) and are put back at
+    its end, so launches of 1 step and of an odd count that does not divide the run (a launch
+    ends with the rows turned, and the last launch is shorter) must give every output and every
+    state array bit for bit what one launch gives. A launch end that left the rows turned hands
+    A_{n-1} to the next step as A_n: measured with the put-back removed, contact forces 11 % off
+    with launches of 7 steps, and a diverging run with launches of 1."""
+    from workbench.engine.modal_rails import run_arrays
+    b = prepare(random_batch(rail, extra, seed=3, n=2))
+    run0 = b.variants[0].run
+    kw = dict(n_layers=b.models[0].n_layers, web=b.web, n_steps=b.n_steps, decim=b.decim, dt=b.dt_s,
+              psi=run0.alpha, phi=run0.beta, L=b.geom.length_m, dx=b.tables.dx_m)
+    odd = next(c for c in range(7, 99, 2) if b.n_steps % c)
+    runs = {c: run_arrays({k: np.array(v, copy=True) for k, v in b.arrays.items()}, chunk=c, **kw)
+            for c in (b.n_steps, odd, 1)}
+    assert b.n_steps > 50
+    for c in (odd, 1):
+        for key in KEYS:
+            np.testing.assert_array_equal(runs[c][key], runs[b.n_steps][key], err_msg=f"{key}, launches of {c}")
