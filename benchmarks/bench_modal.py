@@ -19,7 +19,9 @@ three runs, with the spread of the three (max / min - 1). These rows run on one 
 Last rows: V = 64 on spawned worker processes (one Taichi runtime and one thread each) and in one
 fresh process with Taichi's default threads (one per core, the variants spread one task each),
 both as marginal rates from two run lengths (start-up and compile drop out), against workers=1
-on one thread measured the same way.
+on one thread measured the same way, the three timed in turn round after round (a ratio above the
+core count is flagged as noise, not counted as met). The output filter and the static correction
+rows also time their pairs in turn.
 
     python benchmarks/bench_modal.py            # full
     python benchmarks/bench_modal.py --quick    # fewer steps
@@ -259,10 +261,18 @@ def time_taichi_interleaved(batches: list, ti, rounds: int) -> list[float]:
     kws = [_taichi_kw(b) for b in batches]
     for b, kw in zip(batches, kws):
         _warm_up(b, ti, kw)
-    ts = [[] for _ in batches]
+    return best_times_in_turn([(lambda arrays, kw=kw: run_arrays(arrays, **kw), b.arrays)
+                               for b, kw in zip(batches, kws)], ti, rounds)
+
+
+def best_times_in_turn(calls: list, ti, rounds: int) -> list[float]:
+    """Best wall time of each (fn, arrays0) of ``calls``, fn run on a fresh copy of arrays0, the
+    calls timed in turn (A B C A B C ...) for ``rounds`` rounds: a ratio between them is not the
+    drift of a shared machine between two blocks of repeats. Each call's spread goes to SPREAD."""
+    ts = [[] for _ in calls]
     for _ in range(rounds):
-        for i, (b, kw) in enumerate(zip(batches, kws)):
-            ts[i].append(_timed_once(lambda arrays, kw=kw: run_arrays(arrays, **kw), b.arrays, ti))
+        for i, (fn, arrays0) in enumerate(calls):
+            ts[i].append(_timed_once(fn, arrays0, ti))
     for t in ts:
         SPREAD.append(max(t) / min(t) - 1.0)
     return [min(t) for t in ts]
@@ -323,32 +333,79 @@ def time_twin(b) -> float:
 THREADED = """
 import sys, time, dataclasses
 sys.path.insert(0, {bench!r}); sys.path.insert(0, {root!r})
-import numpy as np
 import bench_modal as B
 from workbench.engine.runtime import init_taichi
 from workbench.engine.runner import make_arrays, run_batch
 init_taichi("cpu")                      # Taichi's default: one thread per core
-b = B.batch_for({V}, {n1})
-times = {{}}
-for n in ({n1}, {n2}):
-    times[n] = np.inf
-    for _ in range(B.REPEATS):
-        bw = dataclasses.replace(b, n_steps=n)
-        bw.arrays = make_arrays(bw)
-        t = time.perf_counter()
-        run_batch(bw, workers=1)
-        times[n] = min(times[n], time.perf_counter() - t)
-print({V} * ({n2} - {n1}) / (times[{n2}] - times[{n1}]))
+b = B.batch_for({V}, {n_max})
+def timed(n):
+    bw = dataclasses.replace(b, n_steps=n)
+    bw.arrays = make_arrays(bw)
+    t = time.perf_counter()
+    run_batch(bw, workers=1)
+    return time.perf_counter() - t
+timed(10)                               # compile and warm up
+print("ready", flush=True)
+for line in sys.stdin:                  # one run length per line: its wall time back
+    print(timed(int(line)), flush=True)
 """
 
 
-def threaded_rate(V: int, lengths: tuple[int, int]) -> float:
-    """Marginal variant-steps/s of run_batch(workers=1) in a fresh process whose Taichi runtime has
-    its default threads (one per core), from two run lengths (start-up and compile drop out)."""
-    import subprocess
-    code = THREADED.format(bench=str(ROOT / "benchmarks"), root=str(ROOT), V=V, n1=lengths[0], n2=lengths[1])
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    return float(out.stdout.strip().splitlines()[-1])
+class ThreadedRunner:
+    """A fresh process whose Taichi runtime has its default threads (one per core), kept open and
+    asked for one run_batch(workers=1) of V variants at a time (``time(n_steps)``: its wall
+    time), so that its runs can be timed in turn with this process's."""
+
+    def __init__(self, V: int, n_max: int):
+        import subprocess
+        code = THREADED.format(bench=str(ROOT / "benchmarks"), root=str(ROOT), V=V, n_max=n_max)
+        self.proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     text=True)
+        while self.proc.stdout.readline().strip() != "ready":
+            if self.proc.poll() is not None:
+                raise RuntimeError("the threaded benchmark process ended before it was ready")
+
+    def time(self, n_steps: int) -> float:
+        self.proc.stdin.write(f"{n_steps}\n")
+        self.proc.stdin.flush()
+        return float(self.proc.stdout.readline())
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait()
+
+
+def scaling_rates(bt, V: int, lengths: tuple[int, int], workers: int) -> dict:
+    """Marginal variant-steps/s and fixed cost per run (s) of three ways to run the same V
+    variants: ``workers`` spawned worker processes (one thread each), run_batch(workers=1) in this
+    process (one thread) and in a fresh process with Taichi's default threads (ThreadedRunner).
+    Marginal rates from two run lengths, so that process start-up, Taichi init and the cached
+    compile drop out; the three are timed in turn, round after round (best of REPEATS each), so
+    that a ratio between them is not the drift of a shared machine between blocks."""
+    thr = ThreadedRunner(V, max(lengths))
+    ways = {"workers": None, "one": None, "threads": None}
+    times = {(w, n): np.inf for w in ways for n in lengths}
+    try:
+        for _ in range(REPEATS):
+            for n in lengths:
+                for w in ways:
+                    if w == "threads":
+                        t = thr.time(n)
+                    else:
+                        bw = dataclasses.replace(bt, n_steps=n)
+                        bw.arrays = make_arrays(bw)
+                        t0 = time.perf_counter()
+                        run_batch(bw, workers=workers if w == "workers" else 1)
+                        t = time.perf_counter() - t0
+                    times[w, n] = min(times[w, n], t)
+    finally:
+        thr.close()
+    n1, n2 = sorted(lengths)
+    out = {}
+    for w in ways:
+        rate = V * (n2 - n1) / (times[w, n2] - times[w, n1])
+        out[w] = (rate, times[w, n1] - V * n1 / rate)
+    return out
 
 
 def main() -> None:
@@ -356,7 +413,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
     scale = 0.25 if args.quick else 1.0
-    init_taichi("cpu", threads=1)          # the per-core rows; all cores: threaded_rate() in a child process
+    init_taichi("cpu", threads=1)          # the per-core rows; all cores: ThreadedRunner, a child process
     ti = import_taichi()
     gemm = gemm_rate()
     gemm1 = gemm_rate_one_core()
@@ -386,23 +443,8 @@ def main() -> None:
     V = 64
     workers = os.cpu_count() or 1
 
-    def spawned_rate(n_workers: int) -> tuple[float, float]:
-        times = {}
-        for n in (max(40, int(1000 * scale)), max(80, int(10000 * scale))):
-            times[n] = np.inf
-            for _ in range(REPEATS):
-                bw = dataclasses.replace(bt, n_steps=n)
-                bw.arrays = make_arrays(bw)
-                t = time.perf_counter()
-                run_batch(bw, workers=n_workers)
-                times[n] = min(times[n], time.perf_counter() - t)
-        (n1, t1), (n2, t2) = sorted(times.items())
-        rate = V * (n2 - n1) / (t2 - t1)
-        return rate, t1 - V * n1 / rate
-
-    r_w, overhead = spawned_rate(workers)
-    r_w1, overhead1 = spawned_rate(1)
-    r_thr = threaded_rate(V, (max(40, int(1000 * scale)), max(80, int(10000 * scale))))
+    sc = scaling_rates(bt, V, (max(40, int(1000 * scale)), max(80, int(10000 * scale))), workers)
+    (r_w, overhead), (r_w1, overhead1), (r_thr, overhead_thr) = sc["workers"], sc["one"], sc["threads"]
     # FE double rail on the same track (automatic step: its stability limit is lower)
     bf = batch_for(8, max(40, int(1000 * scale)), model="fe-double-timoshenko")
     from workbench.engine.fe_rails import run_arrays as run_arrays_fe
@@ -417,16 +459,17 @@ def main() -> None:
     b8 = batch_for(8, max(20, int(2000 * scale)))
     kw8 = dict(n_layers=b8.models[0].n_layers, web=b8.web, n_steps=b8.n_steps, decim=b8.decim, dt=b8.dt_s,
                psi=0.5, phi=0.5, L=b8.geom.length_m, dx=b8.tables.dx_m, chunk=b8.n_steps)
-    t_sample = best_time(lambda arrays: run_arrays(arrays, **kw8, output_mean=False), b8.arrays, ti)
-    warm = {k: np.array(v, copy=True) for k, v in b8.arrays.items()}
-    run_arrays(warm, **{**kw8, "n_steps": b8.decim, "chunk": b8.decim}, output_mean=True)
-    t_mean = best_time(lambda arrays: run_arrays(arrays, **kw8, output_mean=True), b8.arrays, ti)
-    # static correction of the truncated modes (issue 9) on vs compiled out, same batch, V = 8
+    # and the static correction of the truncated modes (issue 9) on vs compiled out, same batch:
+    # the four timed in turn (2 REPEATS rounds), each kernel compiled and warmed up first
     kw_c = dict(kw8, chunk=b8.n_steps)
-    t_on = best_time(lambda arrays: run_arrays(arrays, **kw_c, static_correction=True), b8.arrays, ti)
-    warm = {k: np.array(v, copy=True) for k, v in b8.arrays.items()}
-    run_arrays(warm, **{**kw_c, "n_steps": b8.decim, "chunk": b8.decim}, static_correction=False)
-    t_off = best_time(lambda arrays: run_arrays(arrays, **kw_c, static_correction=False), b8.arrays, ti)
+    variants8 = [dict(output_mean=False), dict(output_mean=True),
+                 dict(output_mean=True, static_correction=True), dict(output_mean=True, static_correction=False)]
+    for extra in variants8:
+        warm = {k: np.array(v, copy=True) for k, v in b8.arrays.items()}
+        run_arrays(warm, **{**kw_c, "n_steps": b8.decim, "chunk": b8.decim, **extra})
+    t_sample, t_mean, t_on, t_off = best_times_in_turn(
+        [(lambda arrays, extra=extra: run_arrays(arrays, **kw_c, **extra), b8.arrays) for extra in variants8],
+        ti, 2 * REPEATS)
     # cost per variant-step against rail length (issue 13 target: 240 m <= 4.5x the 60 m cost)
     lengths = {}
     bls = [batch_of_length(8, max(20, int(400 * scale)), Lm) for Lm in (60.0, 120.0, 240.0)]
@@ -469,7 +512,10 @@ def main() -> None:
     print(f"{'V=64':<8} {r_w1:12.0f} {'':>12} {r_w / r_w1:7.2f}   {workers} workers vs workers=1 (run_batch in this process), same method "
           f"(marginal rates from two run lengths; fixed start-up cost {overhead:.1f} s and {overhead1:.1f} s per run)")
     print(f"{'V=64':<8} {r_thr:12.0f} {'':>12} {r_thr / r_w1:7.2f}   one process, Taichi threads = {workers} cores, vs "
-          f"workers=1 on one thread, same method (the default in-process run: one task per variant)")
+          f"workers=1 on one thread, same method (the default in-process run: one task per variant; fixed cost "
+          f"{overhead_thr:.1f} s per run)")
+    print(f"{'':<8} {'':>12} {'':>12} {'':>7}   the three timed in turn, round after round (best of {REPEATS}); a ratio "
+          f"above {workers} ({workers} cores) means a busy spell slowed the one-thread runs: no evidence either way")
     print(f"{'':<8} {'':>12} {'':>12} {r_w / rows[-1][1]:7.2f}   {workers} workers vs the in-process runtime above "
           f"(one thread; a different measurement: read the line above for the scaling)")
     print()
@@ -482,13 +528,14 @@ def main() -> None:
     print()
     print(f"output filter, modal double rail, V = 8, decimation {b8.decim}: instantaneous samples "
           f"{8 * b8.n_steps / t_sample:10.0f} vs/s, box average {8 * b8.n_steps / t_mean:10.0f} vs/s, "
-          f"cost of the filter {100 * (t_mean / t_sample - 1):+.0f} %")
+          f"cost of the filter {100 * (t_mean / t_sample - 1):+.0f} % (timed in turn, best of {2 * REPEATS} rounds)")
     c60 = lengths[60.0][0]
     print("cost per variant-step against rail length, modal double rail, V = 8: " + ", ".join(
         f"{Lm:.0f} m ({ns} sleepers, {nm} modes) {1e6 * c:.1f} us = {c / c60:.2f}x" for Lm, (c, ns, nm) in lengths.items())
         + f" (timed in turn, best of {2 * REPEATS} rounds; target: 240 m <= 4.5x)")
     print(f"static correction, modal double rail, V = 8: on {8 * b8.n_steps / t_on:10.0f} vs/s, compiled out "
-          f"{8 * b8.n_steps / t_off:10.0f} vs/s, cost per step {100 * (t_on / t_off - 1):+.0f} %")
+          f"{8 * b8.n_steps / t_off:10.0f} vs/s, cost per step {100 * (t_on / t_off - 1):+.0f} % "
+          f"(timed in turn with the filter rows, best of {2 * REPEATS} rounds)")
     # the kernel's rate at V = 64: the best of its two timings in this run, the block of repeats and the
     # rounds in turn with the eef0cdb kernel (same kernel, same batch; a shared machine only ever slows a
     # run down, so the faster reading is the kernel's and the slower one a busy spell's)
@@ -506,10 +553,19 @@ def main() -> None:
             ("share of one core's GEMM rate (same operation count)", f"{100 * g64:.1f} %", ">= 25 %", g64 >= 0.25),
             ("cost per variant-step, 240 m / 60 m", f"{c240:.2f}x", "<= 4.5x", c240 <= 4.5),
             (f"{workers} worker processes / workers=1, V = 64", f"{r_w / r_w1:.2f}x", ">= 1.8x",
-             r_w / r_w1 >= 1.8),
+             scaling_verdict(r_w / r_w1, workers)),
             (f"Taichi threads on {workers} cores / one thread, V = 64", f"{r_thr / r_w1:.2f}x", ">= 1.8x",
-             r_thr / r_w1 >= 1.8)):
-        print(f"  {what:<58} {value:>16}  target {target:<16} {'met' if met else 'NOT met'}")
+             scaling_verdict(r_thr / r_w1, workers))):
+        verdict = met if isinstance(met, str) else ("met" if met else "NOT met")
+        print(f"  {what:<58} {value:>16}  target {target:<16} {verdict}")
+
+
+def scaling_verdict(ratio: float, cores: int) -> str:
+    """'met' (>= 1.8x), 'NOT met', or, above the core count (+10 %), 'not shown (above the core
+    count: noise)': a speed-up beyond the cores is a slowed one-core reading, not evidence."""
+    if ratio > 1.1 * cores:
+        return "not shown (above the core count: noise)"
+    return "met" if ratio >= 1.8 else "NOT met"
 
 
 if __name__ == "__main__":
