@@ -9,7 +9,9 @@ excitation tables and outputs as kernels.modal_vtcd.
 
 Array layouts (f64 unless noted)::
 
-    st        [V, 4, n]          x (m | rad), v, a, a_prev of every DOF
+    st        [V, 4, n]          x (m | rad), v, a, a_prev of every DOF (the two acceleration rows
+                                 take turns inside a launch and are in this order between
+                                 launches: advance)
     inv_m     [V, n]             1 / mass (0 for fixed DOFs)
     grav      [V, n]             gravity force, N
     kval/cval [V, nnz]           CSR values of K (N/m ..) and C (N s/m ..)
@@ -122,14 +124,16 @@ def build_kernels(n_layers: int, lanes: int = 1):
     def accelerations(v: ti.i32, t: ti.f64, st: ti.template(), inv_m: ti.template(), grav: ti.template(),
                       kval: ti.template(), cval: ti.template(), indptr: ti.template(), indices: ti.template(),
                       fsc: ti.template(), wheel_x0: ti.template(), eta_r: ti.template(), eta_w: ti.template(),
-                      wheel_scr: ti.template(), cint: ti.template(), n_nodes: ti.i32, dx: ti.f64):
+                      wheel_scr: ti.template(), cint: ti.template(), n_nodes: ti.i32, dx: ti.f64, row_a: ti.i32):
+        """Forces and accelerations at time t [s]; the accelerations go to state row row_a (STATE_A
+        or STATE_AP: the rows take turns inside a launch, advance)."""
         n = st.shape[2]
         for i in range(n):
             f = grav[v, i]
             for p in range(indptr[i], indptr[i + 1]):
                 c = indices[p]
                 f -= kval[v, p] * st[v, STATE_X, c] + cval[v, p] * st[v, STATE_V, c]
-            st[v, STATE_A, i] = f
+            st[v, row_a, i] = f
         speed = fsc[v, FS_SPEED]
         s = speed * t
         for j in range(4):                # a runtime loop over the wheels: one copy of its code per kernel
@@ -148,21 +152,23 @@ def build_kernels(n_layers: int, lanes: int = 1):
             wheel_scr[v, WS_DELTA, j] = delta
             wheel_scr[v, WS_P, j] = P
             wheel_scr[v, WS_LOCAL, j] = c_int * P      # the rail's deflection the element's shapes miss
-            st[v, STATE_A, 6 + j] = st[v, STATE_A, 6 + j] - (P)
+            st[v, row_a, 6 + j] = st[v, row_a, 6 + j] - (P)
             for a in ti.static(range(N_SHAPE)):
                 if a < na:
-                    st[v, STATE_A, d0 + a * stride] = st[v, STATE_A, d0 + a * stride] + (P * N[a])
+                    st[v, row_a, d0 + a * stride] = st[v, row_a, d0 + a * stride] + (P * N[a])
         for i in range(n):
-            st[v, STATE_A, i] = st[v, STATE_A, i] * inv_m[v, i]
+            st[v, row_a, i] = st[v, row_a, i] * inv_m[v, i]
 
     @ti.func
     def record(v: ti.i32, idx: ti.i32, w: ti.f64, st: ti.template(), fsc: ti.template(), obs_dof: ti.template(),
                pad_dof: ti.template(), pad_kc: ti.template(), wheel_scr: ti.template(), o_force: ti.template(),
-               o_veh: ti.template(), o_wr: ti.template(), o_obs: ti.template(), o_pad: ti.template(), n_nodes: ti.i32):
+               o_veh: ti.template(), o_wr: ti.template(), o_obs: ti.template(), o_pad: ti.template(), n_nodes: ti.i32,
+               row_a: ti.i32):
+        """Adds w times this step's outputs to output sample idx; accelerations from row row_a."""
         for i in range(10):
             o_veh[v, idx, 0, i] = o_veh[v, idx, 0, i] + (w * (st[v, STATE_X, i]))
             o_veh[v, idx, 1, i] = o_veh[v, idx, 1, i] + (w * (st[v, STATE_V, i]))
-            o_veh[v, idx, 2, i] = o_veh[v, idx, 2, i] + (w * (st[v, STATE_A, i]))
+            o_veh[v, idx, 2, i] = o_veh[v, idx, 2, i] + (w * (st[v, row_a, i]))
         for j in range(4):                # a runtime loop over the wheels: one copy of its code per kernel
             d0, stride, N, _, _ = head_element(v, wheel_scr[v, WS_X, j], fsc, n_nodes)
             na = 5 if stride == 2 else 4
@@ -172,7 +178,7 @@ def build_kernels(n_layers: int, lanes: int = 1):
             for a in ti.static(range(N_SHAPE)):
                 if a < na:
                     wd += N[a] * st[v, STATE_X, d0 + a * stride]
-                    wa += N[a] * st[v, STATE_A, d0 + a * stride]
+                    wa += N[a] * st[v, row_a, d0 + a * stride]
                     if ti.static(n_layers == 2):
                         wf += N[a] * st[v, STATE_X, d0 + 2 * n_nodes + a * stride]
             o_force[v, idx, j] = o_force[v, idx, j] + (w * (wheel_scr[v, WS_P, j]))
@@ -182,7 +188,7 @@ def build_kernels(n_layers: int, lanes: int = 1):
         for layer in ti.static(range(n_layers)):
             for o in range(obs_dof.shape[1]):
                 o_obs[v, idx, 0, layer, o] = o_obs[v, idx, 0, layer, o] + (w * (st[v, STATE_X, obs_dof[layer, o]]))
-                o_obs[v, idx, 1, layer, o] = o_obs[v, idx, 1, layer, o] + (w * (st[v, STATE_A, obs_dof[layer, o]]))
+                o_obs[v, idx, 1, layer, o] = o_obs[v, idx, 1, layer, o] + (w * (st[v, row_a, obs_dof[layer, o]]))
         for m in range(pad_dof.shape[0]):
             r, sl = pad_dof[m, 0], pad_dof[m, 1]
             o_pad[v, idx, m] = o_pad[v, idx, m] + (w * (pad_kc[v, 0] * (st[v, STATE_X, r] - st[v, STATE_X, sl]) + pad_kc[v, 1] * (st[v, STATE_V, r] - st[v, STATE_V, sl])))
@@ -195,20 +201,25 @@ def build_kernels(n_layers: int, lanes: int = 1):
                 o_obs: F64_5, o_pad: F64_3, cint: F64_2, n_nodes: ti.i32, dx: ti.f64):
         for v, lane in ti.ndrange(st.shape[0], lanes):     # one task per variant (kernels.layout)
             if lane == 0:
+                # the two acceleration rows take turns (as in kernels.modal_vtcd.advance): A_n goes
+                # into the row of A_{n-2} (row_new), A_{n-1} is in row_last, turned = 1 while the
+                # newest acceleration sits in row STATE_AP (rows put back at the end)
+                turned = 0
                 for n in range(n0 + 1, n0 + count + 1):
                     if diag[v, DG_STATUS] < 0:
+                        row_new = STATE_AP - turned
+                        row_last = STATE_A + turned
                         if n > 0:
                             for i in range(st.shape[2]):
-                                x, vv = zhai_predict(st[v, STATE_X, i], st[v, STATE_V, i], st[v, STATE_A, i],
-                                                     st[v, STATE_AP, i], dt, psi, phi)
+                                x, vv = zhai_predict(st[v, STATE_X, i], st[v, STATE_V, i], st[v, row_last, i],
+                                                     st[v, row_new, i], dt, psi, phi)
                                 st[v, STATE_X, i] = x
                                 st[v, STATE_V, i] = vv
-                                st[v, STATE_AP, i] = st[v, STATE_A, i]
                         accelerations(v, n * dt, st, inv_m, grav, kval, cval, indptr, indices, fsc, wheel_x0, eta_r,
-                                      eta_w, wheel_scr, cint, n_nodes, dx)
+                                      eta_w, wheel_scr, cint, n_nodes, dx, row_new)
                         if n == 0:                    # the start: Zhai's A_{-1} = A_0
                             for i in range(st.shape[2]):
-                                st[v, STATE_AP, i] = st[v, STATE_A, i]
+                                st[v, row_last, i] = st[v, row_new, i]
                         check_vehicle_state(v, n, st, wheel_scr, diag)
                         ka, wa, kb, wb = step_samples(n, decim, out_mean)
                         for part in range(2):
@@ -217,6 +228,12 @@ def build_kernels(n_layers: int, lanes: int = 1):
                                 idx, w = kb, wb
                             if w > 0.0:
                                 record(v, idx, w, st, fsc, obs_dof, pad_dof, pad_kc, wheel_scr, o_force, o_veh, o_wr,
-                                       o_obs, o_pad, n_nodes)
+                                       o_obs, o_pad, n_nodes, row_new)
+                        turned = 1 - turned
+                if turned == 1:                     # A_n back into row STATE_A between launches
+                    for i in range(st.shape[2]):
+                        a = st[v, STATE_A, i]
+                        st[v, STATE_A, i] = st[v, STATE_AP, i]
+                        st[v, STATE_AP, i] = a
 
     return advance

@@ -39,6 +39,27 @@ def test_fe_kernel_equals_assembled_integration(taichi_cpu, model, rail, extra):
     assert F[:, 0].max() > 1.2 * F[0, 0]
 
 
+@pytest.mark.parametrize("model,rail", [("fe-timoshenko", "single"), ("fe-double-timoshenko", "double")])
+def test_fe_launch_boundaries_change_nothing(taichi_cpu, model, rail):
+    """Oracle: the same steps in one launch. The assembled kernel's two acceleration rows take
+    turns inside a launch and are put back at its end (kernels.assembled_vtcd.advance), so
+    launches of 1 step and of an odd count that does not divide the run must give every output
+    and the whole state bit for bit what one launch gives (a launch end that left the rows turned
+    would hand A_{n-1} to the next step as A_n)."""
+    from workbench.engine.fe_rails import run_arrays
+    c = with_override(configs(rail=rail, duration=0.002, speed_kmh=250.0, start=0.02)[0], "rail.model", model)
+    b = prepare([c])
+    kw = dict(n_layers=b.models[0].n_layers, n_nodes=b.models[0].n_nodes, n_steps=b.n_steps, decim=b.decim,
+              dt=b.dt_s, psi=c.run.alpha, phi=c.run.beta, dx=b.tables.dx_m)
+    odd = next(k for k in range(7, 99, 2) if b.n_steps % k)
+    runs = {k: run_arrays({n: np.array(v, copy=True) for n, v in b.arrays.items()}, chunk=k, **kw)
+            for k in (b.n_steps, odd, 1)}
+    assert b.n_steps > 50
+    for k in (odd, 1):
+        for key in ("o_force", "o_veh", "o_wr", "o_obs", "o_pad", "st", "diag"):
+            np.testing.assert_array_equal(runs[k][key], runs[b.n_steps][key], err_msg=f"{key}, launches of {k}")
+
+
 def test_fe_and_modal_rails_agree_on_the_seed_harmonic(taichi_cpu):
     """Two discretisations of the same single Timoshenko track under the 0.1 m / 0.2 mm harmonic at
     300 km/h: the FE rail (l_s/16, lumped mass) and the modal rail (3 kHz cutoff with residual
