@@ -443,7 +443,10 @@ def main() -> None:
     V = 64
     workers = os.cpu_count() or 1
 
-    sc = scaling_rates(bt, V, (max(40, int(1000 * scale)), max(80, int(10000 * scale))), workers)
+    # full lengths in both modes: the workers' fixed cost (spawn, init, cached compile: ~2 s, +-0.5 s
+    # between runs) must be small against the stepping the two lengths differ by (at the quick
+    # mode's 250 / 2500 steps that was ~0.7 s, and two workers read 3.8-4.2x one thread)
+    sc = scaling_rates(bt, V, (1000, 10000), workers)
     (r_w, overhead), (r_w1, overhead1), (r_thr, overhead_thr) = sc["workers"], sc["one"], sc["threads"]
     # FE double rail on the same track (automatic step: its stability limit is lower)
     bf = batch_for(8, max(40, int(1000 * scale)), model="fe-double-timoshenko")

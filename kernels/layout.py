@@ -11,8 +11,9 @@ STATE_V = 1      # velocity
 STATE_A = 2      # acceleration at the current step
 STATE_AP = 3     # acceleration at the previous step (Zhai's A_{n-1})
 # Between kernel launches every state array holds A_n in STATE_A and A_{n-1} in STATE_AP. Inside a
-# launch of the modal kernel, rail, supp and aug let the two rows take turns (A_n is written over
-# A_{n-2}, no copy; kernels.modal_vtcd.advance puts them back at the launch's end).
+# launch, the modal kernel's rail, supp and aug and the FE kernel's st let the two rows take turns
+# (A_n is written over A_{n-2}, no copy; kernels.modal_vtcd.advance and kernels.assembled_vtcd.advance
+# put them back at the launch's end).
 
 # veh_par [V, 22, 10]: rows 0..9 stiffness matrix, 10..19 damping matrix, 20 1/mass, 21 gravity force
 VP_K = 0

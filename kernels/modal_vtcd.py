@@ -121,7 +121,7 @@ def predict_block(v: ti.i32, flat: ti.template(), row_a: ti.i32, row_ap: ti.i32,
     [V, 4, C, K] array of modes, supports or corrections as one contiguous row per variant): two
     indices per access instead of four (1.5-1.75x faster on this loop, benchmarks/taichi_codegen.py).
     A_n is read from row row_a and A_{n-1} from row row_ap, the two acceleration rows taking turns
-    (advance): no copy of A_n into A_{n-1}'s row, whose store cost ~8-12 % of a double-rail step."""
+    (advance): no copy of A_n into A_{n-1}'s row (1.05-1.08x per double-rail step, docs/performance.md)."""
     n = flat.shape[1] // 4
     for k in range(n):
         x, vv = zhai_predict(flat[v, STATE_X * n + k], flat[v, STATE_V * n + k], flat[v, row_a * n + k],
