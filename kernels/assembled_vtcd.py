@@ -14,8 +14,10 @@ Array layouts (f64 unless noted)::
                                  launches: advance)
     inv_m     [V, n]             1 / mass (0 for fixed DOFs)
     grav      [V, n]             gravity force, N
-    kval/cval [V, nnz]           CSR values of K (N/m ..) and C (N s/m ..)
-    indptr    [n + 1] int32, indices [nnz] int32   CSR pattern
+    kval      [V, nnz]           CSR values of K (N/m ..) on the pattern indptr [n + 1], indices [nnz]
+                                 int32 (shared by all variants)
+    cval      [V, nnz_c]         CSR values of C (N s/m ..) on its own pattern c_indptr [n + 1],
+                                 c_indices [nnz_c] int32 (the supports' dampers: ~10 % of K's)
     cint      [V, n_eb (n_i + 1)]  load-point correction of element k of a bay (k = e mod n_eb) at
                                  xi = i / n_i, in series with Hertz, m/N
     fsc       [V, 9]             G, element kind (0 two-node, 1 spectral), speed, eta_x0, wheel_ds,
@@ -123,7 +125,7 @@ def build_kernels(n_layers: int, lanes: int = 1):
     @ti.func
     def accelerations(v: ti.i32, t: ti.f64, st: ti.template(), inv_m: ti.template(), grav: ti.template(),
                       kval: ti.template(), cval: ti.template(), indptr: ti.template(), indices: ti.template(),
-                      fsc: ti.template(), wheel_x0: ti.template(), eta_r: ti.template(), eta_w: ti.template(),
+                      c_indptr: ti.template(), c_indices: ti.template(), fsc: ti.template(), wheel_x0: ti.template(), eta_r: ti.template(), eta_w: ti.template(),
                       wheel_scr: ti.template(), cint: ti.template(), n_nodes: ti.i32, dx: ti.f64, row_a: ti.i32):
         """Forces and accelerations at time t [s]; the accelerations go to state row row_a (STATE_A
         or STATE_AP: the rows take turns inside a launch, advance)."""
@@ -131,8 +133,9 @@ def build_kernels(n_layers: int, lanes: int = 1):
         for i in range(n):
             f = grav[v, i]
             for p in range(indptr[i], indptr[i + 1]):
-                c = indices[p]
-                f -= kval[v, p] * st[v, STATE_X, c] + cval[v, p] * st[v, STATE_V, c]
+                f -= kval[v, p] * st[v, STATE_X, indices[p]]
+            for p in range(c_indptr[i], c_indptr[i + 1]):
+                f -= cval[v, p] * st[v, STATE_V, c_indices[p]]
             st[v, row_a, i] = f
         speed = fsc[v, FS_SPEED]
         s = speed * t
@@ -196,7 +199,7 @@ def build_kernels(n_layers: int, lanes: int = 1):
     @ti.kernel
     def advance(n0: ti.i32, count: ti.i32, decim: ti.i32, out_mean: ti.i32, dt: ti.f64, psi: ti.f64, phi: ti.f64,
                 st: F64_3, inv_m: F64_2, grav: F64_2, kval: F64_2, cval: F64_2, indptr: I32_1, indices: I32_1,
-                fsc: F64_2, wheel_x0: F64_2, eta_r: F64_2, eta_w: F64_3, obs_dof: I32_2, pad_dof: I32_2,
+                c_indptr: I32_1, c_indices: I32_1, fsc: F64_2, wheel_x0: F64_2, eta_r: F64_2, eta_w: F64_3, obs_dof: I32_2, pad_dof: I32_2,
                 pad_kc: F64_2, wheel_scr: F64_3, diag: I32_2, o_force: F64_3, o_veh: F64_4, o_wr: F64_4,
                 o_obs: F64_5, o_pad: F64_3, cint: F64_2, n_nodes: ti.i32, dx: ti.f64):
         for v, lane in ti.ndrange(st.shape[0], lanes):     # one task per variant (kernels.layout)
@@ -215,8 +218,8 @@ def build_kernels(n_layers: int, lanes: int = 1):
                                                      st[v, row_new, i], dt, psi, phi)
                                 st[v, STATE_X, i] = x
                                 st[v, STATE_V, i] = vv
-                        accelerations(v, n * dt, st, inv_m, grav, kval, cval, indptr, indices, fsc, wheel_x0, eta_r,
-                                      eta_w, wheel_scr, cint, n_nodes, dx, row_new)
+                        accelerations(v, n * dt, st, inv_m, grav, kval, cval, indptr, indices, c_indptr, c_indices,
+                                      fsc, wheel_x0, eta_r, eta_w, wheel_scr, cint, n_nodes, dx, row_new)
                         if n == 0:                    # the start: Zhai's A_{-1} = A_0
                             for i in range(st.shape[2]):
                                 st[v, row_last, i] = st[v, row_new, i]

@@ -2,6 +2,8 @@
 integration, FE against the modal rail on the seed harmonic, static start."""
 
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -58,6 +60,28 @@ def test_fe_launch_boundaries_change_nothing(taichi_cpu, model, rail):
     for k in (odd, 1):
         for key in ("o_force", "o_veh", "o_wr", "o_obs", "o_pad", "st", "diag"):
             np.testing.assert_array_equal(runs[k][key], runs[b.n_steps][key], err_msg=f"{key}, launches of {k}")
+
+
+def test_fe_damping_pattern_is_the_union_of_the_variants(taichi_cpu):
+    """Oracle: each variant run alone. The FE kernel's damping product walks C's own sparsity
+    pattern (workbench.engine.fe_rails.kernel_arrays: the supports' dampers, ~10 % of K's entries),
+    the union over the batch's variants; a variant without pad damping (first in the batch) has
+    structural zeros where the other has dampers. Both in one batch must give what each gives alone (within
+    round-off: the same sums, the pattern's extra zeros add exact zeros), and the pattern must be
+    much sparser than K's."""
+    c0 = with_override(configs(rail="double", duration=0.002, speed_kmh=250.0, start=0.02)[0], "rail.model",
+                       "fe-double-timoshenko")
+    c1 = with_override(c0, "track.pad_damping_N_s_per_m", 0.0)
+    both = prepare([dataclasses.replace(c1, label="undamped pads"), c0])   # the undamped first: its pattern alone
+    assert both.arrays["c_indices"].shape[0] < 0.2 * both.arrays["indices"].shape[0]   # would miss the pads
+    r = run_batch(both, workers=1)
+    for i, c in enumerate((c1, c0)):
+        alone = run_batch(prepare([with_override(c, "run.time_step_s", both.dt_s)]), workers=1)   # the batch's step
+        for key in ("o_force", "o_wr", "o_pad"):
+            np.testing.assert_allclose(r.arrays[key][i], alone.arrays[key][0], rtol=0,
+                                       atol=1e-12 * np.max(np.abs(alone.arrays[key][0])), err_msg=f"{key}, variant {i}")
+    f0, f1 = r.arrays["o_pad"][0], r.arrays["o_pad"][1]
+    assert np.max(np.abs(f0 - f1)) > 1e-3 * np.max(np.abs(f0))        # the pad damping is felt
 
 
 def test_fe_and_modal_rails_agree_on_the_seed_harmonic(taichi_cpu):

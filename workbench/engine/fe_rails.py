@@ -58,6 +58,8 @@ def surrogate_stability(cfg: RunConfig, geom: TrackGeometry, psi: float, phi: fl
 
 def kernel_arrays(b) -> dict:
     """Arrays of the assembled-system kernel (layouts in kernels.assembled_vtcd)."""
+    import scipy.sparse as sp
+
     from kernels.layout import (FS_ETA_X0, FS_G, FS_HEAD0, FS_KIND, FS_LE, FS_NEB, FS_PHI, FS_SPEED, FS_WHEEL_DS,
                                 N_FS)
     V = b.V
@@ -69,17 +71,25 @@ def kernel_arrays(b) -> dict:
         Ms.append(M)
         Ks.append(K.tocsr())
         Cs.append(C.tocsr())
-    pattern = (Ks[0] + Cs[0]).tocsr()
+    pattern = (abs(Ks[0]) + abs(Cs[0])).tocsr()            # absolute values: no entry cancels
     for K, C in zip(Ks[1:], Cs[1:]):
-        pattern = (pattern + K + C).tocsr()
+        pattern = (pattern + abs(K) + abs(C)).tocsr()
     pattern.data[:] = 1.0
     pattern.sort_indices()
+    # C's own pattern (the supports' dampers: ~10 % of K's entries on the FE double rail), so that
+    # the kernel's damping product skips the rail elements' structural zeros
+    c_pattern = abs(Cs[0]).tocsr()
+    for C in Cs[1:]:
+        c_pattern = (c_pattern + abs(C)).tocsr()
+    c_pattern.eliminate_zeros()
+    if c_pattern.nnz == 0:                  # no damper anywhere: one explicit zero keeps the arrays non-empty
+        c_pattern = sp.csr_matrix(([1.0], ([0], [0])), shape=(n, n))
+    c_pattern.data[:] = 1.0
+    c_pattern.sort_indices()
 
-    rows = np.repeat(np.arange(n), np.diff(pattern.indptr))
-    cols = pattern.indices
-
-    def on_pattern(A):
-        return np.asarray(A.tocsr()[rows, cols]).ravel()
+    def on_pattern(A, pat):
+        rows = np.repeat(np.arange(n), np.diff(pat.indptr))
+        return np.asarray(A.tocsr()[rows, pat.indices]).ravel()
     st = np.zeros((V, 4, n))
     inv_m = np.zeros((V, n))
     grav = np.zeros((V, n))
@@ -100,8 +110,8 @@ def kernel_arrays(b) -> dict:
         fsc[v, FS_KIND] = 1.0 if m.fe.kind == "spectral" else 0.0
         fsc[v, FS_NEB] = np.atleast_2d(m.interior_m_per_N).shape[0]
         pad_kc[v] = (m.cfg.track.pad_stiffness_N_per_m, m.cfg.track.pad_damping_N_s_per_m)
-    kval = np.array([on_pattern(K) for K in Ks])
-    cval = np.array([on_pattern(C) for C in Cs])
+    kval = np.array([on_pattern(K, pattern) for K in Ks])
+    cval = np.array([on_pattern(C, c_pattern) for C in Cs]).reshape(V, c_pattern.nnz)
     obs_nodes = np.array([int(np.argmin(np.abs(m0.fe.node_x_m - x))) for x in b.obs_x_m])   # both are nodes
     obs_dof = np.array([[m0.w_dof(layer, k) for k in obs_nodes] for layer in range(m0.n_layers)], dtype=np.int32)
     p = m0.n_layers - 1
@@ -112,7 +122,8 @@ def kernel_arrays(b) -> dict:
     diag = np.zeros((V, LY.N_DG), dtype=np.int32)
     diag[:, LY.DG_STATUS] = -1
     return dict(st=st, inv_m=inv_m, grav=grav, kval=kval, cval=cval, indptr=pattern.indptr.astype(np.int32),
-                indices=pattern.indices.astype(np.int32), fsc=fsc, wheel_x0=np.array([m.wheel_x0_m for m in b.models]),
+                indices=pattern.indices.astype(np.int32), c_indptr=c_pattern.indptr.astype(np.int32),
+                c_indices=np.ascontiguousarray(c_pattern.indices, dtype=np.int32), fsc=fsc, wheel_x0=np.array([m.wheel_x0_m for m in b.models]),
                 eta_r=np.ascontiguousarray(b.tables.rail_m), eta_w=np.ascontiguousarray(b.tables.wheel_m),
                 obs_dof=obs_dof, pad_dof=pad_dof, pad_kc=pad_kc, wheel_scr=np.zeros((V, LY.N_WS, 4)), diag=diag,
                 o_force=np.zeros((V, n_out, 4)), o_veh=np.zeros((V, n_out, 3, 10)), o_wr=np.zeros((V, n_out, 3, 4)),
@@ -132,9 +143,11 @@ def run_arrays(arrays: dict, n_layers: int, n_nodes: int, n_steps: int, decim: i
     check_launch(arrays, PER_VARIANT_KEYS, n_steps, decim, chunk, output_mean)
     n_dof = arrays["inv_m"].shape[1]
     if arrays["indptr"].shape[0] != n_dof + 1 or arrays["kval"].shape[1] != arrays["indices"].shape[0] \
-            or arrays["cval"].shape != arrays["kval"].shape or arrays["st"].shape[2] != n_dof:
+            or arrays["c_indptr"].shape[0] != n_dof + 1 or arrays["cval"].shape[1] != arrays["c_indices"].shape[0] \
+            or arrays["cval"].shape[0] != arrays["kval"].shape[0] or arrays["st"].shape[2] != n_dof:
         raise ValueError(f"FE arrays disagree: {n_dof} DOFs (inv_m), indptr {arrays['indptr'].shape}, indices "
-                         f"{arrays['indices'].shape}, kval {arrays['kval'].shape}, st {arrays['st'].shape}")
+                         f"{arrays['indices'].shape}, kval {arrays['kval'].shape}, c_indptr {arrays['c_indptr'].shape}, "
+                         f"c_indices {arrays['c_indices'].shape}, cval {arrays['cval'].shape}, st {arrays['st'].shape}")
     from kernels.assembled_vtcd import build_kernels
     from .runtime import kernel_lanes
     return time_loop(build_kernels(n_layers, kernel_lanes()), arrays, {"n_nodes": n_nodes, "dx": dx}, n_steps, decim, dt, psi, phi, chunk,
