@@ -20,18 +20,29 @@ DISCRETE = '\n[rail.web]\nkind = "discrete"\nstiffness_N_per_m2 = 4.2857e9\ndamp
 @pytest.mark.parametrize("model,rail,extra", [("fe-timoshenko", "single", ""), ("fe-euler", "single", ""),
                                               ("fe-double-timoshenko", "double", ""),
                                               ("fe-double-timoshenko", "double", DISCRETE),
-                                              ("fe-timoshenko", "single", "spectral4")])
+                                              ("fe-timoshenko", "single", "spectral4"),
+                                              ("fe-double-timoshenko", "double", "undamped")])
 def test_fe_kernel_equals_assembled_integration(taichi_cpu, model, rail, extra):
     """Oracle: tests/numpy_twin.run_assembled, the plain NumPy Zhai integration of
     M x'' = F_g - K x - C x' - B(t)^T P with the same assembled matrices (dense, no CSR, no
     kernel packing) and the moving-load vectors rebuilt from workbench.model.fe_system. Contact forces
-    agree within 1e-8 relative over 300 steps of the seed harmonic at 250 km/h."""
+    agree within 1e-8 relative over 300 steps of the seed harmonic at 250 km/h. "undamped": every
+    damper of vehicle and track zero, so the kernel's damping product has an empty pattern
+    (workbench.engine.fe_rails.kernel_arrays)."""
     spectral = extra == "spectral4"
     c = with_override(configs(rail=rail, duration=0.003, speed_kmh=250.0, start=0.02,
-                              extra="" if spectral else extra)[0], "rail.model", model)
+                              extra="" if extra in ("spectral4", "undamped") else extra)[0], "rail.model", model)
+    if extra == "undamped":
+        for path in ("vehicle.primary_damping_N_s_per_m", "vehicle.secondary_damping_N_s_per_m",
+                     "track.pad_damping_N_s_per_m", "track.ballast_damping_N_s_per_m",
+                     "track.ballast_shear_damping_N_s_per_m", "track.subgrade_damping_N_s_per_m",
+                     "rail.web.damping_N_s_per_m2"):
+            c = with_override(c, path, 0.0)
     if spectral:              # order-4 spectral elements (5 GLL nodes, 2 per bay): Lagrange contact shapes
         c = with_override(c, "rail.fe_element", "spectral4")
     b = prepare([c])
+    if extra == "undamped":
+        assert b.arrays["c_indices"].shape == (0,) and b.arrays["cval"].shape == (1, 0)
     m = b.models[0]
     M, K, C = fe_assemble_linear(m)
     ref, _ = run_assembled(m, b.statics[0], M, K, C, b.tables, 0, b.n_steps, b.dt_s)

@@ -58,8 +58,6 @@ def surrogate_stability(cfg: RunConfig, geom: TrackGeometry, psi: float, phi: fl
 
 def kernel_arrays(b) -> dict:
     """Arrays of the assembled-system kernel (layouts in kernels.assembled_vtcd)."""
-    import scipy.sparse as sp
-
     from kernels.layout import (FS_ETA_X0, FS_G, FS_HEAD0, FS_KIND, FS_LE, FS_NEB, FS_PHI, FS_SPEED, FS_WHEEL_DS,
                                 N_FS)
     V = b.V
@@ -81,13 +79,13 @@ def kernel_arrays(b) -> dict:
     c_pattern = abs(Cs[0]).tocsr()
     for C in Cs[1:]:
         c_pattern = (c_pattern + abs(C)).tocsr()
-    c_pattern.eliminate_zeros()
-    if c_pattern.nnz == 0:                  # no damper anywhere: one explicit zero keeps the arrays non-empty
-        c_pattern = sp.csr_matrix(([1.0], ([0], [0])), shape=(n, n))
+    c_pattern.eliminate_zeros()              # no damper at all: an empty pattern (Taichi takes size 0)
     c_pattern.data[:] = 1.0
     c_pattern.sort_indices()
 
     def on_pattern(A, pat):
+        if pat.nnz == 0:                     # (sparse fancy indexing with empty indices gives one value)
+            return np.zeros(0)
         rows = np.repeat(np.arange(n), np.diff(pat.indptr))
         return np.asarray(A.tocsr()[rows, pat.indices]).ravel()
     st = np.zeros((V, 4, n))
@@ -111,7 +109,7 @@ def kernel_arrays(b) -> dict:
         fsc[v, FS_NEB] = np.atleast_2d(m.interior_m_per_N).shape[0]
         pad_kc[v] = (m.cfg.track.pad_stiffness_N_per_m, m.cfg.track.pad_damping_N_s_per_m)
     kval = np.array([on_pattern(K, pattern) for K in Ks])
-    cval = np.array([on_pattern(C, c_pattern) for C in Cs]).reshape(V, c_pattern.nnz)
+    cval = np.array([on_pattern(C, c_pattern) for C in Cs]).reshape(V, c_pattern.nnz)   # [V, 0] undamped
     obs_nodes = np.array([int(np.argmin(np.abs(m0.fe.node_x_m - x))) for x in b.obs_x_m])   # both are nodes
     obs_dof = np.array([[m0.w_dof(layer, k) for k in obs_nodes] for layer in range(m0.n_layers)], dtype=np.int32)
     p = m0.n_layers - 1
